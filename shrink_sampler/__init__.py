@@ -1,0 +1,7 @@
+"""shrink-sampler: OMPL's RRT* with a sample space that shrinks as collisions are found."""
+
+from shrink_sampler.sample_space_tree import SampleSpaceTree
+
+__version__ = "0.1.0"
+
+__all__ = ["SampleSpaceTree", "__version__"]
