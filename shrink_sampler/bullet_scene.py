@@ -1,0 +1,276 @@
+"""The world and the robot in a private pybullet DIRECT client, checked one configuration at a time.
+
+Collision rule: a configuration collides when a robot link penetrates a world box
+(signed distance < 0) or two robot links that are not neighbours in the chain penetrate each
+other. The floor is not a collision body, so standing on it never counts. Links joined only
+through geometry-less dummy links (the planar base joints) count as neighbours.
+
+Why two passes: ``performCollisionDetection`` reuses bullet's persistent contact manifolds, so
+a point cached from an earlier, nearby query can survive into the next one. It is the cheap
+broad test (about 30 us). Only when it reports a penetration are the suspect pairs measured
+again with ``getClosestPoints``, which starts from scratch; that second answer is final. A
+result therefore never depends on what was asked before.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet
+from pybullet_utils import bullet_client
+
+from shrink_sampler.collision_report import CollisionReport, ObstacleFootprint
+from shrink_sampler.robot_model import JOINT_NAMES, check_urdf, urdf_path
+from shrink_sampler.world import World
+
+_WALL_RGBA = {"wall": (0.75, 0.72, 0.65, 1.0), "perimeter": (0.55, 0.55, 0.6, 1.0),
+              "lintel": (0.85, 0.45, 0.3, 1.0)}
+
+
+@dataclass(frozen=True)
+class BulletSceneOptions:
+    """Options of :class:`BulletScene`.
+
+    Attributes
+    ----------
+    urdf : Path or None
+        Robot description; None means the packaged ``mobile_manipulator.urdf``.
+    self_collisions : bool
+        Whether non-neighbouring robot links may collide with each other.
+    visual_floor : bool
+        Add a floor that is only drawn, never collided with (for renders).
+    """
+
+    urdf: Path | None = None
+    self_collisions: bool = True
+    visual_floor: bool = False
+
+
+@contextlib.contextmanager
+def _c_stdout_to_stderr() -> Iterator[None]:
+    """Send what C code prints to stdout to stderr instead, for the duration of the block.
+
+    pybullet's connect prints ``argv[0]=`` with printf; on stdout it would corrupt the
+    ``--json`` document.
+    """
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no real stdout (e.g. a closed descriptor): nothing to protect
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def connect_direct() -> bullet_client.BulletClient:
+    """A private pybullet DIRECT client (never the global one), connected quietly."""
+    with _c_stdout_to_stderr():
+        return bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+
+
+class BulletScene:
+    """A world's boxes and the robot in a pybullet DIRECT client of their own.
+
+    Parameters
+    ----------
+    world : World
+        The boxes to load, each as a static body.
+    options : BulletSceneOptions, optional
+    """
+
+    def __init__(self, world: World, options: BulletSceneOptions | None = None) -> None:
+        self.world = world
+        self.options = options or BulletSceneOptions()
+        urdf = Path(self.options.urdf) if self.options.urdf is not None else urdf_path()
+        check_urdf(urdf)
+        self.urdf = urdf  # pybullet's own message for a broken file is "Cannot load URDF file."
+        self.client = connect_direct()
+        self._closed = False
+        self.box_body_ids: list[int] = []
+        self._body_to_box: dict[int, int] = {}
+        self._footprints: dict[int, ObstacleFootprint] = {}
+        for index, box in enumerate(world.boxes):
+            body = self._add_box(box)
+            self.box_body_ids.append(body)
+            self._body_to_box[body] = index
+        if self.options.visual_floor:
+            self._add_visual_floor()
+
+        flags = pybullet.URDF_USE_SELF_COLLISION if self.options.self_collisions else 0
+        try:
+            self.robot = self.client.loadURDF(str(urdf), useFixedBase=True, flags=flags)
+        except pybullet.error as error:
+            raise ValueError(f"pybullet could not load the robot URDF {urdf}: {error}") from None
+        self._map_robot_joints()
+        self._filter_neighbour_links()
+
+    # -- construction -------------------------------------------------------------------------
+
+    def _add_box(self, box) -> int:
+        half = [0.5 * float(s) for s in box.size]
+        orientation = self.client.getQuaternionFromEuler((0.0, 0.0, float(box.yaw)))
+        collision = self.client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+        visual = self.client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half,
+                                               rgbaColor=_WALL_RGBA.get(box.kind, (0.7, 0.7, 0.7, 1)))
+        body = self.client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision,
+                                           baseVisualShapeIndex=visual,
+                                           basePosition=[float(c) for c in box.center],
+                                           baseOrientation=orientation)
+        # The footprint comes from pybullet's own shape data, so carving sees exactly the
+        # geometry that collision checking sees.
+        shape = self.client.getCollisionShapeData(body, -1)[0]
+        dims = shape[3]
+        position, orientation = self.client.getBasePositionAndOrientation(body)
+        roll, pitch, yaw = self.client.getEulerFromQuaternion(orientation)
+        if abs(roll) > 1e-9 or abs(pitch) > 1e-9:
+            return body  # a tilted box has no rectangular footprint to carve
+        self._footprints[body] = ObstacleFootprint(
+            center=(position[0], position[1]),
+            half_extents=(0.5 * dims[0], 0.5 * dims[1]),
+            yaw=yaw,
+            z_range=(position[2] - 0.5 * dims[2], position[2] + 0.5 * dims[2]),
+        )
+        return body
+
+    def _add_visual_floor(self) -> None:
+        xmin, xmax, ymin, ymax = self.world.bounds
+        half = [0.5 * (xmax - xmin) + 0.5, 0.5 * (ymax - ymin) + 0.5, 0.005]
+        visual = self.client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half,
+                                               rgbaColor=(0.93, 0.93, 0.9, 1.0))
+        self.client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=visual,
+                                    basePosition=[0.5 * (xmin + xmax), 0.5 * (ymin + ymax), -0.005])
+
+    def _map_robot_joints(self) -> None:
+        by_name: dict[str, int] = {}
+        self.link_names: dict[int, str] = {-1: self.client.getBodyInfo(self.robot)[0].decode()}
+        self._parent_of: dict[int, int] = {}
+        for j in range(self.client.getNumJoints(self.robot)):
+            info = self.client.getJointInfo(self.robot, j)
+            by_name[info[1].decode()] = j
+            self.link_names[j] = info[12].decode()
+            self._parent_of[j] = info[16]
+        missing = [name for name in JOINT_NAMES if name not in by_name]
+        if missing:
+            raise ValueError(f"robot URDF lacks the joints {missing}")
+        self.joint_indices = [by_name[name] for name in JOINT_NAMES]
+        self._link_index = {name: index for index, name in self.link_names.items()}
+
+    def _has_geometry(self, link: int) -> bool:
+        return len(self.client.getCollisionShapeData(self.robot, link)) > 0
+
+    def _filter_neighbour_links(self) -> None:
+        """Switch off self-collision between links that are neighbours through dummy links."""
+        self.geometry_links = [link for link in self.link_names if self._has_geometry(link)]
+        self.neighbour_pairs: set[tuple[int, int]] = set()
+        for link in self.geometry_links:
+            parent = self._parent_of.get(link, -1)
+            while parent != -1 and not self._has_geometry(parent):
+                parent = self._parent_of.get(parent, -1)
+            if parent in self.geometry_links or (parent == -1 and self._has_geometry(-1)):
+                self.neighbour_pairs.add((min(link, parent), max(link, parent)))
+        for a, b in self.neighbour_pairs:
+            self.client.setCollisionFilterPair(self.robot, self.robot, a, b, 0)
+
+    # -- queries ------------------------------------------------------------------------------
+
+    def link_index(self, name: str) -> int:
+        """pybullet link index of the robot link called ``name``."""
+        try:
+            return self._link_index[name]
+        except KeyError:
+            raise ValueError(f"the robot has no link called {name!r}") from None
+
+    def footprint(self, body: int) -> ObstacleFootprint | None:
+        return self._footprints.get(body)
+
+    def set_configuration(self, q: np.ndarray) -> None:
+        """Put the robot at q of shape (7,) (no validation: the hot path)."""
+        self.client.resetJointStatesMultiDof(self.robot, self.joint_indices,
+                                             targetValues=[[float(v)] for v in q])
+
+    def collisions(self, q: np.ndarray) -> list[CollisionReport]:
+        """Every penetrating (robot link, obstacle) pair at configuration q (7,).
+
+        Returns an empty list for a collision-free configuration.
+        """
+        self.set_configuration(q)
+        client = self.client
+        client.performCollisionDetection()
+        suspects = {(c[1], c[2], c[3], c[4]) for c in client.getContactPoints(bodyA=self.robot) if c[8] < 0.0}
+        if not suspects:
+            return []
+        reports = []
+        for body_a, body_b, link_a, link_b in sorted(suspects):
+            # Self contacts are listed twice (A-B and B-A); keep one.
+            if body_b == self.robot and link_b < link_a:
+                continue
+            points = [p for p in client.getClosestPoints(body_a, body_b, 0.0, link_a, link_b) if p[8] < 0.0]
+            if not points:
+                continue
+            reports.append(self._report(q, body_b, link_a, link_b, points))
+        return reports
+
+    def in_collision(self, q: np.ndarray) -> bool:
+        """True when q (7,) collides; cheaper than :meth:`collisions` on free configurations."""
+        return bool(self.collisions(q))
+
+    def _report(self, q, body_b, link_a, link_b, points) -> CollisionReport:
+        if body_b == self.robot:
+            obstacle = f"self:{self.link_names[link_b]}"
+            footprint = None
+        else:
+            obstacle = f"box:{self._body_to_box[body_b]}"
+            footprint = self._footprints.get(body_b)
+        return CollisionReport(
+            configuration=np.array(q, dtype=float),
+            robot_link=self.link_names[link_a],
+            obstacle=obstacle,
+            points_on_obstacle=np.array([p[6] for p in points], dtype=float),
+            points_on_robot=np.array([p[5] for p in points], dtype=float),
+            distances=np.array([p[8] for p in points], dtype=float),
+            footprint=footprint,
+        )
+
+    def render(self, width: int = 800, height: int = 600, *, target=None, distance: float | None = None,
+               yaw: float = 35.0, pitch: float = -50.0) -> np.ndarray:
+        """Picture of the scene from a virtual camera, (height, width, 3) uint8 RGB.
+
+        Uses pybullet's software renderer, so it works without a display.
+        """
+        xmin, xmax, ymin, ymax = self.world.bounds
+        if target is None:
+            target = (0.5 * (xmin + xmax), 0.5 * (ymin + ymax), 0.0)
+        if distance is None:
+            distance = 0.95 * math.hypot(xmax - xmin, ymax - ymin)
+        view = self.client.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0.0, 2)
+        projection = self.client.computeProjectionMatrixFOV(45.0, width / height, 0.05, 100.0)
+        _, _, rgba, _, _ = self.client.getCameraImage(width, height, view, projection,
+                                                      renderer=pybullet.ER_TINY_RENDERER)
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+
+    def close(self) -> None:
+        """Disconnect the pybullet client (idempotent)."""
+        if not self._closed:
+            self._closed = True
+            try:
+                self.client.disconnect()
+            except pybullet.error:
+                pass
+
+    def __enter__(self) -> "BulletScene":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

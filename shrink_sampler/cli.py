@@ -1,0 +1,276 @@
+"""Command line: ``shrink-sampler world | plan | demo | bench``.
+
+Bad arguments exit with code 2 and a message that names what was wrong; progress goes to
+stderr so that ``--json`` output on stdout stays one clean document.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shrink_sampler.atomic_files import atomic_write_text
+
+EXIT_USAGE = 2
+
+TABLE_COLUMNS = (
+    ("mission", "mission", "{:d}"),
+    ("sampler", "sampler", "{}"),
+    ("solved", "solved", "{}"),
+    ("first", "first_solution_iteration", "{}"),
+    ("rejected", "rejected_nodes", "{}"),
+    ("length", "path_length", "{:.3f}"),
+    ("iters", "iterations", "{:d}"),
+    ("checks", "collision_checks", "{:d}"),
+    ("base/arm hits", None, None),
+    ("carved", "carved_fraction", "{:.3f}"),
+    ("time s", "planning_time_s", "{:.2f}"),
+)
+
+
+class UsageError(ValueError):
+    """A bad command-line value: reported with exit code 2."""
+
+
+def _progress(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {value}")
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
+    return value
+
+
+def mission_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Fixed-width text table of mission dicts (as produced by ``MissionResult.to_dict``)."""
+    header = [name for name, _, _ in TABLE_COLUMNS]
+    lines = []
+    for row in rows:
+        cells = []
+        for name, key, fmt in TABLE_COLUMNS:
+            if key is None:
+                cells.append(f"{row['base_collisions']}/{row['arm_collisions']}")
+                continue
+            value = row.get(key)
+            cells.append("-" if value is None else fmt.format(value))
+        lines.append(cells)
+    widths = [max(len(h), *(len(r[i]) for r in lines)) if lines else len(h) for i, h in enumerate(header)]
+    out = ["  ".join(h.rjust(w) for h, w in zip(header, widths))]
+    out += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in lines]
+    return "\n".join(out)
+
+
+def _add_world_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seed", type=_int, required=True, help="seed of the world and the missions")
+    parser.add_argument("--rooms", type=_int, default=6, help="number of rooms (default 6)")
+    parser.add_argument("--width", type=_positive_float, default=10.0, help="floor size along x in m")
+    parser.add_argument("--length", type=_positive_float, default=6.0, help="floor size along y in m")
+
+
+def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) -> None:
+    parser.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
+    parser.add_argument("--iterations", type=_positive_int, default=1000,
+                        help="RRT* iterations per mission (default 1000)")
+    parser.add_argument("--time-limit", type=_positive_float, default=120.0,
+                        help="wall-time cap per mission in s (default 120)")
+    parser.add_argument("--planner", choices=("RRTstar", "RRT"), default="RRTstar")
+    parser.add_argument("--carve", choices=("contact", "obstacle"), default="contact",
+                        help="what a base collision removes (default contact, the paper's)")
+    parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
+                        help="folder for pictures (created)")
+    if not demo:
+        parser.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform")
+        parser.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+        parser.add_argument("--save-tree", type=Path, help="save the learned sample space here")
+        parser.add_argument("--load-tree", type=Path, help="start from a sample space saved by --save-tree")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="shrink-sampler", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    world = commands.add_parser("world", help="generate a world and draw it")
+    _add_world_arguments(world)
+    world.add_argument("--out", type=Path, required=True, help="top-down PNG to write")
+    world.add_argument("--json", type=Path, dest="json_path", help="also write the world as JSON")
+    world.add_argument("--render", type=Path, help="also write a pybullet render (PNG)")
+
+    plan = commands.add_parser("plan", help="plan successive missions in one world")
+    _add_world_arguments(plan)
+    _add_plan_arguments(plan)
+
+    demo = commands.add_parser("demo", help="compare uniform and shrinking samplers on one world")
+    demo.add_argument("--seed", type=_int, default=41)
+    demo.add_argument("--rooms", type=_int, default=6)
+    demo.add_argument("--width", type=_positive_float, default=10.0)
+    demo.add_argument("--length", type=_positive_float, default=6.0)
+    _add_plan_arguments(demo, demo=True)
+    return parser
+
+
+def _make_world(args):
+    from shrink_sampler.world import generate_world
+
+    return generate_world(args.seed, rooms=args.rooms, width=args.width, length=args.length)
+
+
+def command_world(args) -> int:
+    from shrink_sampler.world_drawing import save_world_figure
+
+    world = _make_world(args)
+    save_world_figure(world, args.out, title=f"world seed {args.seed}, {args.rooms} rooms")
+    print(f"wrote {args.out}")
+    if args.json_path is not None:
+        world.save(args.json_path)
+        print(f"wrote {args.json_path}")
+    if args.render is not None:
+        from shrink_sampler.scene_render import save_world_render
+
+        start = np.zeros(7)
+        start[:2] = world.room_points[0]
+        save_world_render(world, args.render, [start])
+        print(f"wrote {args.render}")
+    return 0
+
+
+def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = False) -> dict[str, Any]:
+    """Plan ``args.goals`` successive missions with one sampler; returns the JSON document."""
+    from shrink_sampler.missions import mission_configurations
+    from shrink_sampler.planning import MissionPlanner, PlannerOptions
+
+    options = PlannerOptions(iterations=args.iterations, time_limit_s=args.time_limit, planner=args.planner)
+    strategy = None
+    if sampler == "shrink":
+        from shrink_sampler.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
+
+        strategy = ShrinkingSampling(world, ShrinkingSamplingOptions(carve=args.carve),
+                                     rng=np.random.default_rng([args.seed, 2]))
+        if getattr(args, "load_tree", None) is not None:
+            strategy.load_tree(args.load_tree)
+    planner = MissionPlanner(world, options, strategy)
+    try:
+        if configurations is None:
+            configurations = mission_configurations(world, args.goals, np.random.default_rng([args.seed, 1]),
+                                                    lambda q: not planner.scene.in_collision(q))
+        results = planner.plan_sequence(configurations, args.seed, None if quiet else _progress)
+    finally:
+        planner.close()
+    if strategy is not None and getattr(args, "save_tree", None) is not None:
+        strategy.save_tree(args.save_tree)
+    return {
+        "world": world.to_dict(),
+        "sampler": sampler,
+        "seed": args.seed,
+        "iterations": args.iterations,
+        "configurations": np.asarray(configurations).tolist(),
+        "missions": [r.to_dict() for r in results],
+    }
+
+
+def _write_pictures(world, document: dict[str, Any], out: Path, stem: str) -> list[Path]:
+    from shrink_sampler.scene_render import save_world_render
+    from shrink_sampler.world_drawing import save_world_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    configurations = np.asarray(document["configurations"])
+    traces = [np.asarray(m["path"], float).reshape(-1, 7)[:, :2] for m in document["missions"] if m["solved"]]
+    top = out / f"{stem}_top.png"
+    save_world_figure(world, top, base_traces=traces, start=configurations[0, :2],
+                      goals=configurations[1:, :2], title=f"{stem}: world seed {document['seed']}")
+    render = out / f"{stem}_render.png"
+    save_world_render(world, render, list(configurations))
+    return [top, render]
+
+
+def command_plan(args) -> int:
+    world = _make_world(args)
+    document = run_plan(world, args, args.sampler, quiet=False)
+    pictures = []
+    if args.out is not None:
+        pictures = _write_pictures(world, document, args.out, args.sampler)
+        atomic_write_text(args.out / f"{args.sampler}_missions.json", json.dumps(document, indent=1))
+    if args.json:
+        json.dump(document, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(mission_table(document["missions"]))
+        for path in pictures:
+            print(f"wrote {path}")
+    return 0
+
+
+def command_demo(args) -> int:
+    began = time.perf_counter()
+    world = _make_world(args)
+    _progress(f"demo: world seed {args.seed}, {args.rooms} rooms, {args.goals} goals, "
+              f"{args.iterations} iterations per mission, samplers uniform and shrink ({args.carve})")
+    uniform = run_plan(world, args, "uniform")
+    configurations = np.asarray(uniform["configurations"])
+    shrink = run_plan(world, args, "shrink", configurations=configurations)
+    rows = uniform["missions"] + shrink["missions"]
+    rows.sort(key=lambda r: (r["mission"], r["sampler"] != "uniform"))
+    print(mission_table(rows))
+    print(_demo_summary(uniform["missions"], shrink["missions"]))
+    out: Path = args.out
+    pictures = _write_pictures(world, uniform, out, "uniform") + _write_pictures(world, shrink, out, "shrink")
+    atomic_write_text(out / "demo.json", json.dumps({"uniform": uniform, "shrink": shrink}, indent=1))
+    print(f"pictures and demo.json in {out.resolve()}: " + ", ".join(p.name for p in pictures))
+    print(f"demo took {time.perf_counter() - began:.0f} s")
+    return 0
+
+
+def _demo_summary(uniform: list[dict], shrink: list[dict]) -> str:
+    def total(rows, key):
+        return sum(r[key] for r in rows if r[key] is not None)
+
+    ru, rs = total(uniform, "rejected_nodes"), total(shrink, "rejected_nodes")
+    tu, ts = total(uniform, "planning_time_s"), total(shrink, "planning_time_s")
+    change = f"{100.0 * (rs - ru) / ru:+.1f} %" if ru else "n/a"
+    return (f"rejected nodes: uniform {ru}, shrink {rs} ({change}); "
+            f"planning time: uniform {tu:.1f} s, shrink {ts:.1f} s ({ts / tu if tu else float('nan'):.2f}x)")
+
+
+COMMANDS = {"world": command_world, "plan": command_plan, "demo": command_demo}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except ValueError as error:
+        print(f"shrink-sampler {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

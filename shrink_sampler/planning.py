@@ -1,0 +1,338 @@
+"""Missions of OMPL's RRT* through a world, with the metrics the paper compares.
+
+One :class:`MissionPlanner` holds one world: its pybullet scene, the compound state space and
+the validity checker. Each mission gets a fresh planner (RRT*'s tree is not kept), while
+whatever the sampling strategy has learned lives in the strategy and so outlives missions.
+
+How each metric is counted (``MissionResult``):
+
+- ``iterations``: RRT*'s own loop counter (``RRTstar::numIterations``). The termination
+  condition is evaluated once at the top of every loop pass, so it doubles as an exact
+  iteration budget.
+- ``rejected_nodes``: iterations whose new state did not enter the tree. RRT* adds the new
+  state exactly when the motion from its nearest neighbour is valid, and nothing else removes
+  or refuses vertices in the configuration used here (no pruning, no sample or new-state
+  rejection), so this is ``iterations - (vertices - 1)``: every one of them failed a collision
+  check.
+- ``first_solution_iteration``: the 1-based iteration during which the first exact solution
+  was found (OMPL's intermediate-solution callback fires inside that iteration); None if none.
+- ``path_length``: length of the final exact solution in OMPL's metric on SE2 x R^3 x SO2
+  (``PathGeometric.length()``, wrap-aware); None if not solved.
+- ``collision_checks``: configurations the validity checker examined during the mission
+  (motion checks included), and the collision counts beside it.
+- ``planning_time_s``: wall time of ``solve``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from shrink_sampler.bullet_scene import BulletScene, BulletSceneOptions
+from shrink_sampler.collision_report import CollisionReport
+from shrink_sampler.ompl_bindings import ob, og, ou
+from shrink_sampler.state_space import (
+    StateSpaceOptions,
+    array_to_state,
+    make_state_space,
+    state_to_array,
+)
+from shrink_sampler.validity_checker import PybulletValidityChecker
+from shrink_sampler.world import World
+
+PLANNERS = ("RRTstar", "RRT", "RRTConnect")
+
+
+class SamplingStrategy(Protocol):
+    """What a sampler plug-in offers the planner (the uniform baseline is ``None``)."""
+
+    name: str
+
+    def allocate(self, space: ob.StateSpace) -> ob.StateSampler:
+        """OMPL state sampler allocator: a plain callable taking the space."""
+
+    def on_collision(self, reports: list[CollisionReport]) -> None:
+        """Learn from the collisions of one configuration."""
+
+    def begin_mission(self) -> None:
+        """Reset per-mission counters."""
+
+    def mission_metrics(self) -> dict[str, Any]:
+        """Extra per-mission fields for :class:`MissionResult`."""
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """How each mission is planned.
+
+    Attributes
+    ----------
+    iterations : int
+        RRT* iteration budget per mission (the paper used 1000).
+    time_limit_s : float
+        Wall-time cap per mission, a safety net on top of the budget.
+    goal_bias : float
+        Probability of sampling the goal (the paper's 5 %).
+    max_distance : float
+        RRT*'s range: the longest extension, in OMPL's metric.
+    planner : str
+        One of ``PLANNERS``; RRTstar is the subject, the others check the sampler plugs in.
+    longest_valid_segment : float
+        Motion-check resolution, see :class:`StateSpaceOptions`.
+    """
+
+    iterations: int = 1000
+    time_limit_s: float = 120.0
+    goal_bias: float = 0.05
+    max_distance: float = 1.5
+    planner: str = "RRTstar"
+    longest_valid_segment: float = 0.04
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.iterations, (int, np.integer)) or self.iterations < 1:
+            raise ValueError(f"iterations must be a positive integer, got {self.iterations!r}")
+        if not (self.time_limit_s > 0 and math.isfinite(self.time_limit_s)):
+            raise ValueError(f"time_limit_s must be positive, got {self.time_limit_s}")
+        if not 0.0 <= self.goal_bias <= 1.0:
+            raise ValueError(f"goal_bias must lie in [0, 1], got {self.goal_bias}")
+        if not (self.max_distance > 0 and math.isfinite(self.max_distance)):
+            raise ValueError(f"max_distance must be positive, got {self.max_distance}")
+        if self.planner not in PLANNERS:
+            raise ValueError(f"planner must be one of {PLANNERS}, got {self.planner!r}")
+
+
+@dataclass
+class MissionResult:
+    """Outcome of one mission; see the module docstring for how each field is counted."""
+
+    mission: int
+    sampler: str
+    solved: bool
+    first_solution_iteration: int | None
+    rejected_nodes: int | None
+    path_length: float | None
+    iterations: int
+    planning_time_s: float
+    collision_checks: int
+    collisions: int
+    base_collisions: int
+    arm_collisions: int
+    self_collisions: int
+    start: list[float]
+    goal: list[float]
+    path: list[list[float]] = field(default_factory=list, repr=False)
+    first_solution_time_s: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self, include_path: bool = True) -> dict[str, Any]:
+        """Plain JSON-ready dict; the sampler's extra fields are merged in at the top level."""
+        data = asdict(self)
+        extra = data.pop("extra")
+        if not include_path:
+            data.pop("path")
+        data.update(extra)
+        return data
+
+    def path_array(self) -> np.ndarray:
+        """The solution path, shape (m, 7); empty (0, 7) when not solved."""
+        return np.asarray(self.path, dtype=float).reshape(-1, 7)
+
+
+def seed_ompl(seed: int) -> None:
+    """Seed OMPL's global RNG so that planners made afterwards are deterministic.
+
+    OMPL logs an error when reseeding after its first random number, yet reseeds all the
+    same (checked: equal seeds give equal paths in one process); the message is only noise.
+    """
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) % (2**31 - 1) + 1)
+    finally:
+        ou.setLogLevel(level)
+
+
+def mission_seed(seed: int, mission: int) -> int:
+    """OMPL seed of mission ``mission`` in a run seeded with ``seed`` (stable across versions)."""
+    return int(np.random.SeedSequence([int(seed), 7919, int(mission)]).generate_state(1)[0])
+
+
+class MissionPlanner:
+    """Plans successive missions in one world with one sampling strategy.
+
+    Parameters
+    ----------
+    world : World
+    options : PlannerOptions, optional
+    strategy : SamplingStrategy or None
+        None plans with OMPL's own uniform sampler.
+    scene : BulletScene or None
+        Reuse an existing scene (the planner then does not close it).
+    """
+
+    def __init__(self, world: World, options: PlannerOptions | None = None,
+                 strategy: SamplingStrategy | None = None, scene: BulletScene | None = None) -> None:
+        self.world = world
+        self.options = options or PlannerOptions()
+        self.strategy = strategy
+        self._owns_scene = scene is None
+        self.scene = scene if scene is not None else BulletScene(world, BulletSceneOptions())
+        self.space = make_state_space(StateSpaceOptions(bounds=world.bounds,
+                                                        longest_valid_segment=self.options.longest_valid_segment))
+        if strategy is not None:
+            self.space.setStateSamplerAllocator(ob.StateSamplerAllocator(strategy.allocate))
+        self.space_information = ob.SpaceInformation(self.space)
+        self.checker = PybulletValidityChecker(self.space_information, self.scene)
+        if strategy is not None:
+            self.checker.add_collision_listener(strategy.on_collision)
+        self.space_information.setStateValidityChecker(self.checker)
+        self.space_information.setup()
+        self.missions_planned = 0
+
+    @property
+    def sampler_name(self) -> str:
+        return "uniform" if self.strategy is None else self.strategy.name
+
+    def _make_planner(self) -> ob.Planner:
+        name = self.options.planner
+        planner = getattr(og, name)(self.space_information)
+        planner.setRange(self.options.max_distance)
+        if name != "RRTConnect":
+            planner.setGoalBias(self.options.goal_bias)
+        return planner
+
+    def plan(self, start: np.ndarray, goal: np.ndarray, seed: int,
+             progress: Callable[[str], None] | None = None) -> MissionResult:
+        """Plan from ``start`` to ``goal`` (each (7,)) within the iteration budget.
+
+        Raises
+        ------
+        ValueError
+            When the start or the goal is out of bounds or in collision.
+        """
+        start_state = array_to_state(self.space, start)
+        goal_state = array_to_state(self.space, goal)
+        for label, state in (("start", start_state), ("goal", goal_state)):
+            reports = self.scene.collisions(state_to_array(state))
+            if reports:
+                hits = ", ".join(sorted({f"{r.robot_link} hits {r.obstacle}" for r in reports}))
+                raise ValueError(f"mission {self.missions_planned} {label} configuration "
+                                 f"{np.round(state_to_array(state), 4).tolist()} is in collision ({hits})")
+        seed_ompl(seed)
+        if self.strategy is not None:
+            self.strategy.begin_mission()
+        pdef = ob.ProblemDefinition(self.space_information)
+        pdef.setStartAndGoalStates(start_state, goal_state)
+        planner = self._make_planner()
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+
+        iteration = 0
+        first_solution: list[float] = []  # [iteration, seconds]
+        budget = self.options.iterations
+        time_limit = self.options.time_limit_s
+        began = time.perf_counter()
+        next_report = began + 5.0
+
+        def on_solution(_planner, _states, _cost) -> None:
+            if not first_solution:
+                first_solution.extend((iteration, time.perf_counter() - began))
+
+        pdef.setIntermediateSolutionCallback(ob.ReportIntermediateSolutionFn(on_solution))
+
+        def should_stop() -> bool:
+            nonlocal iteration, next_report
+            iteration += 1
+            if iteration > budget:
+                return True
+            now = time.perf_counter()
+            if now > next_report and progress is not None:
+                progress(f"  mission {self.missions_planned}: iteration {iteration}/{budget}")
+                next_report = now + 5.0
+            return now - began > time_limit
+
+        counters_before = self.checker.counters.copy()
+        planner.solve(ob.PlannerTerminationCondition(ob.PlannerTerminationConditionFn(should_stop)))
+        planning_time = time.perf_counter() - began
+        counts = self.checker.counters.since(counters_before)
+
+        data = ob.PlannerData(self.space_information)
+        planner.getPlannerData(data)
+        iterations = self._iterations(planner, iteration)
+        solved = bool(pdef.hasExactSolution())
+        path: list[list[float]] = []
+        path_length = None
+        if solved:
+            solution = pdef.getSolutionPath()
+            path_length = float(solution.length())
+            path = [state_to_array(solution.getState(i)).tolist() for i in range(solution.getStateCount())]
+        if not solved or not first_solution:
+            first_solution.clear()
+        result = MissionResult(
+            mission=self.missions_planned,
+            sampler=self.sampler_name,
+            solved=solved,
+            first_solution_iteration=int(first_solution[0]) if first_solution else None,
+            rejected_nodes=self._rejected_nodes(iterations, data),
+            path_length=path_length,
+            iterations=iterations,
+            planning_time_s=planning_time,
+            collision_checks=counts.checks,
+            collisions=counts.collisions,
+            base_collisions=counts.base_collisions,
+            arm_collisions=counts.arm_collisions,
+            self_collisions=counts.self_collisions,
+            start=[float(v) for v in state_to_array(start_state)],
+            goal=[float(v) for v in state_to_array(goal_state)],
+            path=path,
+            first_solution_time_s=first_solution[1] if first_solution else None,
+            extra=self.strategy.mission_metrics() if self.strategy is not None else {},
+        )
+        self.missions_planned += 1
+        return result
+
+    def plan_sequence(self, configurations: np.ndarray, seed: int,
+                      progress: Callable[[str], None] | None = None) -> list[MissionResult]:
+        """Plan mission k from ``configurations[k]`` to ``configurations[k + 1]`` for every k.
+
+        Parameters
+        ----------
+        configurations : (m + 1, 7) float array
+            Start, then the successive goals (see :func:`mission_configurations`).
+        seed : int
+            Mission k seeds OMPL with ``mission_seed(seed, k)``, so a mission's randomness does
+            not depend on how the earlier ones went.
+        """
+        configurations = np.asarray(configurations, dtype=float)
+        if configurations.ndim != 2 or configurations.shape[0] < 2 or configurations.shape[1] != 7:
+            raise ValueError(f"configurations must have shape (m + 1, 7) with m >= 1, got {configurations.shape}")
+        results = []
+        for k in range(len(configurations) - 1):
+            result = self.plan(configurations[k], configurations[k + 1], mission_seed(seed, k), progress)
+            results.append(result)
+            if progress is not None:
+                progress(f"{self.sampler_name}: mission {k + 1}/{len(configurations) - 1} "
+                         f"{'solved' if result.solved else 'not solved'} in {result.planning_time_s:.1f} s")
+        return results
+
+    def _iterations(self, planner: ob.Planner, ptc_calls: int) -> int:
+        if hasattr(planner, "numIterations"):
+            return int(planner.numIterations())
+        # RRT and RRTConnect keep no counter; the last termination check ended the loop.
+        return max(ptc_calls - 1, 0)
+
+    def _rejected_nodes(self, iterations: int, data: ob.PlannerData) -> int | None:
+        if self.options.planner == "RRTConnect":
+            # Two trees and a connect step: an iteration can add several vertices, so the
+            # difference would not count rejections. Not a metric for that planner.
+            return None
+        return max(iterations - (int(data.numVertices()) - 1), 0)
+
+    def close(self) -> None:
+        if self._owns_scene:
+            self.scene.close()

@@ -1,0 +1,307 @@
+"""The shrinking sampler as an OMPL plug-in: sampler, allocator and the knowledge they share.
+
+Data flow: the validity checker reports every collision to :meth:`ShrinkingSampling.on_collision`;
+base collisions are carved into a :class:`SampleSpaceTree` over the tracked dimensions; every
+:class:`ShrinkingStateSampler` that OMPL allocates draws the tracked dimensions from that tree
+and the others uniformly. The tree belongs to the :class:`ShrinkingSampling` object, not to a
+sampler or a planner, so it outlives both and carries over between missions.
+
+Samples are drawn in batches (numpy is fast per batch, slow per call). A batch drawn before a
+carve is filtered against the tree right after it, so no sample handed out lies in a voxel
+that was carved before it was handed out; filtering a uniform batch by the new free set leaves
+it uniform over the new free set.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from shrink_sampler.base_carving import BaseCarver, BaseCarvingOptions
+from shrink_sampler.collision_report import CollisionReport
+from shrink_sampler.ompl_bindings import ob
+from shrink_sampler.robot_model import ARM_JOINT_LIMITS, JOINT_NAMES, urdf_path
+from shrink_sampler.sample_space_tree import SampleSpaceTree
+from shrink_sampler.state_space import PERIODIC_DIMENSIONS, state_to_array, write_array_to_state
+from shrink_sampler.world import World
+
+#: Tries before a Gaussian draw gives up on landing in free space and falls back (documented
+#: in :meth:`ShrinkingStateSampler.sampleGaussian`).
+GAUSSIAN_TRIES = 100
+
+
+@dataclass(frozen=True)
+class ShrinkingSamplingOptions:
+    """Options of :class:`ShrinkingSampling`.
+
+    Attributes
+    ----------
+    carve : {"contact", "obstacle"}
+        What a base collision removes, see :mod:`shrink_sampler.base_carving`.
+    tracked : tuple of str
+        Joint names (``JOINT_NAMES``) the tree tracks; must include base_x and base_y. The
+        base's obstacle region does not depend on yaw (the base is a cylinder), so tracking
+        (base_x, base_y) loses nothing and buys resolution; add base_yaw to draw yaw from the
+        tree too (it is then extruded like every other untracked joint).
+    depth : int
+        Tree depth: 2**depth voxels per tracked axis.
+    batch_size : int
+        Samples drawn from the tree at once.
+    safety_margin : float
+        Metres of the base radius that carving never removes (see BaseCarvingOptions).
+    """
+
+    carve: str = "contact"
+    tracked: tuple[str, ...] = ("base_x", "base_y")
+    depth: int = 9
+    batch_size: int = 2048
+    safety_margin: float = 0.005
+
+    def __post_init__(self) -> None:
+        unknown = [name for name in self.tracked if name not in JOINT_NAMES]
+        if unknown:
+            raise ValueError(f"tracked dimensions {unknown} do not exist; the space has {list(JOINT_NAMES)}")
+        if len(set(self.tracked)) != len(self.tracked):
+            raise ValueError(f"tracked dimensions repeat: {list(self.tracked)}")
+        if "base_x" not in self.tracked or "base_y" not in self.tracked:
+            raise ValueError(f"tracked dimensions must include base_x and base_y (base collisions are "
+                             f"carved in them), got {list(self.tracked)}")
+        if not isinstance(self.batch_size, int) or self.batch_size < 1:
+            raise ValueError(f"batch_size must be a positive integer, got {self.batch_size!r}")
+        BaseCarvingOptions(mode=self.carve, safety_margin=self.safety_margin)
+
+
+def robot_signature() -> str:
+    """sha256 of the packaged URDF: a saved tree is only valid for the robot it was learned with."""
+    return hashlib.sha256(urdf_path().read_bytes()).hexdigest()
+
+
+class ShrinkingSampling:
+    """Knowledge of where the base certainly collides, and the OMPL sampler allocator using it.
+
+    Parameters
+    ----------
+    world : World
+        Gives the bounds of base x and y, and the signature a saved tree must match.
+    options : ShrinkingSamplingOptions, optional
+    rng : numpy.random.Generator
+        The only source of randomness of every sampler allocated.
+
+    Notes
+    -----
+    ``allocate`` is the allocator: pass it (wrapped in ``ob.StateSamplerAllocator``) to
+    ``space.setStateSamplerAllocator`` of any OMPL setup over the SE2 x R^3 x SO2 space, and
+    ``on_collision`` to the validity checker's collision listeners.
+    """
+
+    name = "shrink"
+
+    def __init__(self, world: World, options: ShrinkingSamplingOptions | None = None, *,
+                 rng: np.random.Generator) -> None:
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        self.world = world
+        self.options = options or ShrinkingSamplingOptions()
+        self.rng = rng
+        self.tracked_dimensions = np.array([JOINT_NAMES.index(n) for n in self.options.tracked])
+        self.low, self.high = configuration_bounds(world)
+        self.tree = SampleSpaceTree(self.low[self.tracked_dimensions], self.high[self.tracked_dimensions],
+                                    self.options.depth,
+                                    periodic=[int(d) in PERIODIC_DIMENSIONS for d in self.tracked_dimensions])
+        self._make_carver()
+        self.samplers_allocated = 0
+        self.samples_drawn = 0
+        self._batch = np.empty((0, 7))
+        self._next = 0
+        self._batch_mutation = -1
+        self.begin_mission()
+
+    def _make_carver(self) -> None:
+        tracked = list(self.options.tracked)
+        self.carver = BaseCarver(self.tree, (tracked.index("base_x"), tracked.index("base_y")),
+                                 BaseCarvingOptions(mode=self.options.carve, safety_margin=self.options.safety_margin))
+
+    # -- the OMPL side -------------------------------------------------------------------------
+
+    def allocate(self, space: ob.StateSpace) -> "ShrinkingStateSampler":
+        """The state sampler allocator: a plain callable, as in OMPL's Python demos."""
+        self.samplers_allocated += 1
+        return ShrinkingStateSampler(space, self)
+
+    def on_collision(self, reports: list[CollisionReport]) -> None:
+        """Collision listener: carve what the reports prove, then re-check the batch."""
+        began = time.perf_counter()
+        removed = self.carver.carve(reports)
+        if removed:
+            self._filter_batch()
+        self.carve_time_s += time.perf_counter() - began
+
+    # -- drawing -------------------------------------------------------------------------------
+
+    def draw(self) -> np.ndarray:
+        """One configuration (7,), uniform over the free part of the tree times the rest."""
+        if self._next >= len(self._batch):
+            self._refill()
+        q = self._batch[self._next]
+        self._next += 1
+        self.samples_drawn += 1
+        return q
+
+    def draw_batch(self, n: int) -> np.ndarray:
+        """n configurations (n, 7) drawn the same way as :meth:`draw`."""
+        q = self.rng.uniform(self.low, self.high, size=(n, 7))
+        q[:, self.tracked_dimensions] = self.tree.sample(n, self.rng)
+        return q
+
+    def _refill(self) -> None:
+        self._batch = self.draw_batch(self.options.batch_size)
+        self._next = 0
+        self._batch_mutation = self.tree.mutation_count
+
+    def _filter_batch(self) -> None:
+        if self._batch_mutation == self.tree.mutation_count or self._next >= len(self._batch):
+            return
+        rest = self._batch[self._next:]
+        self._batch = rest[self.tree.is_free(rest[:, self.tracked_dimensions])]
+        self._next = 0
+        self._batch_mutation = self.tree.mutation_count
+
+    # -- metrics and persistence ---------------------------------------------------------------
+
+    def begin_mission(self) -> None:
+        self.sampler_time_s = 0.0
+        self.carve_time_s = 0.0
+        self._statistics_at_start = self.carver.statistics.copy()
+
+    def mission_metrics(self) -> dict[str, Any]:
+        now = self.carver.statistics
+        before = self._statistics_at_start
+        return {
+            "carved_fraction": 1.0 - float(self.tree.free_fraction),
+            "carves": now.carves - before.carves,
+            "carves_skipped": now.skipped - before.skipped,
+            "voxels_carved": now.voxels_removed - before.voxels_removed,
+            "sampler_time_s": self.sampler_time_s,
+            "carve_time_s": self.carve_time_s,
+            "carve_mode": self.options.carve,
+        }
+
+    def signature(self) -> str:
+        """What a saved tree must match: world, robot, tracked dimensions, depth and carve rule."""
+        o = self.options
+        return (f"world={self.world.signature()};robot={robot_signature()};tracked={','.join(o.tracked)};"
+                f"depth={o.depth};carve={o.carve};margin={o.safety_margin}")
+
+    def save_tree(self, path: str | os.PathLike) -> None:
+        """Write the learned tree atomically, stamped with :meth:`signature`."""
+        self.tree.save(path, signature=self.signature())
+
+    def load_tree(self, path: str | os.PathLike) -> None:
+        """Replace the tree by one saved for this very world, robot and resolution.
+
+        Raises
+        ------
+        ValueError
+            When the file is damaged or was saved for something else; the current tree is
+            then left untouched.
+        """
+        tree = SampleSpaceTree.load(path, expected_signature=self.signature())
+        if tree.free_volume <= 0:
+            raise ValueError(f"the sample space in {path} has no free space left")
+        self.tree = tree
+        self._make_carver()
+        self._batch = np.empty((0, 7))
+        self._next = 0
+        self.begin_mission()
+
+
+def configuration_bounds(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """Limits of q (7,) each: the world's floor, [-pi, pi) for the angles, the arm's limits."""
+    xmin, xmax, ymin, ymax = world.bounds
+    limits = np.asarray(ARM_JOINT_LIMITS, dtype=float)
+    low = np.array([xmin, ymin, -math.pi, *limits[:, 0], -math.pi])
+    high = np.array([xmax, ymax, math.pi, *limits[:, 1], math.pi])
+    return low, high
+
+
+class ShrinkingStateSampler(ob.StateSampler):
+    """OMPL state sampler drawing from a :class:`ShrinkingSampling`'s free space.
+
+    Made by :meth:`ShrinkingSampling.allocate`; every instance shares that object's tree.
+    """
+
+    def __init__(self, space: ob.StateSpace, knowledge: ShrinkingSampling) -> None:
+        super().__init__(space)
+        self.knowledge = knowledge
+
+    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+        """Uniform over free tracked space times the untracked dimensions' bounds."""
+        knowledge = self.knowledge
+        began = time.perf_counter()
+        write_array_to_state(knowledge.draw(), state)
+        knowledge.sampler_time_s += time.perf_counter() - began
+
+    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+        """Uniform over the free part of the box of half-width ``distance`` around ``near``.
+
+        Tracked dimensions come from :meth:`SampleSpaceTree.sample_near` (the axis-aligned box
+        [near - distance, near + distance], clipped to the bounds, wrapped on angles); the others
+        uniformly from the same box. When that box holds no free space the sample is drawn
+        uniformly from all free space instead.
+        """
+        knowledge = self.knowledge
+        began = time.perf_counter()
+        center = state_to_array(near)
+        q = _uniform_box(knowledge, center, float(distance))
+        tracked = knowledge.tracked_dimensions
+        try:
+            q[tracked] = knowledge.tree.sample_near(center[tracked], float(distance), 1, knowledge.rng)[0]
+        except ValueError:
+            q = knowledge.draw().copy()
+        write_array_to_state(q, state)
+        knowledge.sampler_time_s += time.perf_counter() - began
+
+    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
+        """Normal around ``mean`` with standard deviation ``stdDev`` in every coordinate.
+
+        Draws whose tracked coordinates fall in carved space are redrawn, up to
+        ``GAUSSIAN_TRIES`` times; then the sample falls back to :meth:`sampleUniformNear` with
+        distance 3 * stdDev. Coordinates are clipped to the bounds, angles wrapped.
+        """
+        knowledge = self.knowledge
+        began = time.perf_counter()
+        center = state_to_array(mean)
+        tracked = knowledge.tracked_dimensions
+        draws = center + knowledge.rng.normal(0.0, float(stdDev), size=(GAUSSIAN_TRIES, 7))
+        draws = _into_bounds(knowledge, draws)
+        free = np.flatnonzero(knowledge.tree.is_free(draws[:, tracked]))
+        knowledge.sampler_time_s += time.perf_counter() - began
+        if len(free):
+            write_array_to_state(draws[free[0]], state)
+        else:
+            self.sampleUniformNear(state, mean, 3.0 * float(stdDev))
+
+
+def _into_bounds(knowledge: ShrinkingSampling, q: np.ndarray) -> np.ndarray:
+    """Wrap angles into [-pi, pi) and clip the other coordinates of q (n, 7) to the bounds."""
+    q = np.array(q, dtype=float)
+    for d in PERIODIC_DIMENSIONS:
+        q[..., d] = (q[..., d] + math.pi) % (2.0 * math.pi) - math.pi
+    # The voxel grid is half-open, so the upper bound itself is stepped just inside.
+    return np.clip(q, knowledge.low, np.nextafter(knowledge.high, -np.inf))
+
+
+def _uniform_box(knowledge: ShrinkingSampling, center: np.ndarray, distance: float) -> np.ndarray:
+    """Uniform in the box around center (7,), wrapped on angles, clipped elsewhere."""
+    low = np.maximum(center - distance, knowledge.low)
+    high = np.minimum(center + distance, knowledge.high)
+    q = knowledge.rng.uniform(low, high)
+    for d in PERIODIC_DIMENSIONS:
+        q[d] = center[d] + knowledge.rng.uniform(-min(distance, math.pi), min(distance, math.pi))
+    return _into_bounds(knowledge, q[None, :])[0]

@@ -1,0 +1,144 @@
+"""The pybullet scene and the OMPL validity checker built on it."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pybullet
+import pytest
+
+from shrink_sampler.bullet_scene import BulletScene, BulletSceneOptions
+from shrink_sampler.ompl_bindings import ob
+from shrink_sampler.planning import MissionPlanner, PlannerOptions
+from shrink_sampler.state_space import array_to_state
+
+from conftest import random_configurations
+
+
+def _upright_at(x: float, y: float) -> np.ndarray:
+    q = np.zeros(7)
+    q[:2] = x, y
+    return q
+
+
+def _independent_collision(scene: BulletScene, q: np.ndarray) -> bool:
+    """Fresh closest-point queries for every pair the collision rule counts."""
+    scene.set_configuration(q)
+    client = scene.client
+    for link in scene.geometry_links:
+        for body in scene.box_body_ids:
+            if any(p[8] < 0 for p in client.getClosestPoints(scene.robot, body, 0.0, link, -1)):
+                return True
+    for a, b in itertools.combinations(scene.geometry_links, 2):
+        if (a, b) in scene.neighbour_pairs:
+            continue
+        if any(p[8] < 0 for p in client.getClosestPoints(scene.robot, scene.robot, 0.0, a, b)):
+            return True
+    return False
+
+
+def test_upright_robot_at_every_room_point_is_free(world41, scene41):
+    for x, y in world41.room_points:
+        assert scene41.collisions(_upright_at(x, y)) == []
+
+
+def test_base_in_a_wall_is_reported_with_points_on_the_wall(world41, scene41):
+    index, wall = next((i, b) for i, b in enumerate(world41.boxes) if b.kind == "wall" and b.size[0] > 0.5)
+    reports = scene41.collisions(_upright_at(wall.center[0], wall.center[1]))
+    base = [r for r in reports if r.robot_link == "base_link"]
+    assert base and base[0].obstacle == f"box:{index}" and base[0].is_base_collision
+    assert (base[0].distances < 0).all()
+    # Every reported point lies on the wall's surface (footprint distance about 0 or inside).
+    assert (wall.footprint_distance(base[0].points_on_obstacle[:, :2]) < 1e-6).all()
+    assert base[0].footprint is not None
+    assert base[0].footprint.half_extents == pytest.approx((0.5 * wall.size[0], 0.5 * wall.size[1]))
+
+
+def test_upright_arm_hits_a_low_lintel_but_not_the_base(world41, scene41):
+    gates = [g for g in world41.gates if g.lintel_height < 1.45]
+    assert gates, "seed 41 should have a gate lower than the upright arm"
+    gate = gates[0]
+    reports = scene41.collisions(_upright_at(*gate.center))
+    assert reports
+    assert all(not r.is_base_collision for r in reports)
+    assert any(world41.boxes[int(r.obstacle.split(":")[1])].kind == "lintel" for r in reports)
+    folded = _upright_at(*gate.center)
+    folded[3] = math.pi / 2  # shoulder down: the arm lies flat below every lintel
+    folded[2] = gate.yaw  # ... and along the gate, so it does not reach into the wall
+    assert scene41.collisions(folded) == []
+
+
+def test_self_collision_of_non_neighbouring_links_counts(scene41):
+    # Beyond the joint limits (pybullet allows it) the forearm folds into the base.
+    q = np.array([0.0, 0.0, 0.0, 2.782, -1.167, -0.475, 0.0])
+    scene = scene41
+    reports = scene.collisions(q + np.array([scene.world.room_points[3][0], scene.world.room_points[3][1], 0, 0, 0, 0, 0]))
+    assert any(r.is_self_collision for r in reports)
+    assert all(not r.is_base_collision for r in reports if r.is_self_collision)
+
+
+def test_neighbouring_links_do_not_count(scene41):
+    # Shoulder links touch by construction (the lower arm starts on the base's axis).
+    names = {scene41.link_names[a]: a for a in scene41.geometry_links}
+    pair = (names["base_link"], names["lower_arm_link"])
+    assert (min(pair), max(pair)) in scene41.neighbour_pairs
+
+
+def test_agrees_with_independent_closest_point_queries(world41, scene41):
+    rng = np.random.default_rng(11)
+    configurations = random_configurations(rng, 400, world41.bounds)
+    answers = [bool(scene41.collisions(q)) for q in configurations]
+    truth = [_independent_collision(scene41, q) for q in configurations]
+    assert answers == truth
+    assert 0.05 < np.mean(answers) < 0.95
+
+
+def test_results_do_not_depend_on_query_history(world41):
+    rng = np.random.default_rng(5)
+    points = np.asarray(world41.room_points)
+    walks = []
+    for a, b in [(0, 2), (1, 4), (3, 5)]:
+        # Straight lines between rooms cross walls; tiny steps are where cached contact
+        # points would survive from one query to the next.
+        t = np.linspace(0.0, 1.0, 120)[:, None]
+        walk = np.zeros((120, 7))
+        walk[:, :2] = (1 - t) * points[a] + t * points[b]
+        walk[:, 2:] = rng.uniform(-1.2, 1.2, 5)
+        walks.append(walk)
+    walk = np.concatenate(walks)
+    with BulletScene(world41) as forward, BulletScene(world41) as backward:
+        ahead = [bool(forward.collisions(q)) for q in walk]
+        behind = [bool(backward.collisions(q)) for q in walk[::-1]][::-1]
+        shuffled_order = rng.permutation(len(walk))
+        shuffled = np.empty(len(walk), dtype=bool)
+        shuffled[shuffled_order] = [bool(backward.collisions(walk[i])) for i in shuffled_order]
+    assert ahead == behind == shuffled.tolist()
+    assert any(ahead) and not all(ahead)
+
+
+def test_broken_urdf_is_refused_with_a_clear_error(world41, tmp_path):
+    broken = tmp_path / "broken.urdf"
+    broken.write_text("<robot name='x'><link name='a'/>")
+    with pytest.raises(ValueError, match="broken.urdf"):
+        BulletScene(world41, BulletSceneOptions(urdf=broken))
+
+
+def test_validity_checker_counts_and_reports(world41):
+    planner = MissionPlanner(world41, PlannerOptions(iterations=10))
+    seen = []
+    planner.checker.add_collision_listener(seen.append)
+    try:
+        wall = next(b for b in world41.boxes if b.kind == "wall" and b.size[0] > 0.5)
+        inside = array_to_state(planner.space, _upright_at(wall.center[0], wall.center[1]))
+        free = array_to_state(planner.space, _upright_at(*world41.room_points[0]))
+        checker = planner.space_information.getStateValidityChecker()
+        assert checker.isValid(free()) is True
+        assert checker.isValid(inside()) is False
+        assert planner.space_information.isValid(inside()) is False
+        counts = planner.checker.counters
+        assert counts.checks == 3 and counts.collisions == 2 and counts.base_collisions == 2
+        assert len(seen) == 2 and all(r.is_base_collision for r in seen[0] if r.robot_link == "base_link")
+    finally:
+        planner.close()

@@ -1,0 +1,89 @@
+"""Compound SE2 x R^3 x SO2 space: bounds, conversions both ways, wrapping distances."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from shrink_sampler.ompl_bindings import ob
+from shrink_sampler.state_space import (
+    StateSpaceOptions,
+    array_to_state,
+    make_state_space,
+    state_bounds,
+    state_to_array,
+    wrap_angle,
+)
+
+from conftest import random_configurations
+
+
+@pytest.fixture(scope="module")
+def space():
+    return make_state_space(StateSpaceOptions(bounds=(-5.0, 5.0, -3.0, 3.0)))
+
+
+def test_bounds_follow_world_and_joint_limits(space):
+    low, high = state_bounds(space)
+    np.testing.assert_allclose(low, [-5, -3, -math.pi, -math.pi / 2, -math.pi / 2, -math.pi / 2, -math.pi])
+    np.testing.assert_allclose(high, [5, 3, math.pi, math.pi / 2, math.pi / 2, math.pi / 2, math.pi])
+
+
+def test_round_trip_array_state_array(space):
+    rng = np.random.default_rng(3)
+    for q in random_configurations(rng, 200):
+        back = state_to_array(array_to_state(space, q))
+        np.testing.assert_allclose(back, q, atol=1e-12)
+
+
+def test_round_trip_state_array_state(space):
+    sampler = space.allocStateSampler()
+    state = ob.State(space)
+    for _ in range(100):
+        sampler.sampleUniform(state())
+        again = array_to_state(space, state_to_array(state))
+        assert space.distance(state(), again()) < 1e-12
+
+
+def test_distance_wraps_yaw_and_wrist_roll(space):
+    a = np.zeros(7)
+    b = np.zeros(7)
+    a[2], b[2] = math.pi - 0.05, -math.pi + 0.05
+    # SE2's yaw has weight 0.5 in OMPL's SE2 distance.
+    assert space.distance(array_to_state(space, a)(), array_to_state(space, b)()) == pytest.approx(0.5 * 0.1)
+    a[2] = b[2] = 0.0
+    a[6], b[6] = math.pi - 0.05, -math.pi + 0.05
+    assert space.distance(array_to_state(space, a)(), array_to_state(space, b)()) == pytest.approx(0.1)
+
+
+def test_angles_are_wrapped_on_the_way_in(space):
+    q = np.zeros(7)
+    q[2] = 3 * math.pi + 0.25
+    q[6] = -2 * math.pi - 0.5
+    back = state_to_array(array_to_state(space, q))
+    assert back[2] == pytest.approx(wrap_angle(q[2]))
+    assert back[6] == pytest.approx(-0.5)
+
+
+@pytest.mark.parametrize("index,value,name", [
+    (0, float("nan"), "base_x"), (1, 3.5, "base_y"), (3, 2.0, "shoulder"),
+    (4, -1.6, "elbow"), (5, float("inf"), "wrist_pitch"), (6, float("nan"), "wrist_roll"),
+])
+def test_bad_values_are_refused_by_name(space, index, value, name):
+    q = np.zeros(7)
+    q[index] = value
+    with pytest.raises(ValueError, match=name):
+        array_to_state(space, q)
+
+
+def test_wrong_shape_is_refused(space):
+    with pytest.raises(ValueError, match="shape"):
+        array_to_state(space, np.zeros(6))
+
+
+@pytest.mark.parametrize("bounds", [(1.0, 1.0, 0.0, 1.0), (0.0, 1.0, float("nan"), 1.0), (0.0, -1.0, 0.0, 1.0)])
+def test_bad_bounds_are_refused(bounds):
+    with pytest.raises(ValueError, match="bounds"):
+        StateSpaceOptions(bounds=bounds)
