@@ -162,8 +162,14 @@ def command_world(args) -> int:
     return 0
 
 
-def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = False) -> dict[str, Any]:
-    """Plan ``args.goals`` successive missions with one sampler; returns the JSON document."""
+def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = False):
+    """Plan ``args.goals`` successive missions with one sampler.
+
+    Returns
+    -------
+    (dict, ShrinkingSampling or None)
+        The JSON document of the run, and the shrinking sampler's knowledge if any.
+    """
     from shrink_sampler.missions import mission_configurations
     from shrink_sampler.planning import MissionPlanner, PlannerOptions
 
@@ -186,7 +192,7 @@ def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = Fa
         planner.close()
     if strategy is not None and getattr(args, "save_tree", None) is not None:
         strategy.save_tree(args.save_tree)
-    return {
+    document = {
         "world": world.to_dict(),
         "sampler": sampler,
         "seed": args.seed,
@@ -194,9 +200,26 @@ def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = Fa
         "configurations": np.asarray(configurations).tolist(),
         "missions": [r.to_dict() for r in results],
     }
+    return document, strategy
 
 
-def _write_pictures(world, document: dict[str, Any], out: Path, stem: str) -> list[Path]:
+def carved_overlay(strategy, resolution: int = 400) -> dict[str, Any]:
+    """The carved base region on a grid over the floor, for ``draw_world_top_down(carved=...)``."""
+    xmin, xmax, ymin, ymax = strategy.world.bounds
+    ny = max(int(resolution * (ymax - ymin) / (xmax - xmin)), 1)
+    xs = np.linspace(xmin, xmax, resolution, endpoint=False) + 0.5 * (xmax - xmin) / resolution
+    ys = np.linspace(ymin, ymax, ny, endpoint=False) + 0.5 * (ymax - ymin) / ny
+    grid_x, grid_y = np.meshgrid(xs, ys)
+    points = np.zeros((grid_x.size, len(strategy.tracked_dimensions)))
+    tracked = list(strategy.options.tracked)
+    points[:, tracked.index("base_x")] = grid_x.ravel()
+    points[:, tracked.index("base_y")] = grid_y.ravel()
+    # With yaw tracked too, show the base positions carved for yaw 0 (carving is yaw-independent).
+    mask = ~strategy.tree.is_free(points).reshape(grid_x.shape)
+    return {"mask": mask, "label": f"carved base region ({strategy.options.carve})"}
+
+
+def _write_pictures(world, document: dict[str, Any], out: Path, stem: str, strategy=None) -> list[Path]:
     from shrink_sampler.scene_render import save_world_render
     from shrink_sampler.world_drawing import save_world_figure
 
@@ -205,7 +228,8 @@ def _write_pictures(world, document: dict[str, Any], out: Path, stem: str) -> li
     traces = [np.asarray(m["path"], float).reshape(-1, 7)[:, :2] for m in document["missions"] if m["solved"]]
     top = out / f"{stem}_top.png"
     save_world_figure(world, top, base_traces=traces, start=configurations[0, :2],
-                      goals=configurations[1:, :2], title=f"{stem}: world seed {document['seed']}")
+                      goals=configurations[1:, :2], title=f"{stem}: world seed {document['seed']}",
+                      carved=carved_overlay(strategy) if strategy is not None else None)
     render = out / f"{stem}_render.png"
     save_world_render(world, render, list(configurations))
     return [top, render]
@@ -213,10 +237,10 @@ def _write_pictures(world, document: dict[str, Any], out: Path, stem: str) -> li
 
 def command_plan(args) -> int:
     world = _make_world(args)
-    document = run_plan(world, args, args.sampler, quiet=False)
+    document, strategy = run_plan(world, args, args.sampler, quiet=False)
     pictures = []
     if args.out is not None:
-        pictures = _write_pictures(world, document, args.out, args.sampler)
+        pictures = _write_pictures(world, document, args.out, args.sampler, strategy)
         atomic_write_text(args.out / f"{args.sampler}_missions.json", json.dumps(document, indent=1))
     if args.json:
         json.dump(document, sys.stdout)
@@ -233,15 +257,16 @@ def command_demo(args) -> int:
     world = _make_world(args)
     _progress(f"demo: world seed {args.seed}, {args.rooms} rooms, {args.goals} goals, "
               f"{args.iterations} iterations per mission, samplers uniform and shrink ({args.carve})")
-    uniform = run_plan(world, args, "uniform")
+    uniform, _ = run_plan(world, args, "uniform")
     configurations = np.asarray(uniform["configurations"])
-    shrink = run_plan(world, args, "shrink", configurations=configurations)
+    shrink, strategy = run_plan(world, args, "shrink", configurations=configurations)
     rows = uniform["missions"] + shrink["missions"]
     rows.sort(key=lambda r: (r["mission"], r["sampler"] != "uniform"))
     print(mission_table(rows))
     print(_demo_summary(uniform["missions"], shrink["missions"]))
     out: Path = args.out
-    pictures = _write_pictures(world, uniform, out, "uniform") + _write_pictures(world, shrink, out, "shrink")
+    pictures = (_write_pictures(world, uniform, out, "uniform")
+                + _write_pictures(world, shrink, out, "shrink", strategy))
     atomic_write_text(out / "demo.json", json.dumps({"uniform": uniform, "shrink": shrink}, indent=1))
     print(f"pictures and demo.json in {out.resolve()}: " + ", ".join(p.name for p in pictures))
     print(f"demo took {time.perf_counter() - began:.0f} s")

@@ -7,9 +7,9 @@ and the others uniformly. The tree belongs to the :class:`ShrinkingSampling` obj
 sampler or a planner, so it outlives both and carries over between missions.
 
 Samples are drawn in batches (numpy is fast per batch, slow per call). A batch drawn before a
-carve is filtered against the tree right after it, so no sample handed out lies in a voxel
-that was carved before it was handed out; filtering a uniform batch by the new free set leaves
-it uniform over the new free set.
+carve is re-checked against the tree before its next sample is handed out, so no sample lies
+in a voxel that was carved before it was handed out; dropping the now-removed samples of a
+uniform batch leaves it uniform over the new free set.
 """
 
 from __future__ import annotations
@@ -117,12 +117,13 @@ class ShrinkingSampling:
         self._make_carver()
         self.samplers_allocated = 0
         self.samples_drawn = 0
-        self._batch = np.empty((0, 7))
-        self._next = 0
-        self._batch_mutation = -1
         self.begin_mission()
 
     def _make_carver(self) -> None:
+        """(Re)bind everything that refers to the tree: carver and batched samplers."""
+        self._tracked_sampler = self.tree.sampler(self.rng, self.options.batch_size)
+        self._untracked = np.empty((0, 7))
+        self._next = 0
         tracked = list(self.options.tracked)
         self.carver = BaseCarver(self.tree, (tracked.index("base_x"), tracked.index("base_y")),
                                  BaseCarvingOptions(mode=self.options.carve, safety_margin=self.options.safety_margin))
@@ -135,21 +136,25 @@ class ShrinkingSampling:
         return ShrinkingStateSampler(space, self)
 
     def on_collision(self, reports: list[CollisionReport]) -> None:
-        """Collision listener: carve what the reports prove, then re-check the batch."""
+        """Collision listener: carve what the reports prove."""
         began = time.perf_counter()
-        removed = self.carver.carve(reports)
-        if removed:
-            self._filter_batch()
+        self.carver.carve(reports)
         self.carve_time_s += time.perf_counter() - began
 
     # -- drawing -------------------------------------------------------------------------------
 
     def draw(self) -> np.ndarray:
-        """One configuration (7,), uniform over the free part of the tree times the rest."""
-        if self._next >= len(self._batch):
-            self._refill()
-        q = self._batch[self._next]
+        """One configuration (7,), uniform over the free part of the tree times the rest.
+
+        The tracked coordinates come from the tree's :class:`BufferedSampler`, which re-checks
+        its batch after every carve; the untracked ones from a batch of plain uniform draws.
+        """
+        if self._next >= len(self._untracked):
+            self._untracked = self.rng.uniform(self.low, self.high, size=(self.options.batch_size, 7))
+            self._next = 0
+        q = self._untracked[self._next]
         self._next += 1
+        q[self.tracked_dimensions] = self._tracked_sampler.draw()
         self.samples_drawn += 1
         return q
 
@@ -158,19 +163,6 @@ class ShrinkingSampling:
         q = self.rng.uniform(self.low, self.high, size=(n, 7))
         q[:, self.tracked_dimensions] = self.tree.sample(n, self.rng)
         return q
-
-    def _refill(self) -> None:
-        self._batch = self.draw_batch(self.options.batch_size)
-        self._next = 0
-        self._batch_mutation = self.tree.mutation_count
-
-    def _filter_batch(self) -> None:
-        if self._batch_mutation == self.tree.mutation_count or self._next >= len(self._batch):
-            return
-        rest = self._batch[self._next:]
-        self._batch = rest[self.tree.is_free(rest[:, self.tracked_dimensions])]
-        self._next = 0
-        self._batch_mutation = self.tree.mutation_count
 
     # -- metrics and persistence ---------------------------------------------------------------
 
@@ -212,12 +204,15 @@ class ShrinkingSampling:
             then left untouched.
         """
         tree = SampleSpaceTree.load(path, expected_signature=self.signature())
+        if not (np.array_equal(tree.low, self.tree.low) and np.array_equal(tree.high, self.tree.high)
+                and tree.depth == self.tree.depth):
+            raise ValueError(f"the sample space in {path} covers {tree.low.tolist()}..{tree.high.tolist()} at depth "
+                             f"{tree.depth}, not {self.tree.low.tolist()}..{self.tree.high.tolist()} at depth "
+                             f"{self.tree.depth}")
         if tree.free_volume <= 0:
             raise ValueError(f"the sample space in {path} has no free space left")
         self.tree = tree
         self._make_carver()
-        self._batch = np.empty((0, 7))
-        self._next = 0
         self.begin_mission()
 
 

@@ -1,0 +1,236 @@
+"""Top-down drawings of a :class:`~shrink_sampler.world.World` (like the paper's Fig. 2a).
+
+Only the object-oriented matplotlib API is used (``matplotlib.figure.Figure`` with the Agg
+canvas), never ``pyplot``: no display is needed and no global figure state is touched, so
+drawings can be made from worker processes and tests alike. matplotlib is imported inside the
+functions so that importing this module stays cheap.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+import numpy as np
+
+from shrink_sampler.atomic_files import atomic_write
+from shrink_sampler.world import World
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from matplotlib.axes import Axes
+
+__all__ = ["draw_world_top_down", "save_world_figure"]
+
+_WALL_COLOUR = "#555555"
+_PERIMETER_COLOUR = "#222222"
+_LINTEL_COLOUR = "#d9a441"
+_ROOM_POINT_COLOUR = "tab:blue"
+_START_COLOUR = "tab:green"
+_GOAL_COLOUR = "tab:red"
+_CARVED_COLOUR = "tab:purple"
+
+
+def _floor_position(value: Any, field: str) -> np.ndarray:
+    """The base position (2,) from a position (2,) or a full configuration (>= 2,)."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim != 1 or array.shape[0] < 2:
+        raise ValueError(f"{field} must be a base position (2,) or a configuration, got shape {array.shape}")
+    if not np.all(np.isfinite(array[:2])):
+        raise ValueError(f"{field} must be finite, got {array[:2]}")
+    return array[:2]
+
+
+def _checked_traces(base_traces: Sequence[Any]) -> list[np.ndarray]:
+    traces = []
+    for k, trace in enumerate(base_traces):
+        array = np.asarray(trace, dtype=float)
+        if array.ndim != 2 or array.shape[1] < 2 or array.shape[0] < 1:
+            raise ValueError(f"base_traces[{k}] must have shape (n, 2) (or (n, >=2)), got {array.shape}")
+        traces.append(array[:, :2])
+    return traces
+
+
+def _checked_carved(carved: Mapping[str, Any] | None) -> tuple[np.ndarray, str] | None:
+    if carved is None:
+        return None
+    if not isinstance(carved, Mapping) or "mask" not in carved:
+        raise ValueError('carved must be a dict {"mask": (ny, nx) bool array, "label": str}')
+    mask = np.asarray(carved["mask"])
+    if mask.ndim != 2 or mask.dtype != bool or mask.size == 0:
+        raise ValueError(f"carved['mask'] must be a non-empty 2-D bool array, got {mask.dtype} {mask.shape}")
+    label = carved.get("label", "carved")
+    if not isinstance(label, str):
+        raise ValueError(f"carved['label'] must be a str, got {type(label).__name__}")
+    return mask, label
+
+
+def draw_world_top_down(
+    world: World,
+    *,
+    base_traces: Sequence[np.ndarray] = (),
+    start: np.ndarray | Sequence[float] | None = None,
+    goals: Sequence[np.ndarray | Sequence[float]] = (),
+    carved: Mapping[str, Any] | None = None,
+    title: str | None = None,
+    ax: "Axes | None" = None,
+) -> "Axes":
+    """Draw a world seen from above, with optional paths, start, goals and a carved region.
+
+    Parameters
+    ----------
+    world : World
+    base_traces : sequence of ndarray, each shape (n, 2)
+        Base positions along each path (extra columns, e.g. full configurations (n, 7), are
+        ignored); one colour per path.
+    start : array_like, shape (2,) or (7,), optional
+        Start base position, or a start configuration (its first two entries are used).
+    goals : sequence of array_like, each shape (2,) or (7,)
+        Goal base positions or configurations; drawn numbered G1, G2, ...
+    carved : dict, optional
+        ``{"mask": (ny, nx) bool array, "label": str}``: a region over the world's bounds
+        (row 0 at ymin, column 0 at xmin) drawn semi-transparently, e.g. the carved base region.
+    title : str, optional
+        Axes title; defaults to the world's seed and room count.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; a new Agg-backed figure is made if omitted.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes drawn on (``ax.figure`` is its figure).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch, Polygon
+
+    if not isinstance(world, World):
+        raise ValueError(f"world must be a World, got {type(world).__name__}")
+    traces = _checked_traces(base_traces)
+    start_xy = None if start is None else _floor_position(start, "start")
+    goal_xys = [_floor_position(goal, f"goals[{k}]") for k, goal in enumerate(goals)]
+    carved_checked = _checked_carved(carved)
+
+    own_figure = ax is None
+    if ax is None:
+        xmin, xmax, ymin, ymax = world.bounds
+        aspect = (ymax - ymin) / (xmax - xmin)
+        # Wide enough for the legend beside the floor, tall enough for the floor at equal scale.
+        figure = Figure(figsize=(12.0, max(3.5, 9.0 * aspect + 1.2)), dpi=100)
+        FigureCanvasAgg(figure)
+        ax = figure.add_subplot(1, 1, 1)
+
+    xmin, xmax, ymin, ymax = world.bounds
+    legend_handles: list[Any] = []
+
+    if carved_checked is not None:
+        mask, label = carved_checked
+        from matplotlib.colors import ListedColormap
+
+        # Masked cells are transparent, so only the carved cells tint the floor.
+        ax.imshow(
+            np.ma.masked_where(~mask, np.ones(mask.shape)),
+            extent=(xmin, xmax, ymin, ymax),
+            origin="lower",
+            cmap=ListedColormap([_CARVED_COLOUR]),
+            alpha=0.35,
+            interpolation="nearest",
+            zorder=1,
+        )
+        legend_handles.append(Patch(facecolor=_CARVED_COLOUR, alpha=0.35, label=label))
+
+    for box in world.boxes:
+        if box.kind == "lintel":
+            # A lintel does not stop the base; it is drawn as a light outline over the gate.
+            patch = Polygon(box.footprint_corners(), closed=True, facecolor=_LINTEL_COLOUR,
+                            alpha=0.25, edgecolor="none", zorder=2)
+        else:
+            colour = _PERIMETER_COLOUR if box.kind == "perimeter" else _WALL_COLOUR
+            patch = Polygon(box.footprint_corners(), closed=True, facecolor=colour,
+                            edgecolor=colour, linewidth=0.5, zorder=3)
+        ax.add_patch(patch)
+
+    for gate in world.gates:
+        ends = gate.endpoints()
+        ax.plot(ends[:, 0], ends[:, 1], linestyle=":", color=_LINTEL_COLOUR, linewidth=2.0, zorder=4)
+        normal = np.array([-np.sin(gate.yaw), np.cos(gate.yaw)])
+        label_at = np.array(gate.center) + 0.12 * normal
+        ax.text(label_at[0], label_at[1], f"{gate.lintel_height:.2f} m", fontsize=7, color="#7a5410",
+                ha="center", va="center", zorder=6,
+                bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "alpha": 0.7, "edgecolor": "none"})
+    if world.gates:
+        legend_handles.append(Line2D([], [], linestyle=":", color=_LINTEL_COLOUR, linewidth=2.0,
+                                     label="gate (lintel height)"))
+
+    room_points = world.room_points_array()
+    ax.scatter(room_points[:, 0], room_points[:, 1], s=18, color=_ROOM_POINT_COLOUR, zorder=5)
+    for room, (x, y) in enumerate(room_points):
+        ax.annotate(str(room), (x, y), xytext=(4, 4), textcoords="offset points", fontsize=8,
+                    color=_ROOM_POINT_COLOUR, zorder=6)
+    legend_handles.append(Line2D([], [], marker="o", linestyle="none", color=_ROOM_POINT_COLOUR,
+                                 markersize=5, label="room point"))
+
+    if traces:
+        colours = [f"C{k % 10}" for k in range(len(traces))]
+        for k, (trace, colour) in enumerate(zip(traces, colours)):
+            ax.plot(trace[:, 0], trace[:, 1], color=colour, linewidth=1.6, alpha=0.9, zorder=7,
+                    label=f"path {k + 1}" if len(traces) > 1 else "path")
+            legend_handles.append(Line2D([], [], color=colour, linewidth=1.6,
+                                         label=f"path {k + 1}" if len(traces) > 1 else "path"))
+
+    if start_xy is not None:
+        ax.scatter([start_xy[0]], [start_xy[1]], marker="*", s=180, color=_START_COLOUR,
+                   edgecolor="black", linewidth=0.6, zorder=8)
+        legend_handles.append(Line2D([], [], marker="*", linestyle="none", color=_START_COLOUR,
+                                     markeredgecolor="black", markersize=11, label="start"))
+    for k, goal_xy in enumerate(goal_xys):
+        ax.scatter([goal_xy[0]], [goal_xy[1]], marker="X", s=90, color=_GOAL_COLOUR,
+                   edgecolor="black", linewidth=0.6, zorder=8)
+        ax.annotate(f"G{k + 1}", (goal_xy[0], goal_xy[1]), xytext=(5, -11), textcoords="offset points",
+                    fontsize=9, fontweight="bold", color=_GOAL_COLOUR, zorder=9)
+    if goal_xys:
+        legend_handles.append(Line2D([], [], marker="X", linestyle="none", color=_GOAL_COLOUR,
+                                     markeredgecolor="black", markersize=8, label="goal"))
+
+    margin = 2.0 * world.wall_thickness
+    ax.set_xlim(xmin - margin, xmax + margin)
+    ax.set_ylim(ymin - margin, ymax + margin)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title if title is not None else f"world seed {world.seed}, {world.room_count} rooms")
+    ax.legend(handles=legend_handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
+              borderaxespad=0.0)
+    if own_figure:
+        # A caller's figure keeps the caller's layout.
+        ax.figure.tight_layout()
+    return ax
+
+
+def save_world_figure(world: World, path: str | os.PathLike[str], *, dpi: int = 120, **kw: Any) -> pathlib.Path:
+    """Draw a world (see :func:`draw_world_top_down` for ``kw``) and write it as a PNG, atomically.
+
+    Parameters
+    ----------
+    world : World
+    path : str or os.PathLike
+        Output file; written via a temporary file in the same folder and ``os.replace``.
+    dpi : int
+        Resolution of the PNG.
+    **kw
+        Keyword arguments of :func:`draw_world_top_down` (except ``ax``).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
+    if "ax" in kw:
+        raise ValueError("save_world_figure draws its own figure; do not pass ax")
+    path = pathlib.Path(path)
+    axes = draw_world_top_down(world, **kw)
+    # Agg renders to the open temporary file; atomic_write renames it only once complete.
+    return atomic_write(
+        path, lambda stream: axes.figure.savefig(stream, format="png", dpi=dpi, bbox_inches="tight", pad_inches=0.1)
+    )
