@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from shrink_sampler.collision_report import CollisionReport
+from shrink_sampler.collision_report import CollisionReport, ObstacleFootprint
 from shrink_sampler.regions import DiscRegion, RoundedRectangleRegion
 from shrink_sampler.robot_model import BASE_HEIGHT, BASE_RADIUS
 from shrink_sampler.sample_space_tree import SampleSpaceTree
@@ -116,7 +116,6 @@ class BaseCarver:
                 removed += self._carve_contacts(report)
             else:
                 removed += self._carve_obstacle(report)
-        self.statistics.voxels_removed += removed
         return removed
 
     def _carve_contacts(self, report: CollisionReport) -> int:
@@ -133,6 +132,7 @@ class BaseCarver:
             self._carved_cells.add(cell)
             removed += self.tree.carve_region(DiscRegion(center=point[:2], radius=radius, axes=self.axes))
             self.statistics.carves += 1
+        self.statistics.voxels_removed += removed
         return removed
 
     def _carve_obstacle(self, report: CollisionReport) -> int:
@@ -140,10 +140,17 @@ class BaseCarver:
             self.statistics.skipped += 1
             return 0
         self._carved_obstacles.add(report.obstacle)
-        footprint = report.footprint
-        margin = self.options.safety_margin
-        if footprint is None:
+        if report.footprint is None:
             return 0
+        return self.carve_footprint(report.footprint)
+
+    def carve_footprint(self, footprint: ObstacleFootprint) -> int:
+        """Carve the base positions closer than R - m to an upright box's footprint.
+
+        Boxes that do not reach into the base's height band [m, H - m] (lintels) carve
+        nothing. Returns the number of voxels newly removed.
+        """
+        margin = self.options.safety_margin
         z_low, z_high = footprint.z_range
         if not (z_low < self.options.base_height - margin and z_high > margin):
             return 0
@@ -151,4 +158,6 @@ class BaseCarver:
                                         yaw=footprint.yaw, radius=self.options.base_radius - margin,
                                         axes=self.axes)
         self.statistics.carves += 1
-        return self.tree.carve_region(region)
+        removed = self.tree.carve_region(region)
+        self.statistics.voxels_removed += removed
+        return removed

@@ -62,6 +62,9 @@ class SamplingStrategy(Protocol):
     def begin_mission(self) -> None:
         """Reset per-mission counters."""
 
+    def on_iteration(self, iteration: int) -> None:
+        """Called at the top of every planner iteration (1-based)."""
+
     def mission_metrics(self) -> dict[str, Any]:
         """Extra per-mission fields for :class:`MissionResult`."""
 
@@ -245,11 +248,15 @@ class MissionPlanner:
 
         pdef.setIntermediateSolutionCallback(ob.ReportIntermediateSolutionFn(on_solution))
 
+        on_iteration = self.strategy.on_iteration if self.strategy is not None else None
+
         def should_stop() -> bool:
             nonlocal iteration, next_report
             iteration += 1
             if iteration > budget:
                 return True
+            if on_iteration is not None:
+                on_iteration(iteration)
             now = time.perf_counter()
             if now > next_report and progress is not None:
                 progress(f"  mission {self.missions_planned}: iteration {iteration}/{budget}")

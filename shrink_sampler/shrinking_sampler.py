@@ -24,12 +24,15 @@ from typing import Any
 import numpy as np
 
 from shrink_sampler.base_carving import BaseCarver, BaseCarvingOptions
-from shrink_sampler.collision_report import CollisionReport
+from shrink_sampler.collision_report import CollisionReport, ObstacleFootprint
 from shrink_sampler.ompl_bindings import ob
 from shrink_sampler.robot_model import ARM_JOINT_LIMITS, JOINT_NAMES, urdf_path
 from shrink_sampler.sample_space_tree import SampleSpaceTree
 from shrink_sampler.state_space import PERIODIC_DIMENSIONS, state_to_array, write_array_to_state
-from shrink_sampler.world import World
+from shrink_sampler.world import World, base_obstacle_boxes
+
+#: Iterations between two points of the per-mission carved-fraction trace.
+TRACE_EVERY = 25
 
 #: Tries before a Gaussian draw gives up on landing in free space and falls back (documented
 #: in :meth:`ShrinkingStateSampler.sampleGaussian`).
@@ -100,10 +103,9 @@ class ShrinkingSampling:
     ``on_collision`` to the validity checker's collision listeners.
     """
 
-    name = "shrink"
-
     def __init__(self, world: World, options: ShrinkingSamplingOptions | None = None, *,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, name: str = "shrink") -> None:
+        self.name = name
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         self.world = world
@@ -127,6 +129,28 @@ class ShrinkingSampling:
         tracked = list(self.options.tracked)
         self.carver = BaseCarver(self.tree, (tracked.index("base_x"), tracked.index("base_y")),
                                  BaseCarvingOptions(mode=self.options.carve, safety_margin=self.options.safety_margin))
+
+    @classmethod
+    def oracle(cls, world: World, options: ShrinkingSamplingOptions | None = None, *,
+               rng: np.random.Generator) -> "ShrinkingSampling":
+        """The ceiling of the approach: the base's whole obstacle region carved up front.
+
+        Every box that reaches below the base's top is carved from the world's known
+        geometry (``obstacle`` rule, same safety margin) before the first mission.
+        """
+        knowledge = cls(world, options, rng=rng, name="oracle")
+        knowledge.carve_known_obstacles()
+        return knowledge
+
+    def carve_known_obstacles(self) -> int:
+        """Carve the footprint of every base obstacle of the world; returns voxels removed."""
+        removed = 0
+        for box in base_obstacle_boxes(self.world, self.carver.options.base_height):
+            removed += self.carver.carve_footprint(ObstacleFootprint(
+                center=(box.center[0], box.center[1]), half_extents=(0.5 * box.size[0], 0.5 * box.size[1]),
+                yaw=box.yaw, z_range=(box.z_min, box.z_max)))
+        self.begin_mission()
+        return removed
 
     # -- the OMPL side -------------------------------------------------------------------------
 
@@ -170,12 +194,24 @@ class ShrinkingSampling:
         self.sampler_time_s = 0.0
         self.carve_time_s = 0.0
         self._statistics_at_start = self.carver.statistics.copy()
+        self.carved_trace: list[tuple[int, float]] = [(0, self.carved_fraction)]
+
+    def on_iteration(self, iteration: int) -> None:
+        """Record the carved fraction every ``TRACE_EVERY`` iterations (for plots)."""
+        if iteration % TRACE_EVERY == 0:
+            self.carved_trace.append((iteration, self.carved_fraction))
+
+    @property
+    def carved_fraction(self) -> float:
+        """Fraction of the tracked volume removed so far."""
+        return 1.0 - float(self.tree.free_fraction)
 
     def mission_metrics(self) -> dict[str, Any]:
         now = self.carver.statistics
         before = self._statistics_at_start
         return {
-            "carved_fraction": 1.0 - float(self.tree.free_fraction),
+            "carved_fraction": self.carved_fraction,
+            "carved_trace": [list(point) for point in self.carved_trace],
             "carves": now.carves - before.carves,
             "carves_skipped": now.skipped - before.skipped,
             "voxels_carved": now.voxels_removed - before.voxels_removed,

@@ -241,3 +241,20 @@ def test_tree_with_no_free_space_is_refused(world41, tmp_path):
     fresh = ShrinkingSampling(world41, ShrinkingSamplingOptions(depth=4), rng=np.random.default_rng(10))
     with pytest.raises(ValueError, match="no free space"):
         fresh.load_tree(path)
+
+
+def test_oracle_carves_the_whole_base_obstacle_region_soundly(world41):
+    oracle = ShrinkingSampling.oracle(world41, rng=np.random.default_rng(12))
+    assert oracle.name == "oracle"
+    rng = np.random.default_rng(13)
+    removed = _removed_configurations(oracle, 5000, rng)
+    checker = BaseOnlyChecker(world41)
+    try:
+        assert checker.collides(removed[:, :2]).all()
+        # And it is nearly complete: free-looking samples rarely collide (only within the
+        # margin and voxel boundary band).
+        free = rng.uniform(oracle.low, oracle.high, size=(20_000, 7))
+        free = free[oracle.tree.is_free(free[:, :2])][:3000]
+        assert checker.collides(free[:, :2]).mean() < 0.05
+    finally:
+        checker.close()
