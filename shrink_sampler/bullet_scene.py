@@ -97,6 +97,7 @@ class BulletScene:
         check_urdf(urdf)
         self.urdf = urdf  # pybullet's own message for a broken file is "Cannot load URDF file."
         self.client = connect_direct()
+        self._client_id = self.client._client
         self._closed = False
         self.box_body_ids: list[int] = []
         self._body_to_box: dict[int, int] = {}
@@ -195,31 +196,39 @@ class BulletScene:
     def footprint(self, body: int) -> ObstacleFootprint | None:
         return self._footprints.get(body)
 
-    def set_configuration(self, q: np.ndarray) -> None:
-        """Put the robot at q of shape (7,) (no validation: the hot path)."""
-        self.client.resetJointStatesMultiDof(self.robot, self.joint_indices,
-                                             targetValues=[[float(v)] for v in q])
+    def set_configuration(self, q) -> None:
+        """Put the robot at q, 7 numbers in ``JOINT_NAMES`` order (no validation: the hot path)."""
+        pybullet.resetJointStatesMultiDof(self.robot, self.joint_indices,
+                                          targetValues=[[float(v)] for v in q],
+                                          physicsClientId=self._client_id)
 
-    def collisions(self, q: np.ndarray) -> list[CollisionReport]:
-        """Every penetrating (robot link, obstacle) pair at configuration q (7,).
+    def collisions(self, q) -> list[CollisionReport]:
+        """Every penetrating (robot link, obstacle) pair at configuration q (7 numbers).
 
         Returns an empty list for a collision-free configuration.
         """
-        self.set_configuration(q)
-        client = self.client
-        client.performCollisionDetection()
-        suspects = {(c[1], c[2], c[3], c[4]) for c in client.getContactPoints(bodyA=self.robot) if c[8] < 0.0}
+        # Module-level pybullet calls with an explicit client id: the bullet_client wrapper
+        # costs a few microseconds per call, and this runs tens of thousands of times a mission.
+        client_id = self._client_id
+        robot = self.robot
+        pybullet.resetJointStatesMultiDof(robot, self.joint_indices, targetValues=[[float(v)] for v in q],
+                                          physicsClientId=client_id)
+        pybullet.performCollisionDetection(physicsClientId=client_id)
+        contacts = pybullet.getContactPoints(bodyA=robot, physicsClientId=client_id)
+        if not contacts:
+            return []
+        suspects = {(c[1], c[2], c[3], c[4]) for c in contacts if c[8] < 0.0}
         if not suspects:
             return []
         reports = []
         for body_a, body_b, link_a, link_b in sorted(suspects):
             # Self contacts are listed twice (A-B and B-A); keep one.
-            if body_b == self.robot and link_b < link_a:
+            if body_b == robot and link_b < link_a:
                 continue
-            points = [p for p in client.getClosestPoints(body_a, body_b, 0.0, link_a, link_b) if p[8] < 0.0]
-            if not points:
-                continue
-            reports.append(self._report(q, body_b, link_a, link_b, points))
+            points = [p for p in pybullet.getClosestPoints(body_a, body_b, 0.0, link_a, link_b,
+                                                           physicsClientId=client_id) if p[8] < 0.0]
+            if points:
+                reports.append(self._report(q, body_b, link_a, link_b, points))
         return reports
 
     def in_collision(self, q: np.ndarray) -> bool:

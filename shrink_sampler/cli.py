@@ -292,7 +292,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return COMMANDS[args.command](args)
-    except ValueError as error:
+    except (ValueError, OSError) as error:
+        # OSError: a file named on the command line that cannot be read or written.
         print(f"shrink-sampler {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
 

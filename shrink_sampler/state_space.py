@@ -113,6 +113,14 @@ def state_to_array(state: ob.State | ob.CompoundState) -> np.ndarray:
                      arm[0], arm[1], arm[2], compound[2].value])
 
 
+def state_to_list(state) -> list[float]:
+    """The 7 coordinates of a state as a plain list: the checker's hot path skips numpy."""
+    compound = state() if isinstance(state, ob.State) else state
+    base = compound[0]
+    arm = compound[1]
+    return [base.getX(), base.getY(), base.getYaw(), arm[0], arm[1], arm[2], compound[2].value]
+
+
 def write_array_to_state(q: np.ndarray, state: ob.State | ob.CompoundState) -> None:
     """Write q of shape (7,) into an existing OMPL state (no checks: the hot path)."""
     compound = state() if isinstance(state, ob.State) else state

@@ -15,7 +15,7 @@ import numpy as np
 from shrink_sampler.bullet_scene import BulletScene
 from shrink_sampler.collision_report import CollisionReport
 from shrink_sampler.ompl_bindings import ob
-from shrink_sampler.state_space import state_to_array
+from shrink_sampler.state_space import state_to_list
 
 CollisionListener = Callable[[list[CollisionReport]], None]
 
@@ -69,10 +69,10 @@ class PybulletValidityChecker(ob.StateValidityChecker):
         self._listeners.remove(listener)
 
     def isValid(self, state) -> bool:  # noqa: N802 (OMPL's name)
-        return self.check_configuration(state_to_array(state))
+        return self.check_configuration(state_to_list(state))
 
-    def check_configuration(self, q: np.ndarray) -> bool:
-        """Same as :meth:`isValid` for a numpy configuration of shape (7,)."""
+    def check_configuration(self, q) -> bool:
+        """Same as :meth:`isValid` for a configuration of 7 numbers (array or list)."""
         reports = self.scene.collisions(q)
         counters = self.counters
         counters.checks += 1

@@ -1,0 +1,75 @@
+"""Uniform vs shrinking sampler side by side: what the shrinking sampler costs per iteration.
+
+Usage: python benchmarks/bench_samplers.py [--worlds 5] [--goals 3] [--iterations 1000]
+                                           [--carve contact|obstacle]
+
+For each world (seeds 1..N, 6 rooms) both samplers plan the same start and goals with the same
+planner seeds. Prints per world: planning wall time of each, the ratio, the share of the
+shrinking run's planning time spent in sampling plus carving, and the time per collision
+check (the samplers steer RRT* differently, so they do different numbers of checks).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from shrink_sampler.missions import mission_configurations
+from shrink_sampler.planning import MissionPlanner, PlannerOptions
+from shrink_sampler.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
+from shrink_sampler.world import generate_world
+
+
+def run(world, configurations, strategy, iterations: int, seed: int):
+    planner = MissionPlanner(world, PlannerOptions(iterations=iterations), strategy)
+    try:
+        return planner.plan_sequence(configurations, seed)
+    finally:
+        planner.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--worlds", type=int, default=5)
+    parser.add_argument("--goals", type=int, default=3)
+    parser.add_argument("--iterations", type=int, default=1000)
+    parser.add_argument("--carve", choices=("contact", "obstacle"), default="contact")
+    args = parser.parse_args()
+
+    print(f"{args.worlds} worlds x {args.goals} missions x {args.iterations} iterations, carve={args.carve}")
+    header = (f"{'world':>5} {'uniform s':>10} {'shrink s':>9} {'ratio':>6} {'sample+carve %':>15} "
+              f"{'us/check u':>11} {'us/check s':>11} {'rejected u':>11} {'rejected s':>11}")
+    print(header)
+    totals = np.zeros(5)
+    for seed in range(1, args.worlds + 1):
+        world = generate_world(seed)
+        with_checker = MissionPlanner(world, PlannerOptions(iterations=1))
+        try:
+            configurations = mission_configurations(world, args.goals, np.random.default_rng([seed, 1]),
+                                                    lambda q: not with_checker.scene.in_collision(q))
+        finally:
+            with_checker.close()
+        uniform = run(world, configurations, None, args.iterations, seed)
+        knowledge = ShrinkingSampling(world, ShrinkingSamplingOptions(carve=args.carve),
+                                      rng=np.random.default_rng([seed, 2]))
+        shrink = run(world, configurations, knowledge, args.iterations, seed)
+        tu = sum(r.planning_time_s for r in uniform)
+        ts = sum(r.planning_time_s for r in shrink)
+        overhead = sum(r.extra["sampler_time_s"] + r.extra["carve_time_s"] for r in shrink)
+        cu = sum(r.collision_checks for r in uniform)
+        cs = sum(r.collision_checks for r in shrink)
+        ru = sum(r.rejected_nodes for r in uniform)
+        rs = sum(r.rejected_nodes for r in shrink)
+        totals += (tu, ts, overhead, ru, rs)
+        print(f"{seed:5d} {tu:10.2f} {ts:9.2f} {ts / tu:6.2f} {100 * overhead / ts:15.2f} "
+              f"{1e6 * tu / cu:11.1f} {1e6 * ts / cs:11.1f} {ru:11d} {rs:11d}")
+    tu, ts, overhead, ru, rs = totals
+    print(f"{'all':>5} {tu:10.2f} {ts:9.2f} {ts / tu:6.2f} {100 * overhead / ts:15.2f} {'':>11} {'':>11} "
+          f"{int(ru):11d} {int(rs):11d}")
+    print(f"shrinking sampler: sampling + carving = {100 * overhead / ts:.2f} % of its planning time; "
+          f"wall time {ts / tu:.2f}x uniform; rejected nodes {100 * (rs - ru) / ru:+.1f} %")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,94 @@
+"""Smoke tests of every command, their JSON output and their error handling."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from importlib import metadata
+
+import pytest
+
+from shrink_sampler.cli import main
+
+
+def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "shrink_sampler.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_console_script_is_declared():
+    scripts = {e.name: e.value for e in metadata.entry_points(group="console_scripts")}
+    assert scripts.get("shrink-sampler") == "shrink_sampler.cli:main"
+
+
+def test_world_command_writes_png_json_and_render(tmp_path):
+    png, js, render = tmp_path / "w.png", tmp_path / "w.json", tmp_path / "r.png"
+    assert main(["world", "--seed", "3", "--rooms", "5", "--out", str(png), "--json", str(js),
+                 "--render", str(render)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert render.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    world = json.loads(js.read_text())
+    assert len(world["room_points"]) == 5
+
+
+def test_plan_json_is_one_clean_document(tmp_path):
+    result = _cli("plan", "--seed", "41", "--goals", "2", "--iterations", "80", "--sampler", "shrink",
+                  "--carve", "obstacle", "--json", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr[-2000:]
+    document = json.loads(result.stdout)
+    assert set(document) >= {"world", "missions"}
+    assert len(document["missions"]) == 2
+    for mission in document["missions"]:
+        for key in ("solved", "first_solution_iteration", "rejected_nodes", "path_length", "iterations",
+                    "planning_time_s", "collision_checks", "carved_fraction", "carves", "sampler_time_s",
+                    "carve_time_s", "base_collisions", "arm_collisions"):
+            assert key in mission
+        assert mission["iterations"] == 80
+    assert (tmp_path / "shrink_top.png").exists() and (tmp_path / "shrink_render.png").exists()
+    assert "mission 2/2" in result.stderr  # progress goes to stderr
+
+
+def test_plan_table_uniform(capsys):
+    assert main(["plan", "--seed", "41", "--goals", "1", "--iterations", "50"]) == 0
+    out = capsys.readouterr().out
+    assert "rejected" in out and "uniform" in out
+
+
+def test_tree_persists_across_processes_and_is_refused_elsewhere(tmp_path):
+    tree = tmp_path / "tree.sst"
+    first = _cli("plan", "--seed", "41", "--goals", "1", "--iterations", "150", "--sampler", "shrink",
+                 "--save-tree", str(tree), "--json")
+    assert first.returncode == 0, first.stderr[-2000:]
+    carved = json.loads(first.stdout)["missions"][-1]["carved_fraction"]
+    second = _cli("plan", "--seed", "41", "--goals", "1", "--iterations", "20", "--sampler", "shrink",
+                  "--load-tree", str(tree), "--json")
+    assert second.returncode == 0, second.stderr[-2000:]
+    assert json.loads(second.stdout)["missions"][0]["carved_fraction"] >= carved > 0
+    other = _cli("plan", "--seed", "42", "--goals", "1", "--iterations", "20", "--sampler", "shrink",
+                 "--load-tree", str(tree))
+    assert other.returncode == 2
+    assert "signature" in other.stderr
+
+
+def test_demo_runs_small(tmp_path, capsys):
+    assert main(["demo", "--goals", "1", "--iterations", "60", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "uniform" in out and "shrink" in out and str(tmp_path) in out
+    assert (tmp_path / "demo.json").exists()
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["plan", "--seed", "1", "--rooms", "1"], "rooms"),
+    (["plan", "--seed", "1", "--iterations", "0"], "iterations"),
+    (["plan", "--seed", "x"], "seed"),
+    (["plan", "--seed", "1", "--width", "-3"], "width"),
+    (["plan", "--seed", "1", "--sampler", "gauss"], "sampler"),
+    (["world", "--seed", "1", "--rooms", "40", "--width", "2", "--length", "2", "--out", "x.png"], "room"),
+    (["plan", "--seed", "1", "--load-tree", "/nonexistent/tree.sst", "--sampler", "shrink"], "tree"),
+])
+def test_bad_arguments_exit_2_with_a_message(args, needle):
+    result = _cli(*args)
+    assert result.returncode == 2
+    assert needle in result.stderr.lower()
+    assert "Traceback" not in result.stderr
