@@ -4,7 +4,8 @@ Usage: python benchmarks/bench_samplers.py [--worlds 5] [--goals 3] [--iteration
                                            [--carve contact|obstacle]
 
 For each world (seeds 1..N, 6 rooms) both samplers plan the same start and goals with the same
-planner seeds. Prints per world: planning wall time of each, the ratio, the share of the
+planner seeds. Prints per world: planning CPU time of each (wall time is at the mercy of
+whatever else runs on the machine), the ratio, the share of the
 shrinking run's planning time spent in sampling plus carving, and the time per collision
 check (the samplers steer RRT* differently, so they do different numbers of checks).
 """
@@ -38,7 +39,7 @@ def main() -> None:
     args = parser.parse_args()
 
     print(f"{args.worlds} worlds x {args.goals} missions x {args.iterations} iterations, carve={args.carve}")
-    header = (f"{'world':>5} {'uniform s':>10} {'shrink s':>9} {'ratio':>6} {'sample+carve %':>15} "
+    header = (f"{'world':>5} {'uniform cpu s':>10} {'shrink cpu s':>9} {'ratio':>6} {'sample+carve %':>15} "
               f"{'us/check u':>11} {'us/check s':>11} {'rejected u':>11} {'rejected s':>11}")
     print(header)
     totals = np.zeros(5)
@@ -54,8 +55,9 @@ def main() -> None:
         knowledge = ShrinkingSampling(world, ShrinkingSamplingOptions(carve=args.carve),
                                       rng=np.random.default_rng([seed, 2]))
         shrink = run(world, configurations, knowledge, args.iterations, seed)
-        tu = sum(r.planning_time_s for r in uniform)
-        ts = sum(r.planning_time_s for r in shrink)
+        # CPU time of the planning process: other load on a shared machine does not inflate it.
+        tu = sum(r.planning_cpu_s for r in uniform)
+        ts = sum(r.planning_cpu_s for r in shrink)
         overhead = sum(r.extra["sampler_time_s"] + r.extra["carve_time_s"] for r in shrink)
         cu = sum(r.collision_checks for r in uniform)
         cs = sum(r.collision_checks for r in shrink)

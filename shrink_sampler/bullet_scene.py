@@ -253,7 +253,7 @@ class BulletScene:
         )
 
     def render(self, width: int = 800, height: int = 600, *, target=None, distance: float | None = None,
-               yaw: float = 35.0, pitch: float = -50.0) -> np.ndarray:
+               yaw: float = 20.0, pitch: float = -62.0) -> np.ndarray:
         """Picture of the scene from a virtual camera, (height, width, 3) uint8 RGB.
 
         Uses pybullet's software renderer, so it works without a display.
@@ -262,7 +262,7 @@ class BulletScene:
         if target is None:
             target = (0.5 * (xmin + xmax), 0.5 * (ymin + ymax), 0.0)
         if distance is None:
-            distance = 0.95 * math.hypot(xmax - xmin, ymax - ymin)
+            distance = 0.9 * math.hypot(xmax - xmin, ymax - ymin)
         view = self.client.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0.0, 2)
         projection = self.client.computeProjectionMatrixFOV(45.0, width / height, 0.05, 100.0)
         _, _, rgba, _, _ = self.client.getCameraImage(width, height, view, projection,

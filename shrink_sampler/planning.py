@@ -20,7 +20,8 @@ How each metric is counted (``MissionResult``):
   (``PathGeometric.length()``, wrap-aware); None if not solved.
 - ``collision_checks``: configurations the validity checker examined during the mission
   (motion checks included), and the collision counts beside it.
-- ``planning_time_s``: wall time of ``solve``.
+- ``planning_time_s``: wall time of ``solve``; ``planning_cpu_s`` the process CPU time of the
+  same call, which other load on the machine does not inflate.
 """
 
 from __future__ import annotations
@@ -121,6 +122,7 @@ class MissionResult:
     path_length: float | None
     iterations: int
     planning_time_s: float
+    planning_cpu_s: float
     collision_checks: int
     collisions: int
     base_collisions: int
@@ -264,8 +266,10 @@ class MissionPlanner:
             return now - began > time_limit
 
         counters_before = self.checker.counters.copy()
+        cpu_began = time.process_time()
         planner.solve(ob.PlannerTerminationCondition(ob.PlannerTerminationConditionFn(should_stop)))
         planning_time = time.perf_counter() - began
+        planning_cpu = time.process_time() - cpu_began
         counts = self.checker.counters.since(counters_before)
 
         data = ob.PlannerData(self.space_information)
@@ -289,6 +293,7 @@ class MissionPlanner:
             path_length=path_length,
             iterations=iterations,
             planning_time_s=planning_time,
+            planning_cpu_s=planning_cpu,
             collision_checks=counts.checks,
             collisions=counts.collisions,
             base_collisions=counts.base_collisions,

@@ -27,7 +27,7 @@ from shrink_sampler.base_carving import BaseCarver, BaseCarvingOptions
 from shrink_sampler.collision_report import CollisionReport, ObstacleFootprint
 from shrink_sampler.ompl_bindings import ob
 from shrink_sampler.robot_model import ARM_JOINT_LIMITS, JOINT_NAMES, urdf_path
-from shrink_sampler.sample_space_tree import SampleSpaceTree
+from shrink_sampler.sample_space_tree import NoFreeSpaceError, SampleSpaceTree
 from shrink_sampler.state_space import PERIODIC_DIMENSIONS, state_to_array, write_array_to_state
 from shrink_sampler.world import World, base_obstacle_boxes
 
@@ -293,7 +293,7 @@ class ShrinkingStateSampler(ob.StateSampler):
         tracked = knowledge.tracked_dimensions
         try:
             q[tracked] = knowledge.tree.sample_near(center[tracked], float(distance), 1, knowledge.rng)[0]
-        except ValueError:
+        except NoFreeSpaceError:
             q = knowledge.draw().copy()
         write_array_to_state(q, state)
         knowledge.sampler_time_s += time.perf_counter() - began

@@ -67,7 +67,7 @@ def test_same_seed_same_mission(world41, configurations):
             results.append(planner.plan(configurations[0], configurations[1], seed=7).to_dict())
         finally:
             planner.close()
-    for key in ("planning_time_s", "first_solution_time_s"):
+    for key in ("planning_time_s", "planning_cpu_s", "first_solution_time_s"):
         for r in results:
             r.pop(key)
     assert results[0] == results[1]

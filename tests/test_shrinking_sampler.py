@@ -258,3 +258,18 @@ def test_oracle_carves_the_whole_base_obstacle_region_soundly(world41):
         assert checker.collides(free[:, :2]).mean() < 0.05
     finally:
         checker.close()
+
+
+def test_sample_near_a_fully_carved_neighbourhood_falls_back_to_all_free_space(world41):
+    from shrink_sampler.state_space import StateSpaceOptions, array_to_state, make_state_space
+
+    knowledge = ShrinkingSampling(world41, rng=np.random.default_rng(14))
+    center = np.array([1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+    knowledge.tree.carve_region(DiscRegion(center=center[:2], radius=1.0, axes=(0, 1)))
+    space = make_state_space(StateSpaceOptions(bounds=world41.bounds))
+    sampler = knowledge.allocate(space)
+    state = ob.State(space)
+    sampler.sampleUniformNear(state(), array_to_state(space, center)(), 0.3)
+    q = state_to_array(state)
+    assert knowledge.tree.is_free(q[None, :2])[0]
+    assert np.linalg.norm(q[:2] - center[:2]) > 0.9
