@@ -269,7 +269,19 @@ def test_sample_near_a_fully_carved_neighbourhood_falls_back_to_all_free_space(w
     space = make_state_space(StateSpaceOptions(bounds=world41.bounds))
     sampler = knowledge.allocate(space)
     state = ob.State(space)
-    sampler.sampleUniformNear(state(), array_to_state(space, center)(), 0.3)
+    near = array_to_state(space, center)  # keep the owner alive while its raw state is used
+    sampler.sampleUniformNear(state(), near(), 0.3)
     q = state_to_array(state)
     assert knowledge.tree.is_free(q[None, :2])[0]
     assert np.linalg.norm(q[:2] - center[:2]) > 0.9
+
+
+def test_tree_saved_for_another_robot_is_refused(world41, tmp_path, monkeypatch):
+    import shrink_sampler.shrinking_sampler as module
+
+    knowledge = ShrinkingSampling(world41, rng=np.random.default_rng(15))
+    path = tmp_path / "tree.sst"
+    knowledge.save_tree(path)
+    monkeypatch.setattr(module, "robot_signature", lambda: "another robot")
+    with pytest.raises(ValueError, match="signature"):
+        ShrinkingSampling(world41, rng=np.random.default_rng(15)).load_tree(path)

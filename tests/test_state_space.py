@@ -47,15 +47,21 @@ def test_round_trip_state_array_state(space):
         assert space.distance(state(), again()) < 1e-12
 
 
+def _distance(space, a, b) -> float:
+    # Hold the ob.State owners: their raw states dangle once the owners are collected.
+    state_a, state_b = array_to_state(space, a), array_to_state(space, b)
+    return space.distance(state_a(), state_b())
+
+
 def test_distance_wraps_yaw_and_wrist_roll(space):
     a = np.zeros(7)
     b = np.zeros(7)
     a[2], b[2] = math.pi - 0.05, -math.pi + 0.05
     # SE2's yaw has weight 0.5 in OMPL's SE2 distance.
-    assert space.distance(array_to_state(space, a)(), array_to_state(space, b)()) == pytest.approx(0.5 * 0.1)
+    assert _distance(space, a, b) == pytest.approx(0.5 * 0.1)
     a[2] = b[2] = 0.0
     a[6], b[6] = math.pi - 0.05, -math.pi + 0.05
-    assert space.distance(array_to_state(space, a)(), array_to_state(space, b)()) == pytest.approx(0.1)
+    assert _distance(space, a, b) == pytest.approx(0.1)
 
 
 def test_angles_are_wrapped_on_the_way_in(space):
