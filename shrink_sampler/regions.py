@@ -1,0 +1,288 @@
+"""Regions that can be carved out of (or restored into) a :class:`SampleSpaceTree`.
+
+A region is any object with two vectorised box tests, in tree coordinates:
+
+``contains(lo, hi) -> (n,) bool``
+    The closed box ``[lo[i], hi[i]]`` lies entirely inside the region.  It must never be
+    True wrongly: the sampler deletes such boxes for good, so a wrong True would hide free
+    space from the planner.  It may be False wrongly (that only costs a finer split).
+``intersects(lo, hi) -> (n,) bool``
+    Conservative: may be True wrongly, never False for a box whose interior meets the region
+    (a box that merely touches the region with its boundary may answer False: it cannot hold
+    a voxel lying inside the region).  The tree only splits boxes for which this is True, so
+    a wrong False would leave contained voxels uncarved, while a wrong True only costs time.
+``axes`` (optional attribute)
+    The axes the answers depend on.  Boxes that differ only on other axes get the same
+    answers, so the tree evaluates each distinct projection once.
+``classify(lo, hi) -> (n,) int8`` (optional)
+    0 = disjoint, 1 = ``intersects`` but not ``contains``, 2 = ``contains``, computed in one
+    pass; the tree prefers it when present.
+
+``lo`` and ``hi`` have shape ``(n, d)``.  The planar regions here depend on two axes
+(``axes``) and are extruded over every other axis.  Being convex in those axes, a box lies
+inside them exactly when the four corners of its projection do, so ``contains`` is exact up
+to a safety margin of about 1e-9 (relative), always on the conservative side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["BoxRegion", "DiscRegion", "RoundedRectangleRegion", "Region"]
+
+# Relative safety margin that keeps float rounding on the conservative side.
+_MARGIN = 1e-9
+
+
+class Region:
+    """Protocol of a carvable region (documentation base class; duck typing is enough)."""
+
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def intersects(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+
+def _as_axes(axes: tuple[int, int]) -> tuple[int, int]:
+    axes = tuple(int(a) for a in axes)
+    if len(axes) != 2 or axes[0] == axes[1] or min(axes) < 0:
+        raise ValueError(f"axes must be two distinct non-negative axis indices, got {axes}")
+    return axes  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class BoxRegion(Region):
+    """Axis-aligned closed box ``[lo, hi]`` in all d axes (infinite bounds allowed).
+
+    Wrapping on periodic axes is not handled here; :meth:`SampleSpaceTree.carve_box`
+    splits a wrapping box into non-wrapping ones.
+
+    Parameters
+    ----------
+    lo, hi : (d,) array of float
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def __post_init__(self) -> None:
+        lo = np.asarray(self.lo, dtype=float).reshape(-1)
+        hi = np.asarray(self.hi, dtype=float).reshape(-1)
+        if lo.shape != hi.shape:
+            raise ValueError(f"lo {lo.shape} and hi {hi.shape} must have the same shape")
+        if np.isnan(lo).any() or np.isnan(hi).any():
+            raise ValueError("box bounds must not be NaN")
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+
+    @property
+    def axes(self) -> tuple[int, ...]:
+        """Axes on which the box is bounded; on the others it is the whole line."""
+        bounded = np.isfinite(self.lo) | np.isfinite(self.hi)
+        return tuple(int(a) for a in np.nonzero(bounded)[0])
+
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        if lo.shape[1] != self.lo.size:
+            raise ValueError(f"BoxRegion has {self.lo.size} axes, boxes have {lo.shape[1]}")
+        out = np.ones(lo.shape[0], dtype=bool)
+        for a in self.axes:  # column by column: reductions along a short axis are slow
+            out &= lo[:, a] >= self.lo[a]
+            out &= hi[:, a] <= self.hi[a]
+        return out
+
+    def intersects(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        if lo.shape[1] != self.lo.size:
+            raise ValueError(f"BoxRegion has {self.lo.size} axes, boxes have {lo.shape[1]}")
+        out = np.ones(lo.shape[0], dtype=bool)
+        # Strict: a box that only touches a face shares no volume, so it cannot hold a voxel
+        # inside the region, and splitting it would cost a walk along the whole face.
+        for a in self.axes:
+            out &= lo[:, a] < self.hi[a]
+            out &= hi[:, a] > self.lo[a]
+        return out
+
+
+@dataclass(frozen=True)
+class DiscRegion(Region):
+    """Closed disc of ``radius`` around ``center`` in ``axes``, extruded over other axes.
+
+    Parameters
+    ----------
+    center : (2,) array of float
+    radius : float, >= 0
+    axes : (int, int)
+        The two tree axes the disc lives in (default: x and y).
+    """
+
+    center: np.ndarray
+    radius: float
+    axes: tuple[int, int] = (0, 1)
+    _margin_value: float = field(init=False, repr=False, compare=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        center = np.asarray(self.center, dtype=float).reshape(-1)
+        if center.shape != (2,) or not np.isfinite(center).all():
+            raise ValueError(f"center must be 2 finite numbers, got {self.center!r}")
+        radius = float(self.radius)
+        if not (np.isfinite(radius) and radius >= 0):
+            raise ValueError(f"radius must be finite and >= 0, got {self.radius!r}")
+        object.__setattr__(self, "center", center)
+        object.__setattr__(self, "radius", radius)
+        object.__setattr__(self, "axes", _as_axes(self.axes))
+        object.__setattr__(self, "_margin_value", _MARGIN * max(1.0, float(np.abs(center).max()), radius))
+
+    @property
+    def _margin(self) -> float:
+        return self._margin_value
+
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        a, b = self.axes
+        cx, cy = float(self.center[0]), float(self.center[1])
+        # The farthest corner of the projected box decides (the disc is convex); for an
+        # ordered box (lo <= hi) the farthest offset is max(c - lo, hi - c).
+        dx = np.maximum(cx - lo[:, a], hi[:, a] - cx)
+        dy = np.maximum(cy - lo[:, b], hi[:, b] - cy)
+        r = self.radius - self._margin
+        if r <= 0:
+            return np.zeros(lo.shape[0], dtype=bool)
+        dx *= dx
+        dy *= dy
+        dx += dy
+        return dx <= r * r
+
+    def intersects(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        a, b = self.axes
+        cx, cy = float(self.center[0]), float(self.center[1])
+        # Distance from the centre to the nearest point of the projected box.
+        dx = np.maximum(lo[:, a] - cx, cx - hi[:, a])
+        np.maximum(dx, 0.0, out=dx)
+        dy = np.maximum(lo[:, b] - cy, cy - hi[:, b])
+        np.maximum(dy, 0.0, out=dy)
+        r = self.radius + self._margin
+        dx *= dx
+        dy *= dy
+        dx += dy
+        return dx <= r * r
+
+    def classify(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """0: box disjoint from the disc, 1: may touch it, 2: entirely inside; (n,) int8.
+
+        The same answers as ``contains`` / ``intersects`` with shared intermediate results
+        (the tree's fast path).
+        """
+        a, b = self.axes
+        cx, cy = float(self.center[0]), float(self.center[1])
+        m = self._margin_value
+        near_x = lo[:, a] - cx  # signed offsets of the box faces from the centre
+        far_x = hi[:, a] - cx
+        near_y = lo[:, b] - cy
+        far_y = hi[:, b] - cy
+        # Nearest point distance: clamp 0 into [near, far] per axis.
+        nx = np.maximum(np.maximum(near_x, -far_x), 0.0)
+        ny = np.maximum(np.maximum(near_y, -far_y), 0.0)
+        r_out = self.radius + m
+        status = (nx * nx + ny * ny <= r_out * r_out).view(np.int8)
+        r_in = self.radius - m
+        if r_in > 0:
+            fx = np.maximum(-near_x, far_x)
+            fy = np.maximum(-near_y, far_y)
+            status = status + (fx * fx + fy * fy <= r_in * r_in).view(np.int8)
+        return status
+
+    def contains_points(self, points: np.ndarray) -> np.ndarray:
+        """Exact point membership (closed disc), for tests and plots. (n, d) -> (n,)."""
+        a, b = self.axes
+        dx = points[:, a] - self.center[0]
+        dy = points[:, b] - self.center[1]
+        return dx * dx + dy * dy <= self.radius * self.radius
+
+
+@dataclass(frozen=True)
+class RoundedRectangleRegion(Region):
+    """A rotated rectangle grown by ``radius`` (Minkowski sum with a disc), extruded.
+
+    This is the footprint swept by a disc of ``radius`` whose centre stays inside the
+    rectangle, e.g. the base positions at which a round robot base touches a wall box.
+
+    Parameters
+    ----------
+    center : (2,) array of float
+        Rectangle centre in ``axes``.
+    half_extents : (2,) array of float, >= 0
+        Half side lengths along the rectangle's own axes.
+    yaw : float
+        Rotation of the rectangle (radians, counter-clockwise from the first axis).
+    radius : float, >= 0
+    axes : (int, int)
+    """
+
+    center: np.ndarray
+    half_extents: np.ndarray
+    yaw: float
+    radius: float
+    axes: tuple[int, int] = (0, 1)
+    _rot: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        center = np.asarray(self.center, dtype=float).reshape(-1)
+        half = np.asarray(self.half_extents, dtype=float).reshape(-1)
+        if center.shape != (2,) or not np.isfinite(center).all():
+            raise ValueError(f"center must be 2 finite numbers, got {self.center!r}")
+        if half.shape != (2,) or not np.isfinite(half).all() or (half < 0).any():
+            raise ValueError(f"half_extents must be 2 finite numbers >= 0, got {half!r}")
+        radius = float(self.radius)
+        if not (np.isfinite(radius) and radius >= 0):
+            raise ValueError(f"radius must be finite and >= 0, got {self.radius!r}")
+        yaw = float(self.yaw)
+        if not np.isfinite(yaw):
+            raise ValueError(f"yaw must be finite, got {self.yaw!r}")
+        object.__setattr__(self, "center", center)
+        object.__setattr__(self, "half_extents", half)
+        object.__setattr__(self, "radius", radius)
+        object.__setattr__(self, "yaw", yaw)
+        object.__setattr__(self, "axes", _as_axes(self.axes))
+        c, s = np.cos(yaw), np.sin(yaw)
+        object.__setattr__(self, "_rot", np.array([[c, -s], [s, c]]))
+
+    @property
+    def _margin(self) -> float:
+        scale = max(1.0, float(np.abs(self.center).max()), float(self.half_extents.max()),
+                    self.radius)
+        return _MARGIN * scale
+
+    def _outside_distance(self, x: np.ndarray, y: np.ndarray, grow: float) -> np.ndarray:
+        """Distance from points to the rectangle whose half extents are grown by ``grow``."""
+        dx, dy = x - self.center[0], y - self.center[1]
+        c, s = self._rot[0, 0], self._rot[1, 0]
+        u = c * dx + s * dy  # coordinates in the rectangle's frame
+        v = -s * dx + c * dy
+        eu = np.maximum(np.abs(u) - (self.half_extents[0] + grow), 0.0)
+        ev = np.maximum(np.abs(v) - (self.half_extents[1] + grow), 0.0)
+        return np.hypot(eu, ev)
+
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        a, b = self.axes
+        m = self._margin
+        inside = np.ones(lo.shape[0], dtype=bool)
+        # Convex region: the projected box is inside iff its four corners are.
+        for x in (lo[:, a], hi[:, a]):
+            for y in (lo[:, b], hi[:, b]):
+                # Shrinking the rectangle and the radius by the margin keeps rounding safe.
+                inside &= self._outside_distance(x, y, -m) <= max(self.radius - m, 0.0)
+        return inside
+
+    def intersects(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        a, b = self.axes
+        cx = 0.5 * (lo[:, a] + hi[:, a])
+        cy = 0.5 * (lo[:, b] + hi[:, b])
+        half_diagonal = 0.5 * np.hypot(hi[:, a] - lo[:, a], hi[:, b] - lo[:, b])
+        # Any point of the box is within half_diagonal of its centre (triangle inequality).
+        return self._outside_distance(cx, cy, 0.0) <= self.radius + half_diagonal + self._margin
+
+    def contains_points(self, points: np.ndarray) -> np.ndarray:
+        """Exact point membership (closed), for tests and plots. (n, d) -> (n,)."""
+        a, b = self.axes
+        return self._outside_distance(points[:, a], points[:, b], 0.0) <= self.radius
