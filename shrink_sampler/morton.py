@@ -142,7 +142,8 @@ def _decode_unchecked(codes: np.ndarray, d: int, bits: int) -> np.ndarray:
     chunk_mask = np.uint64((1 << (d * k)) - 1)
     for j, start in enumerate(range(0, bits, k)):
         part = (codes >> np.uint64(start * d)) & chunk_mask
-        keys |= table[part] << np.uint64(j * k)
+        # np.take along axis 0 is much faster than fancy indexing of rows.
+        keys |= np.take(table, part, axis=0) << np.uint64(j * k)
     if bits % k:
         # The last chunk may have read bits beyond `bits` only if codes had them; mask off.
         keys &= np.uint64((1 << bits) - 1) if bits < 64 else np.uint64(0xFFFFFFFFFFFFFFFF)

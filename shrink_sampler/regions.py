@@ -84,6 +84,11 @@ class BoxRegion(Region):
         bounded = np.isfinite(self.lo) | np.isfinite(self.hi)
         return tuple(int(a) for a in np.nonzero(bounded)[0])
 
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box itself over ``axes``."""
+        axes = list(self.axes)
+        return self.lo[axes], self.hi[axes]
+
     def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         if lo.shape[1] != self.lo.size:
             raise ValueError(f"BoxRegion has {self.lo.size} axes, boxes have {lo.shape[1]}")
@@ -167,29 +172,33 @@ class DiscRegion(Region):
         dx += dy
         return dx <= r * r
 
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding box over ``axes``: (lo (2,), hi (2,))."""
+        return self.center - self.radius, self.center + self.radius
+
     def classify(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """0: box disjoint from the disc, 1: may touch it, 2: entirely inside; (n,) int8.
 
         The same answers as ``contains`` / ``intersects`` with shared intermediate results
         (the tree's fast path).
         """
-        a, b = self.axes
-        cx, cy = float(self.center[0]), float(self.center[1])
+        # Both axes at once as (2, n) rows: fewer numpy calls, which dominate for the few
+        # boxes a level of the tree asks about.
+        rows = list(self.axes)
+        c = self.center[:, None]
+        near = lo.T[rows] - c  # signed offsets of the box faces from the centre
+        far = hi.T[rows] - c
+        nearest = np.maximum(near, -far)
+        np.maximum(nearest, 0.0, out=nearest)  # clamp 0 into [near, far]
+        nearest *= nearest
+        farthest = np.maximum(-near, far)
+        farthest *= farthest
         m = self._margin_value
-        near_x = lo[:, a] - cx  # signed offsets of the box faces from the centre
-        far_x = hi[:, a] - cx
-        near_y = lo[:, b] - cy
-        far_y = hi[:, b] - cy
-        # Nearest point distance: clamp 0 into [near, far] per axis.
-        nx = np.maximum(np.maximum(near_x, -far_x), 0.0)
-        ny = np.maximum(np.maximum(near_y, -far_y), 0.0)
         r_out = self.radius + m
-        status = (nx * nx + ny * ny <= r_out * r_out).view(np.int8)
+        status = (nearest[0] + nearest[1] <= r_out * r_out).view(np.int8)
         r_in = self.radius - m
         if r_in > 0:
-            fx = np.maximum(-near_x, far_x)
-            fy = np.maximum(-near_y, far_y)
-            status = status + (fx * fx + fy * fy <= r_in * r_in).view(np.int8)
+            status += (farthest[0] + farthest[1] <= r_in * r_in).view(np.int8)
         return status
 
     def contains_points(self, points: np.ndarray) -> np.ndarray:
@@ -262,6 +271,11 @@ class RoundedRectangleRegion(Region):
         eu = np.maximum(np.abs(u) - (self.half_extents[0] + grow), 0.0)
         ev = np.maximum(np.abs(v) - (self.half_extents[1] + grow), 0.0)
         return np.hypot(eu, ev)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding box over ``axes``: (lo (2,), hi (2,))."""
+        reach = np.abs(self._rot) @ self.half_extents + self.radius
+        return self.center - reach, self.center + reach
 
     def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         a, b = self.axes

@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import struct
 import tempfile
+from functools import lru_cache
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -72,7 +74,7 @@ class _Level:
 
     Inner levels: ``slots[i, c]`` (int32) is child ``c`` of node ``i``, a row index in the
     next level's pool or a sentinel FREE / REMOVED; ``cumfree[i, c]`` is the number of free
-    voxels in children ``0..c`` (what sampling descends by).  The last level (children are
+    voxels in children ``0..c-1`` (exclusive prefix sums: what sampling descends by).  The last level (children are
     voxels): ``mask[i]`` (uint64) has bit ``c`` set when voxel child ``c`` is removed.  Every
     level: ``removed[i]`` counts removed voxels below node ``i``.  Released rows go on a free
     stack and are reused first.
@@ -238,10 +240,11 @@ class SampleSpaceTree:
         self._full_mask = np.uint64((1 << self._branching) - 1) if self._branching < 64 else np.uint64(2**64 - 1)
         self._child_bits_index = np.arange(self._branching, dtype=np.uint64)
         self._child_bits = np.uint64(1) << self._child_bits_index
+        self._select_table = _select_table(d) if d <= 3 else None
         count_dtype = np.int32 if d * depth <= 30 else np.int64
         # cumfree row of a node whose children are all free, per level.
         self._free_cumfree = [
-            (self._node_voxels[level + 1] * np.arange(1, self._branching + 1)).astype(count_dtype)
+            (self._node_voxels[level + 1] * np.arange(self._branching)).astype(count_dtype)
             for level in range(depth)
         ]
         self._levels = [
@@ -276,7 +279,7 @@ class SampleSpaceTree:
         while index.size and level < self.depth:
             pool = self._levels[level]
             if not pool.is_leaf_level:
-                children = np.take(pool.slots, index, axis=0).ravel()
+                children = pool.slots.take(index, axis=0).ravel()
                 children = children[children >= 0].astype(np.int64)
             else:
                 children = np.empty(0, dtype=np.int64)
@@ -297,9 +300,9 @@ class SampleSpaceTree:
             if pool.is_leaf_level:
                 pool.removed[nodes] = _popcount(pool.mask[nodes])
                 continue
-            rows = np.take(pool.slots, nodes, axis=0)
+            rows = pool.slots.take(nodes, axis=0)
             child_full = self._node_voxels[level + 1]
-            child_removed = np.take(self._levels[level + 1].removed_ext, rows + 2)
+            child_removed = self._levels[level + 1].removed_ext.take(rows + 2)
             uniform = (child_removed == 0) | (child_removed == child_full)
             uniform &= rows >= 0
             if uniform.any():
@@ -310,15 +313,16 @@ class SampleSpaceTree:
                 pool.slots[nodes] = rows
             free = child_full - child_removed
             if nodes.size < 512:
-                cum = np.cumsum(free, axis=1, dtype=pool.cumfree.dtype)
+                cum = free.cumsum(axis=1, dtype=pool.cumfree.dtype)
             else:
                 # Column by column: a scan along a short axis is slow in numpy for many rows.
                 cum = np.empty(free.shape, dtype=pool.cumfree.dtype)
                 cum[:, 0] = free[:, 0]
                 for c in range(1, self._branching):
                     np.add(cum[:, c - 1], free[:, c], out=cum[:, c])
-            pool.cumfree[nodes] = cum
             pool.removed[nodes] = self._node_voxels[level] - cum[:, -1]
+            cum -= free  # exclusive prefix sums
+            pool.cumfree[nodes] = cum
 
     # ------------------------------------------------------------------ coordinates
     def _keys_of(self, points: np.ndarray, name: str = "points") -> np.ndarray:
@@ -398,7 +402,7 @@ class SampleSpaceTree:
             if pool.is_leaf_level:
                 result[active] = ((pool.mask[node] >> digit) & np.uint64(1)) == 0
                 break
-            slot = np.take(pool.slots.reshape(-1), node * self._branching + digit.astype(np.int64))
+            slot = pool.slots.reshape(-1).take(node * self._branching + digit.astype(np.int64))
             result[active[slot == REMOVED]] = False
             deeper = slot >= 0
             active, node, codes = active[deeper], slot[deeper].astype(np.int64), codes[deeper]
@@ -559,6 +563,40 @@ class SampleSpaceTree:
             raise ValueError(f"region axes {axes} do not exist in a {self.d}-d tree")
         return axes
 
+    def _common_cell_level(self, region: RegionLike, axes: tuple[int, ...]) -> tuple[int, list[int]] | None:
+        """Deepest level whose cells hold the region's whole bounding box, if it has one.
+
+        Uses the optional ``region.bounds() -> (lo, hi)`` over ``region.axes``.  Returns
+        ``(level, key)`` with ``key`` the voxel coordinates (d,) of the box's low corner on
+        the region's axes; ``(0, ...)`` without bounds; None when no voxel can lie inside the
+        region (its box misses the tree or fits within a single voxel).
+        """
+        bounds = getattr(region, "bounds", None) if hasattr(region, "contains") else None
+        if bounds is None or not axes or getattr(region, "axes", None) is None:
+            return 0, [0] * self.d
+        b_lo, b_hi = bounds()
+        region_axes = [int(a) for a in region.axes]  # bounds() follow the region's axis order
+        if len(b_lo) != len(region_axes) or len(b_hi) != len(region_axes):
+            raise ValueError(f"region.bounds() must give two arrays of {len(region_axes)} values")
+        key = [0] * self.d
+        differing_bits = 0
+        # Plain floats: this runs once per carve on two numbers, where numpy calls cost more.
+        for a, lo_a, hi_a in zip(region_axes, b_lo, b_hi):
+            lo_a, hi_a = float(lo_a), float(hi_a)
+            low, high = float(self.low[a]), float(self.high[a])
+            if not (hi_a >= low and lo_a <= high):  # misses the tree (or NaN)
+                return None
+            # Widen by a hair so that rounding can only make the walk start higher up.
+            pad = 1e-9 * max(high - low, 1.0)
+            size = float(self.voxel_size[a])
+            k_lo = min(max(math.floor((max(lo_a - pad, low) - low) / size), 0), self._cells - 1)
+            k_hi = min(max(math.floor((min(hi_a + pad, high) - low) / size), 0), self._cells - 1)
+            key[a] = k_lo
+            differing_bits = max(differing_bits, (k_lo ^ k_hi).bit_length())
+        if differing_bits == 0:
+            return None  # inside one voxel's half-open range: no whole voxel fits
+        return self.depth - differing_bits, key
+
     def _apply_region(self, region: RegionLike, carve: bool) -> int:
         """Vectorised descent: contained children become uniform, intersected ones split.
 
@@ -591,7 +629,37 @@ class SampleSpaceTree:
         low = self.low[:, None]
         size = self.voxel_size[:, None]
         high = self.high[:, None]
-        for level in range(self.depth):
+        found = self._common_cell_level(region, axes)
+        if found is None:
+            return 0  # the region's bounds hold no whole voxel
+        start, bits = found
+        changed = False  # whether any slot or mask was written (else no recount is needed)
+        if start:
+            # Above `start` the region's bounding box lies inside a single cell, which
+            # cannot be contained (it holds more than the box) and is the only one the
+            # region can share volume with: walk straight down to it, creating nodes.
+            for level in range(start):
+                visited[level] = nodes
+                pool = self._levels[level]
+                shift = self.depth - level - 1
+                wanted = np.ones(B, dtype=bool)
+                for a in axes:
+                    wanted &= ((np.arange(B) >> a) & 1) == ((bits[a] >> shift) & 1)
+                columns = np.nonzero(wanted)[0]
+                rows = pool.slots.take(nodes, axis=0)
+                sub = rows[:, columns]
+                need = sub == other
+                if need.any():
+                    sub[need] = self._alloc(level + 1, int(np.count_nonzero(need)), removed=not carve)
+                    rows[:, columns] = sub
+                    pool.slots[nodes] = rows
+                    changed = True
+                nodes = sub[sub != target].astype(np.int64)
+            node_cell = np.zeros(nodes.size, dtype=np.int64)
+            cell_origin = np.zeros((d, 1), dtype=np.int64)
+            for a in axes:
+                cell_origin[a, 0] = (bits[a] >> (self.depth - start)) << (self.depth - start)
+        for level in range(start, self.depth):
             if nodes.size == 0:
                 break
             visited[level] = nodes
@@ -616,10 +684,11 @@ class SampleSpaceTree:
                     np.where(inside.reshape(-1, cells_per_node)[:, child_cell], self._child_bits, np.uint64(0)),
                     axis=1,
                 )
-                if carve:
-                    pool.mask[nodes] |= bits[node_cell]
-                else:
-                    pool.mask[nodes] &= ~bits[node_cell]
+                old_masks = pool.mask[nodes]
+                new_masks = old_masks | bits[node_cell] if carve else old_masks & ~bits[node_cell]
+                if (new_masks != old_masks).any():
+                    pool.mask[nodes] = new_masks
+                    changed = True
                 break
             if classify is not None:
                 touch = status == 1
@@ -629,27 +698,35 @@ class SampleSpaceTree:
                 touch = _checked(intersects(lo.T, hi.T), lo.shape[1], "intersects") & ~inside
             # Per (node, child): which projected cell it falls into.
             which = node_cell[:, None] * cells_per_node + child_cell
-            rows = np.take(pool.slots, nodes, axis=0)
+            rows = pool.slots.take(nodes, axis=0)
+            level_changed = False
             if inside.any():
                 hit = inside[which] & (rows != target)
-                swallowed = rows[hit]
-                swallowed = swallowed[swallowed >= 0]
-                if swallowed.size:
-                    self._release_subtrees(level + 1, swallowed.astype(np.int64))
-                rows[hit] = target
+                if hit.any():
+                    swallowed = rows[hit]
+                    swallowed = swallowed[swallowed >= 0]
+                    if swallowed.size:
+                        self._release_subtrees(level + 1, swallowed.astype(np.int64))
+                    rows[hit] = target
+                    level_changed = True
             split = touch[which] & (rows != target)
             need = split & (rows == other)
             if need.any():
                 rows[need] = self._alloc(level + 1, int(np.count_nonzero(need)), removed=not carve)
-            pool.slots[nodes] = rows
+                level_changed = True
+            if level_changed:
+                pool.slots[nodes] = rows
+                changed = True
             nodes = rows[split].astype(np.int64)
             cell_ids = which[split]
             used = np.zeros(inside.size, dtype=bool)
             used[cell_ids] = True
-            remap = np.cumsum(used)
+            remap = used.cumsum()
             remap -= 1
             node_cell = remap[cell_ids]
             cell_origin = origin[:, used]
+        if not changed:
+            return 0  # nothing was created or carved: the counts still hold
         self._recount(visited)
         return self._finish_mutation(before, carve)
 
@@ -848,29 +925,30 @@ class SampleSpaceTree:
                 continue
             pool = self._levels[level]
             if pool.is_leaf_level:
-                # Select the r-th free (zero) bit of the voxel mask by halving d times.
                 free_bits = ~pool.mask[node] & self._full_mask
-                child = np.zeros(active.size, dtype=np.uint64)
-                for bit in range(d - 1, -1, -1):
-                    half = np.uint64(1 << bit)
-                    lower = (free_bits >> child) & np.uint64((1 << (1 << bit)) - 1)
-                    count = _popcount(lower)
-                    right = count <= r
-                    r = r - np.where(right, count, 0)
-                    child += np.where(right, half, np.uint64(0))
+                if self._select_table is not None:
+                    # Table of "position of the r-th set bit" for every bit pattern.
+                    child = self._select_table[(free_bits << np.uint64(d)) + r.astype(np.uint64)]
+                else:
+                    # Select the r-th free (zero) bit of the voxel mask by halving d times.
+                    child = np.zeros(active.size, dtype=np.uint64)
+                    for bit in range(d - 1, -1, -1):
+                        half = np.uint64(1 << bit)
+                        lower = (free_bits >> child) & np.uint64((1 << (1 << bit)) - 1)
+                        count = _popcount(lower)
+                        right = count <= r
+                        r = r - np.where(right, count, 0)
+                        child += np.where(right, half, np.uint64(0))
                 out[active] = (code << branch) | child
                 break
-            # Binary search in the node's cumulative free counts: d probes per level.
+            # Exclusive prefix sums are non-decreasing, so "<= r" holds on a prefix of the
+            # row; its length minus one is the child holding the r-th free voxel.
+            rows = pool.cumfree.take(node, axis=0)
+            child = _count_true_per_row(rows <= r[:, None]) - 1
+            r = r - rows.reshape(-1).take(np.arange(0, child.size * B, B) + child)
             base = node * B
-            cum = pool.cumfree.reshape(-1)
-            child = np.zeros(active.size, dtype=np.int64)
-            for bit in range(d - 1, -1, -1):
-                step = 1 << bit
-                right = np.take(cum, base + child + (step - 1)) <= r
-                child += right * step
-            r = r - np.where(child > 0, np.take(cum, base + np.maximum(child - 1, 0)), 0)
             code = (code << branch) | child.astype(np.uint64)
-            slot = np.take(pool.slots.reshape(-1), base + child)
+            slot = pool.slots.reshape(-1).take(base + child)
             done = slot == FREE
             if done.any():
                 # The rank inside an entirely free block is the voxel's Morton suffix.
@@ -946,7 +1024,7 @@ class SampleSpaceTree:
             if pool.is_leaf_level:
                 flat = ((pool.mask[nodes][:, None] >> self._child_bits_index[None, :]) & np.uint64(1)).astype(bool).reshape(-1)
             else:
-                flat = np.take(pool.slots, nodes, axis=0).reshape(-1)
+                flat = pool.slots.take(nodes, axis=0).reshape(-1)
             lo = self.low + corner * self.voxel_size
             hi = self.low + (corner + side) * self.voxel_size
             c_lo, c_hi = np.maximum(lo, q_lo), np.minimum(hi, q_hi)
@@ -1084,18 +1162,17 @@ class SampleSpaceTree:
         reach = np.zeros(1, dtype=np.int64)
         for level, pool in enumerate(self._levels):
             full = self._node_voxels[level]
-            if np.unique(reach).size != reach.size:
-                raise AssertionError(f"level {level}: a node is referenced twice")
-            if reach.size and (reach.min() < 0 or reach.max() >= pool.size):
-                raise AssertionError(f"level {level}: child index out of range")
             stack = pool.free_stack[: pool.n_free]
-            if np.unique(stack).size != stack.size or (stack.size and stack.max() >= pool.size):
-                raise AssertionError(f"level {level}: free stack corrupt")
-            if np.intersect1d(stack, reach).size:
-                raise AssertionError(f"level {level}: a reachable node is on the free stack")
-            if reach.size + stack.size != pool.size:
+            if (reach.size and (reach.min() < 0 or reach.max() >= pool.size)) or (
+                stack.size and (stack.min() < 0 or stack.max() >= pool.size)
+            ):
+                raise AssertionError(f"level {level}: a node index is out of range")
+            # Every row is either reachable exactly once or on the free stack exactly once.
+            uses = np.bincount(np.concatenate([reach, stack]), minlength=pool.size)
+            if pool.size and (uses != 1).any():
+                row = int(np.nonzero(uses != 1)[0][0])
                 raise AssertionError(
-                    f"level {level}: {reach.size} reachable + {stack.size} free != {pool.size} rows"
+                    f"level {level}: row {row} is referenced or freed {uses[row]} times, not once"
                 )
             if pool.is_leaf_level:
                 masks = pool.mask[reach]
@@ -1114,7 +1191,8 @@ class SampleSpaceTree:
                     raise AssertionError(f"level {level}: child index out of range")
                 child_removed = nxt.removed[np.where(is_node, rows, 0)]
                 removed = np.where(is_node, child_removed, np.where(rows == REMOVED, child_full, 0))
-                if not np.array_equal(np.cumsum(child_full - removed, axis=1), pool.cumfree[reach]):
+                free = child_full - removed
+                if not np.array_equal(np.cumsum(free, axis=1) - free, pool.cumfree[reach]):
                     raise AssertionError(f"level {level}: cumulative free counts differ from a recount")
                 recount = removed.sum(axis=1)
                 children = rows[is_node].astype(np.int64)
@@ -1324,6 +1402,41 @@ class SampleSpaceTree:
         )
 
 
+@lru_cache(maxsize=None)
+def _select_table(d: int) -> np.ndarray:
+    """T[(pattern << d) + r] = position of the r-th set bit of a 2**d-bit pattern."""
+    B = 1 << d
+    table = np.zeros((1 << B) << d, dtype=np.uint64)
+    for pattern in range(1 << B):
+        ones = [c for c in range(B) if pattern >> c & 1]
+        for rank, c in enumerate(ones):
+            table[(pattern << d) + rank] = c
+    return table
+
+
+def _count_true_per_row(flags: np.ndarray) -> np.ndarray:
+    """Number of True per row of a C-contiguous (m, B) bool array, B a power of two; int64.
+
+    Rows of up to 8 flags are read as one integer whose bytes are 0/1 and summed with one
+    multiplication (a reduction along a short axis is slow in numpy).
+    """
+    m, B = flags.shape
+    flags = np.ascontiguousarray(flags)
+    if B == 1:
+        return flags[:, 0].astype(np.int64)
+    if B <= 8:
+        dtype = {2: np.uint16, 4: np.uint32, 8: np.uint64}[B]
+        words = flags.view(dtype).reshape(m)
+        ones = dtype(int.from_bytes(b"\x01" * B, "little"))
+        return ((words * ones) >> dtype(8 * (B - 1))).astype(np.int64)
+    words = flags.view(np.uint64)  # (m, B // 8)
+    ones = np.uint64(0x0101010101010101)
+    total = np.zeros(m, dtype=np.int64)
+    for j in range(B // 8):
+        total += ((words[:, j] * ones) >> np.uint64(56)).astype(np.int64)
+    return total
+
+
 def _checked(out: np.ndarray, n: int, what: str, dtype: type = np.bool_) -> np.ndarray:
     """A region test's answer, verified to be an (n,) array of ``dtype``."""
     out = np.asarray(out)
@@ -1345,49 +1458,57 @@ def _sorted_member(values: np.ndarray, sorted_set: np.ndarray) -> np.ndarray:
 class BufferedSampler:
     """One uniform free sample at a time, drawn from pre-sampled batches.
 
-    A sample handed out never lies in a voxel carved before it was handed out: after a carve
-    the remaining batch is re-checked with :meth:`SampleSpaceTree.is_free` (rejecting the
-    now-removed ones keeps the rest uniform over the smaller free set), and after a restore
-    (the free set grew) the batch is discarded and redrawn.
+    A sample handed out never lies in a voxel carved before it was handed out.  After a
+    carve, samples are re-checked with :meth:`SampleSpaceTree.is_free` before they are handed
+    out, in chunks of ``check_size`` (rejecting the now-removed ones keeps the others uniform
+    over the smaller free set; checking lazily keeps a carve between draws cheap).  After a
+    restore (the free set grew) the batch is discarded and redrawn.
 
     Parameters
     ----------
     tree : SampleSpaceTree
     rng : numpy.random.Generator
     batch_size : int >= 1
+        Samples drawn per refill.
+    check_size : int >= 1
+        Samples re-checked at a time after a carve.
     """
 
-    def __init__(self, tree: SampleSpaceTree, rng: np.random.Generator, batch_size: int = 1024) -> None:
-        if int(batch_size) < 1:
-            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    def __init__(self, tree: SampleSpaceTree, rng: np.random.Generator, batch_size: int = 1024,
+                 check_size: int = 128) -> None:
+        if int(batch_size) < 1 or int(check_size) < 1:
+            raise ValueError(f"batch_size and check_size must be >= 1, got {batch_size}, {check_size}")
         self.tree = tree
         self.rng = rng
         self.batch_size = int(batch_size)
-        self._batch = np.empty((0, tree.d))
-        self._next = 0
-        self._mutations = -1
-        self._grows = -1
-
-    def _refill(self) -> None:
-        self._batch = self.tree.sample(self.batch_size, self.rng)
-        self._next = 0
-        self._mutations = self.tree.mutation_count
-        self._grows = self.tree.grow_count
+        self.check_size = int(check_size)
+        self._rows: list[np.ndarray] = []  # remaining samples, next one last
+        self._fresh = 0  # how many rows at the end of _rows are valid for the current tree
+        self._mutations = tree.mutation_count
+        self._grows = tree.grow_count
 
     def draw(self) -> np.ndarray:
-        """One sample, shape (d,).  Raises NoFreeSpaceError when nothing is free."""
+        """One sample, shape (d,), a fresh array.  Raises NoFreeSpaceError when nothing is free."""
         tree = self.tree
-        if self._grows != tree.grow_count:
-            self._refill()
-        elif self._mutations != tree.mutation_count:
-            rest = self._batch[self._next :]
-            self._batch = rest[tree.is_free(rest)] if rest.size else rest
-            self._next = 0
+        if self._mutations != tree.mutation_count:
+            if self._grows != tree.grow_count:
+                self._rows = []  # restored space must become reachable: start afresh
+            self._fresh = 0
             self._mutations = tree.mutation_count
-        if self._next >= self._batch.shape[0]:
-            self._refill()
-        point = self._batch[self._next]
-        self._next += 1
-        return point.copy()
+            self._grows = tree.grow_count
+        rows = self._rows
+        while self._fresh == 0:
+            if not rows:
+                # Rows of a fresh batch are disjoint views, so handing them out is like a copy.
+                rows = self._rows = list(tree.sample(self.batch_size, self.rng)[::-1])
+                self._fresh = len(rows)
+                break
+            chunk = np.array(rows[-self.check_size :])
+            del rows[-self.check_size :]
+            keep = chunk[tree.is_free(chunk)]
+            rows.extend(keep)
+            self._fresh = len(keep)
+        self._fresh -= 1
+        return rows.pop()
 
     __call__ = draw

@@ -61,7 +61,7 @@ def run_operation(tree, model, op, rng):
     assert got == expected
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     d=st.sampled_from([1, 2, 3, 4]),
     periodic=st.lists(st.booleans(), min_size=4, max_size=4),
@@ -257,3 +257,37 @@ def test_d4_depth7_works():
     restored = tree.restore_region(DiscRegion((7.0, 4.0), 0.15))
     assert restored == removed
     tree.check_invariants()
+
+
+def test_bounds_shortcut_agrees_with_full_descent():
+    """Regions with bounds() walk straight down to their cell; the result must not change."""
+
+    class NoBounds:
+        def __init__(self, region):
+            self.region, self.axes = region, region.axes
+
+        def contains(self, lo, hi):
+            return self.region.contains(lo, hi)
+
+        def intersects(self, lo, hi):
+            return self.region.intersects(lo, hi)
+
+    rng = np.random.default_rng(11)
+    low, high = np.array([-5.0, -3.0, -np.pi]), np.array([5.0, 3.0, np.pi])
+    regions = [DiscRegion(rng.uniform(low[:2], high[:2]), rng.uniform(0.05, 1.5)) for _ in range(8)]
+    regions += [RoundedRectangleRegion(rng.uniform(low[:2], high[:2]), rng.uniform(0, 1, 2),
+                                       rng.uniform(-3, 3), rng.uniform(0, 0.3)) for _ in range(4)]
+    regions += [DiscRegion((20.0, 0.0), 1.0), DiscRegion((-4.9, 2.9), 0.5)]  # outside, corner
+    fast = SampleSpaceTree(low, high, 6, periodic=[False, False, True])
+    slow = SampleSpaceTree(low, high, 6, periodic=[False, False, True])
+    for region in regions:
+        assert fast.carve_region(region) == slow.carve_region(NoBounds(region))
+        fast.check_invariants()
+    assert fast == slow
+    # A box of exactly one voxel is carved; a box inside one voxel carves nothing.
+    tree = SampleSpaceTree([0, 0], [3, 3], 3)
+    lo, hi = tree.voxel_bounds(np.array([[5, 2]]))
+    assert tree.carve_region(BoxRegion(lo[0], hi[0])) == 1
+    assert tree.carve_region(BoxRegion(lo[0] + [0.4, 0], hi[0] + [0.2, 0])) == 0
+    assert not tree.is_free_voxel(np.array([[5, 2]]))[0]
+    assert tree.removed_voxels == 1

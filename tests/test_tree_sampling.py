@@ -169,7 +169,7 @@ def test_buffered_sampler_never_hands_out_carved_space():
     assert tree.is_free(first).all()
     for step in range(30):
         # Carve around the next points of the batch so that the re-check must act.
-        upcoming = sampler._batch[sampler._next : sampler._next + 3]
+        upcoming = sampler._rows[-3:]  # the next ones to be handed out
         for q in upcoming:
             tree.carve_region(DiscRegion(q[:2], 0.4))
         drawn = np.array([sampler.draw() for _ in range(20)])
@@ -182,3 +182,18 @@ def test_buffered_sampler_never_hands_out_carved_space():
     assert tree.is_free(drawn).all()
     with pytest.raises(ValueError):
         BufferedSampler(tree, rng, batch_size=0)
+    with pytest.raises(ValueError):
+        BufferedSampler(tree, rng, check_size=0)
+
+
+def test_buffered_sampler_checks_lazily_in_chunks():
+    tree = SampleSpaceTree([0, 0], [1, 1], 5)
+    rng = np.random.default_rng(8)
+    sampler = BufferedSampler(tree, rng, batch_size=1000, check_size=16)
+    sampler.draw()
+    # Carve the whole left half: later samples there must be rejected chunk by chunk.
+    tree.carve_box([0, 0], [0.5, 1])
+    drawn = np.array([sampler.draw() for _ in range(600)])
+    assert (drawn[:, 0] >= 0.5).all()
+    # The same point drawn twice would mean rows were handed out twice.
+    assert np.unique(drawn, axis=0).shape[0] == drawn.shape[0]
