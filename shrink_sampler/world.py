@@ -420,14 +420,7 @@ class World:
         ValueError
             Naming the missing, unexpected or bad field (e.g. ``boxes[3].size``).
         """
-        if not isinstance(data, Mapping):
-            raise ValueError(f"world data must be a JSON object, got {type(data).__name__}")
-        missing = [key for key in _WORLD_KEYS if key not in data]
-        if missing:
-            raise ValueError(f"world data is missing field(s): {', '.join(missing)}")
-        unexpected = sorted(str(key) for key in data if key not in _WORLD_KEYS)
-        if unexpected:
-            raise ValueError(f"world data has unexpected field(s): {', '.join(unexpected)}")
+        _require_fields(data, _WORLD_KEYS, "world data")
         if data["format"] != WORLD_FORMAT:
             raise ValueError(f"format must be {WORLD_FORMAT!r}, got {data['format']!r}")
         if data["version"] != WORLD_FORMAT_VERSION or isinstance(data["version"], bool):
@@ -509,8 +502,8 @@ class World:
         return hashlib.sha256(self.to_json().encode("utf-8")).hexdigest()
 
 
-def _rebuild(kind: type, entry: Any, fields: Sequence[str], where: str) -> Any:
-    """Construct ``kind`` from a dict with exactly ``fields``, prefixing errors with ``where``."""
+def _require_fields(entry: Any, fields: Sequence[str], where: str) -> None:
+    """Raise ValueError unless ``entry`` is a mapping with exactly ``fields``."""
     if not isinstance(entry, Mapping):
         raise ValueError(f"{where} must be a JSON object, got {type(entry).__name__}")
     missing = [name for name in fields if name not in entry]
@@ -519,6 +512,11 @@ def _rebuild(kind: type, entry: Any, fields: Sequence[str], where: str) -> Any:
     unexpected = sorted(str(name) for name in entry if name not in fields)
     if unexpected:
         raise ValueError(f"{where} has unexpected field(s): {', '.join(unexpected)}")
+
+
+def _rebuild(kind: type, entry: Any, fields: Sequence[str], where: str) -> Any:
+    """Construct ``kind`` from a dict with exactly ``fields``, prefixing errors with ``where``."""
+    _require_fields(entry, fields, where)
     try:
         return kind(**{name: entry[name] for name in fields})
     except ValueError as error:
