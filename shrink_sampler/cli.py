@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_text
+from shrink_sampler.planning import PlannerOptions
 
 EXIT_USAGE = 2
 
@@ -103,6 +104,8 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
     parser.add_argument("--time-limit", type=_positive_float, default=120.0,
                         help="wall-time cap per mission in s (default 120)")
     parser.add_argument("--planner", choices=("RRTstar", "RRT"), default="RRTstar")
+    parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
+                        help=f"RRT* range in OMPL's metric (default {PlannerOptions.max_distance})")
     parser.add_argument("--carve", choices=("contact", "obstacle"), default="contact",
                         help="what a base collision removes (default contact, the paper's)")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
@@ -134,6 +137,14 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--width", type=_positive_float, default=10.0)
     demo.add_argument("--length", type=_positive_float, default=6.0)
     _add_plan_arguments(demo, demo=True)
+
+    bench = commands.add_parser("bench", help="run (or resume) a paired benchmark suite and report it")
+    bench.add_argument("--suite", type=Path, default=Path("scenarios/bench_suite.json"), help="suite JSON")
+    bench.add_argument("--out", type=Path, default=Path("out/bench"), help="runs, tables, plots and logs")
+    bench.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes")
+    bench.add_argument("--carve", choices=("contact", "obstacle"), help="override the suite's carve rule")
+    bench.add_argument("--docs", type=Path, help="also write results.md and images into this folder")
+    bench.add_argument("--report-only", action="store_true", help="build the report from finished runs only")
     return parser
 
 
@@ -171,9 +182,10 @@ def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = Fa
         The JSON document of the run, and the shrinking sampler's knowledge if any.
     """
     from shrink_sampler.missions import mission_configurations
-    from shrink_sampler.planning import MissionPlanner, PlannerOptions
+    from shrink_sampler.planning import MissionPlanner
 
-    options = PlannerOptions(iterations=args.iterations, time_limit_s=args.time_limit, planner=args.planner)
+    options = PlannerOptions(iterations=args.iterations, time_limit_s=args.time_limit, planner=args.planner,
+                             max_distance=args.max_distance)
     strategy = None
     if sampler == "shrink":
         from shrink_sampler.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
@@ -284,7 +296,13 @@ def _demo_summary(uniform: list[dict], shrink: list[dict]) -> str:
             f"planning time: uniform {tu:.1f} s, shrink {ts:.1f} s ({ts / tu if tu else float('nan'):.2f}x)")
 
 
-COMMANDS = {"world": command_world, "plan": command_plan, "demo": command_demo}
+def command_bench(args) -> int:
+    from shrink_sampler.experiments import command_bench as run_bench
+
+    return run_bench(args)
+
+
+COMMANDS = {"world": command_world, "plan": command_plan, "demo": command_demo, "bench": command_bench}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,279 @@
+"""Benchmark suites: validation, paired runs, workers, resume, the CLI and the report tables."""
+
+from __future__ import annotations
+
+import copy
+import json
+import multiprocessing
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shrink_sampler.benchmark_log import read_benchmark_log
+from shrink_sampler.cli import main
+from shrink_sampler.experiments import (
+    RunSpec,
+    TaskSpec,
+    _run_in_worker,
+    load_run,
+    load_suite,
+    run_path,
+    run_suite,
+    suite_from_dict,
+)
+from shrink_sampler.results_report import BEGIN_MARK, RunIndex, oracle_table, paired_table, per_goal_table
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+TINY = {
+    "name": "tiny", "iterations": 60, "time_limit_s": 30, "carve": "contact", "seeds": [0, 1],
+    "samplers": ["uniform", "shrink", "oracle"],
+    "tasks": [{"id": "t1", "rooms": 4, "goals": 2, "world_seed": 100},
+              {"id": "t2", "rooms": 5, "goals": 1, "world_seed": 102}],
+}
+
+
+def deterministic(document: dict) -> dict:
+    """A run document without what depends on the clock or the host (timings all end in "_s")."""
+    kept = {k: v for k, v in document.items() if k not in {"wall_time_s", "finished_at", "host"}}
+    kept["missions"] = [{k: v for k, v in m.items() if not k.endswith("_s")} for m in document["missions"]]
+    return kept
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    """The tiny suite run once with one worker and once with two."""
+    root = tmp_path_factory.mktemp("bench")
+    suite_path = root / "tiny.json"
+    suite_path.write_text(json.dumps(TINY))
+    suite = load_suite(suite_path)
+    messages: list[str] = []
+    one = run_suite(suite, root / "one", workers=1, progress=messages.append)
+    two = run_suite(suite, root / "two", workers=2)
+    return {"root": root, "suite": suite, "suite_path": suite_path, "one": one, "two": two, "messages": messages}
+
+
+# -- suite files -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("change, field", [
+    (lambda d: d.pop("tasks"), "tasks"),
+    (lambda d: d["tasks"][1].update(rooms=1), r"tasks\[1\]\.rooms"),
+    (lambda d: d["tasks"][0].update(goals="3"), r"tasks\[0\]\.goals"),
+    (lambda d: d["tasks"][0].update(id="a b"), r"tasks\[0\]\.id"),
+    (lambda d: d["tasks"][1].update(id="t1"), "ids repeat"),
+    (lambda d: d["tasks"][0].update(colour="red"), "unknown field"),
+    (lambda d: d.update(seeds=[0, 0]), "seeds repeat"),
+    (lambda d: d.update(seeds=[-1]), r"seeds\[0\]"),
+    (lambda d: d.update(iterations=0), "iterations"),
+    (lambda d: d.update(time_limit_s=float("inf")), "time_limit_s"),
+    (lambda d: d.update(carve="melt"), "carve"),
+    (lambda d: d.update(samplers=["uniform", "oracle"]), "samplers"),
+    (lambda d: d.update(oracle_seeds=[5]), "oracle_seeds"),
+    (lambda d: d.update(world={"width": -1}), r"world\.width"),
+])
+def test_bad_suites_name_the_field(change, field):
+    data = copy.deepcopy(TINY)
+    change(data)
+    with pytest.raises(ValueError, match=field):
+        suite_from_dict(data)
+
+
+def test_unreadable_suite_files(tmp_path):
+    with pytest.raises(ValueError, match="cannot read suite"):
+        load_suite(tmp_path / "absent.json")
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        load_suite(tmp_path / "bad.json")
+
+
+def test_bundled_suites_meet_the_issue():
+    suite = load_suite(SCENARIOS / "bench_suite.json")
+    assert len(suite.tasks) >= 14 and len(suite.seeds) >= 5 and suite.iterations == 1000
+    assert min(t.rooms for t in suite.tasks) == 4 and max(t.rooms for t in suite.tasks) == 12
+    assert min(t.goals for t in suite.tasks) == 2 and max(t.goals for t in suite.tasks) == 5
+    assert [t.rooms for t in suite.tasks] == sorted(t.rooms for t in suite.tasks)  # growing complexity
+    runs = suite.runs()
+    for sampler in ("uniform", "shrink"):
+        assert sum(r.sampler == sampler for r in runs) == len(suite.tasks) * len(suite.seeds)
+    assert load_suite(SCENARIOS / "bench_quick.json").tasks
+
+
+def test_pairs_share_world_and_ompl_seed():
+    suite = suite_from_dict(TINY)
+    runs = suite.runs()
+    assert [r.sampler for r in runs[:6]] == ["uniform", "shrink"] * 3  # pairs first, oracle last
+    assert all(r.sampler == "oracle" for r in runs[-4:])
+    seeds = {(r.task.id, r.seed, r.sampler): r.ompl_seed for r in runs}
+    assert seeds[("t1", 0, "uniform")] == seeds[("t1", 0, "shrink")] == seeds[("t1", 0, "oracle")]
+    assert seeds[("t1", 0, "uniform")] != seeds[("t1", 1, "uniform")]
+    spec = runs[0]
+    assert RunSpec.from_dict(spec.to_dict()) == spec and spec.key == "t1_seed0_uniform"
+    # Another carve rule gets its own shrink/oracle files and shares the uniform ones.
+    other = suite.with_carve("obstacle").runs()
+    assert other[0].key == "t1_seed0_uniform" and other[0].same_run(spec.to_dict())
+    assert other[1].key == "t1_seed0_shrink-obstacle" and not other[1].same_run(runs[1].to_dict())
+
+
+# -- running -----------------------------------------------------------------------------------
+
+
+def test_every_run_written_with_progress(tiny_runs):
+    suite, one = tiny_runs["suite"], tiny_runs["one"]
+    assert not one.failed and not one.skipped and len(one.done) == len(suite.runs()) == 12
+    for spec in suite.runs():
+        document = load_run(run_path(tiny_runs["root"] / "one", spec), spec)
+        assert document is not None and len(document["missions"]) == spec.task.goals
+        assert (document["carved_mask"] is None) == (spec.sampler == "uniform")
+    finished = [m for m in tiny_runs["messages"] if m.startswith("[")]
+    assert len(finished) == 12 and finished[-1].startswith("[12/12]") and "ETA" in finished[-1]
+
+
+def test_pairs_start_from_the_same_configurations(tiny_runs):
+    suite = tiny_runs["suite"]
+    documents = {spec.key: load_run(run_path(tiny_runs["root"] / "one", spec), spec) for spec in suite.runs()}
+    for task in ("t1", "t2"):
+        configurations = {json.dumps(d["configurations"]) for k, d in documents.items() if k.startswith(task)}
+        assert len(configurations) == 1
+
+
+def test_oracle_starts_with_more_carved_than_shrink(tiny_runs):
+    suite = tiny_runs["suite"]
+    spec = {(s.task.id, s.seed, s.sampler): s for s in suite.runs()}
+    shrink = load_run(run_path(tiny_runs["root"] / "one", spec[("t1", 0, "shrink")]), spec[("t1", 0, "shrink")])
+    oracle = load_run(run_path(tiny_runs["root"] / "one", spec[("t1", 0, "oracle")]), spec[("t1", 0, "oracle")])
+    assert oracle["missions"][0]["carved_trace"][0][1] > 0.0 == shrink["missions"][0]["carved_trace"][0][1]
+
+
+def test_two_workers_give_the_same_results(tiny_runs):
+    assert not tiny_runs["two"].failed and len(tiny_runs["two"].done) == 12
+    for spec in tiny_runs["suite"].runs():
+        a = load_run(run_path(tiny_runs["root"] / "one", spec), spec)
+        b = load_run(run_path(tiny_runs["root"] / "two", spec), spec)
+        assert deterministic(a) == deterministic(b), spec.key
+
+
+def test_resume_redoes_only_missing_and_broken_runs(tiny_runs):
+    suite = tiny_runs["suite"]
+    out = tiny_runs["root"] / "resume"
+    shutil.copytree(tiny_runs["root"] / "one", out)
+    specs = suite.runs()
+    deleted, corrupt, foreign = specs[1], specs[4], specs[9]
+    original = run_path(out, deleted).read_text()
+    run_path(out, deleted).unlink()
+    text = run_path(out, corrupt).read_text()
+    run_path(out, corrupt).write_text(text[: len(text) // 2])  # a crash mid-write of a non-atomic writer
+    document = json.loads(run_path(out, foreign).read_text())
+    document["spec"]["iterations"] = 999  # made for another suite
+    run_path(out, foreign).write_text(json.dumps(document))
+    untouched = {s.key: run_path(out, s).stat().st_mtime_ns for s in specs if s not in (deleted, corrupt, foreign)}
+
+    outcome = run_suite(suite, out, workers=1)
+    assert sorted(outcome.done) == sorted([deleted.key, corrupt.key, foreign.key])
+    assert len(outcome.skipped) == len(specs) - 3 and not outcome.failed
+    assert {k: run_path(out, s).stat().st_mtime_ns for s in specs if (k := s.key) in untouched} == untouched
+    assert deterministic(json.loads(run_path(out, deleted).read_text())) == deterministic(json.loads(original))
+    assert run_suite(suite, out, workers=1).done == []  # nothing left to do
+
+
+def test_worker_process_exits_cleanly(tmp_path):
+    """A spawned worker that planned with OMPL exits with code 0 (no SIGSEGV at exit)."""
+    spec = RunSpec(TaskSpec("w", 4, 1, 100), 0, "shrink", 30, 30.0, "contact")
+    path = tmp_path / "w.json"
+    process = multiprocessing.get_context("spawn").Process(target=_run_in_worker, args=(spec.to_dict(), str(path)))
+    process.start()
+    process.join(120)
+    assert process.exitcode == 0
+    assert load_run(path, spec) is not None
+
+
+# -- CLI and report ----------------------------------------------------------------------------
+
+
+def test_cli_report_only_writes_tables_plots_and_logs(tiny_runs, tmp_path):
+    out = tiny_runs["root"] / "one"
+    docs = tmp_path / "docs"
+    argv = ["bench", "--suite", str(tiny_runs["suite_path"]), "--out", str(out), "--report-only", "--docs", str(docs)]
+    assert main(argv) == 0
+    results = docs / "results.md"
+    text = results.read_text()
+    assert BEGIN_MARK in text and "Table II" in text and "Table IV" in text and "Oracle" in text
+    results.write_text(text.replace("## Comparison with the paper", "## Comparison with the paper\n\nhand-written"))
+    assert main(argv) == 0
+    assert "hand-written" in results.read_text()  # only the generated block is replaced
+    for name in ("pct_differences", "rejected_per_goal", "carved_fraction", "world_carved"):
+        assert (docs / "images" / f"results_{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (docs / "results_tableII.csv").read_text().startswith("task,metric,n,median_pct")
+    import sqlite3
+
+    with sqlite3.connect(out / "logs" / "results.db") as connection:
+        assert connection.execute("SELECT count(*) FROM runs").fetchone() == (2 * 3 * (2 + 1),)
+    # Every log parses and holds the very numbers of the run files.
+    for task in tiny_runs["suite"].tasks:
+        log = read_benchmark_log(out / "logs" / f"{task.id}.log")
+        for planner in log.planners:
+            sampler = planner.name.rsplit("_", 1)[1]
+            for run in planner.runs:
+                spec = RunSpec(task, run["seed INTEGER"], sampler, 60, 30.0, "contact")
+                mission = load_run(run_path(out, spec), spec)["missions"][run["mission INTEGER"]]
+                assert run["rejected nodes INTEGER"] == mission["rejected_nodes"]
+                assert run["time REAL"] == mission["planning_time_s"]
+                assert run["solution length REAL"] == mission["path_length"]
+                assert run["collision checks INTEGER"] == mission["collision_checks"]
+
+
+def test_cli_bad_suite_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**TINY, "iterations": -5}))
+    assert main(["bench", "--suite", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "iterations" in capsys.readouterr().err
+
+
+def _synthetic_index(rejected, solved, first):
+    """A RunIndex over one 2-goal task from per (seed, sampler) lists of per-mission values."""
+    suite = suite_from_dict({**TINY, "seeds": [0, 1, 2], "tasks": [TINY["tasks"][0]]})
+    documents = []
+    for (seed, sampler), values in rejected.items():
+        missions = [{"mission": k, "rejected_nodes": r, "solved": solved[(seed, sampler)][k],
+                     "first_solution_iteration": first[(seed, sampler)][k], "path_length": 10.0,
+                     "planning_time_s": 1.0, "first_solution_time_s": 0.5}
+                    for k, r in enumerate(values)]
+        documents.append({"spec": {"task": {"id": "t1"}, "seed": seed, "sampler": sampler}, "missions": missions})
+    return RunIndex(suite, documents)
+
+
+def test_tables_by_hand():
+    rejected = {(0, "uniform"): [100, 100], (0, "shrink"): [90, 50], (0, "oracle"): [80, 40],
+                (1, "uniform"): [200, 100], (1, "shrink"): [150, 100], (1, "oracle"): [100, 50],
+                (2, "uniform"): [400, 100], (2, "shrink"): [400, 80], (2, "oracle"): [300, 120]}
+    solved = {key: [True, True] for key in rejected}
+    solved[(1, "uniform")] = [False, True]
+    solved[(2, "uniform")] = [False, True]
+    first = {key: [200 if s[0] else None, 100] for key, s in solved.items()}
+    first[(0, "shrink")] = [100, 100]
+    index = _synthetic_index(rejected, solved, first)
+
+    table2 = {r.metric: r for r in paired_table(index, "II") if r.task == "t1"}
+    # Mission 1: rejected % = -10, -25, 0 -> median -10; uniform failed 2 of 3 first missions.
+    assert table2["rejected_nodes"].summary.median == -10.0
+    assert table2["rejected_nodes"].mark == "Uniform DNF" and table2["rejected_nodes"].uniform_dnf == 2
+    # Only seed 0 solved by both: first iteration 100 vs 200.
+    assert table2["first_solution_iteration"].pct == [-50.0] and table2["first_solution_iteration"].summary.n == 1
+
+    table3 = {r.metric: r for r in paired_table(index, "III") if r.task == "t1"}
+    # Run averages: (70 vs 100), (125 vs 150), (240 vs 250) -> -30, -16.7, -4.
+    assert table3["rejected_nodes"].pct == pytest.approx([-30.0, -100 / 6, -4.0])
+    assert table3["rejected_nodes"].mark == ""  # uniform failed 2 of 6 missions: no majority
+
+    goals = per_goal_table(index)
+    assert goals[("t1", 2)].median == -20.0  # -50, 0, -20
+
+    rows = {(r.task, r.goal): r for r in oracle_table(index)}
+    # Goal 1 fractions: 10/20 = 0.5, 50/100 = 0.5, 0/100 = 0 -> median 0.5; totals 60 / 220.
+    assert rows[("all", 1)].fraction_median == 0.5
+    assert rows[("all", 1)].fraction_of_totals == pytest.approx(60 / 220)
+    # Goal 2, seed 2: the oracle rejected more than uniform, so no fraction there.
+    assert rows[("all", 2)].fraction_n == 2
+    assert np.isfinite(rows[("t1", None)].oracle.median)
