@@ -89,7 +89,11 @@ def bench_carving(rows: list, quick: bool) -> None:
     tree = floor_tree()
     discs = random_discs(rng, n)
     tree.carve_region(random_discs(rng, 1)[0])  # warm up
-    t = np.array([timed(lambda r=r: tree.carve_region(r), 1)[0] for r in discs])
+    t, cpu_all = np.empty(n), np.empty(n)
+    for i, r in enumerate(discs):
+        c0, t0 = time.process_time(), time.perf_counter()
+        tree.carve_region(r)
+        t[i], cpu_all[i] = time.perf_counter() - t0, time.process_time() - c0
     # CPU time as well: on a shared machine wall time also counts waiting for a core.
     cpu = []
     probe = floor_tree()
@@ -101,7 +105,8 @@ def bench_carving(rows: list, quick: bool) -> None:
     rows.append(("carve disc r=0.2 over yaw (first 200 into a fresh tree)", f"{np.median(t[:first]) * 1e3:.3f} ms",
                  "<= 1 ms median", f"p90 {np.percentile(t[:first], 90) * 1e3:.3f} ms; CPU-time median {np.median(cpu) * 1e3:.3f} ms"))
     rows.append((f"carve disc r=0.2 over yaw (all {n}, tree filling up)", f"{np.median(t) * 1e3:.3f} ms",
-                 "<= 1 ms median", f"p90 {np.percentile(t, 90) * 1e3:.3f} ms; free fraction after {tree.free_fraction:.3f}"))
+                 "<= 1 ms median", f"p90 {np.percentile(t, 90) * 1e3:.3f} ms; CPU-time median {np.median(cpu_all) * 1e3:.3f} ms; "
+                 f"free fraction after {tree.free_fraction:.3f}"))
     # Carving the same disc again (nothing new): the cost of a repeated collision.
     again = timed(lambda: tree.carve_region(discs[-1]), 50)
     rows.append(("carve the same disc again (no change)", f"{np.median(again) * 1e3:.3f} ms", "", ""))

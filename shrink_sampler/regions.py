@@ -126,6 +126,12 @@ class DiscRegion(Region):
     radius: float
     axes: tuple[int, int] = (0, 1)
     _margin_value: float = field(init=False, repr=False, compare=False, default=0.0)
+    # classify() constants: the rows of the axes in a (d, n) array (a slice when adjacent, as
+    # basic indexing copies nothing), the centre as a column, and the squared radii grown
+    # and shrunk by the margin (-1 when the shrunk radius is not positive: nothing inside).
+    _rows: object = field(init=False, repr=False, compare=False, default=None)
+    _center_column: np.ndarray = field(init=False, repr=False, compare=False, default=None)
+    _radii_squared: np.ndarray = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
         center = np.asarray(self.center, dtype=float).reshape(-1)
@@ -137,7 +143,13 @@ class DiscRegion(Region):
         object.__setattr__(self, "center", center)
         object.__setattr__(self, "radius", radius)
         object.__setattr__(self, "axes", _as_axes(self.axes))
-        object.__setattr__(self, "_margin_value", _MARGIN * max(1.0, float(np.abs(center).max()), radius))
+        margin = _MARGIN * max(1.0, float(np.abs(center).max()), radius)
+        object.__setattr__(self, "_margin_value", margin)
+        a, b = self.axes
+        object.__setattr__(self, "_rows", slice(a, a + 2) if b == a + 1 else [a, b])
+        object.__setattr__(self, "_center_column", center[:, None].copy())
+        r_out, r_in = radius + margin, radius - margin
+        object.__setattr__(self, "_radii_squared", np.array([[r_out * r_out], [r_in * r_in if r_in > 0 else -1.0]]))
 
     @property
     def _margin(self) -> float:
@@ -182,23 +194,24 @@ class DiscRegion(Region):
         The same answers as ``contains`` / ``intersects`` with shared intermediate results
         (the tree's fast path).
         """
-        # Both axes at once as (2, n) rows: fewer numpy calls, which dominate for the few
-        # boxes a level of the tree asks about.
-        rows = list(self.axes)
-        c = self.center[:, None]
-        near = lo.T[rows] - c  # signed offsets of the box faces from the centre
-        far = hi.T[rows] - c
-        nearest = np.maximum(near, -far)
-        np.maximum(nearest, 0.0, out=nearest)  # clamp 0 into [near, far]
-        nearest *= nearest
-        farthest = np.maximum(-near, far)
-        farthest *= farthest
-        m = self._margin_value
-        r_out = self.radius + m
-        status = (nearest[0] + nearest[1] <= r_out * r_out).view(np.int8)
-        r_in = self.radius - m
-        if r_in > 0:
-            status += (farthest[0] + farthest[1] <= r_in * r_in).view(np.int8)
+        # Both axes at once as (2, n) rows, and nearest / farthest squared offsets as one
+        # (2, 2, n) array: numpy calls, not arithmetic, dominate for the few boxes a level of
+        # the tree asks about.
+        rows = self._rows
+        n = lo.shape[0]
+        offsets = np.empty((2, 2, n))
+        np.subtract(lo.T[rows], self._center_column, out=offsets[0])  # u = lo - c
+        np.subtract(self._center_column, hi.T[rows], out=offsets[1])  # v = c - hi
+        square = np.empty((2, 2, n))
+        # Nearest point of [lo, hi] to c: offset max(u, v, 0); farthest: max(-u, -v), whose
+        # square is min(u, v) squared.
+        np.maximum(offsets[0], offsets[1], out=square[0])
+        np.maximum(square[0], 0.0, out=square[0])
+        np.minimum(offsets[0], offsets[1], out=square[1])
+        square *= square
+        within = square[:, 0] + square[:, 1] <= self._radii_squared  # (2, n): touches, inside
+        status = within[0].view(np.int8)
+        status += within[1].view(np.int8)
         return status
 
     def contains_points(self, points: np.ndarray) -> np.ndarray:

@@ -50,6 +50,14 @@ _PREFIX = struct.Struct("<8sII")  # magic, format version, header length
 _DIGEST_SIZE = 32
 _INITIAL_CAPACITY = 16
 _EMPTY_INDEX = np.empty(0, dtype=np.int64)
+#: A region descent tests the cells of several levels in one call while they number at most
+#: this many: the calls' fixed cost, not the boxes, dominates for small regions.
+_BATCH_CELLS = 2048
+#: Larger count tables are summed without BLAS: past this size it starts threads, which on
+#: a busy machine cost far more CPU time than they save.
+_MATMUL_SIZE = 16384
+#: Integers up to this are exact in float64, and so are sums that stay below it.
+_EXACT_FLOAT_INT = 2**53
 
 RegionLike = object  # anything with contains()/intersects(), or a plain callable
 
@@ -80,8 +88,8 @@ class _Level:
     stack and are reused first.
     """
 
-    __slots__ = ("slots", "cumfree", "mask", "removed", "removed_ext", "size", "free_stack",
-                 "n_free", "is_leaf_level")
+    __slots__ = ("slots", "cumfree", "slot_rows", "cumfree_rows", "mask", "removed", "removed_ext",
+                 "node_voxels", "size", "free_stack", "n_free", "is_leaf_level")
 
     def __init__(self, branching: int, is_leaf_level: bool, count_dtype: type, node_voxels: int) -> None:
         self.is_leaf_level = is_leaf_level
@@ -93,11 +101,14 @@ class _Level:
             self.mask = None
             self.slots = np.zeros((cap, branching), dtype=np.int32)
             self.cumfree = np.zeros((cap, branching), dtype=count_dtype)
-        # removed_ext[slot + 2] is the removed count of a child slot: REMOVED (-2) -> all of a
-        # node, FREE (-1) -> 0, node i -> removed[i].  One gather then serves sentinels too.
+        self._row_views()
+        # removed_ext.take(slot) is the removed count of a child slot: node i -> removed[i],
+        # and through negative indices FREE (-1) -> 0, REMOVED (-2) -> all of a node.  One
+        # gather then serves sentinels too.
+        self.node_voxels = node_voxels
         self.removed_ext = np.zeros(cap + 2, dtype=np.int64)
-        self.removed_ext[0] = node_voxels
-        self.removed = self.removed_ext[2:]
+        self.removed_ext[REMOVED] = node_voxels
+        self.removed = self.removed_ext[:cap]
         self.size = 0  # high-water mark of used rows
         self.free_stack = np.zeros(cap, dtype=np.int64)
         self.n_free = 0
@@ -122,13 +133,24 @@ class _Level:
         if rows <= capacity:
             return
         capacity = max(rows, 2 * capacity)
-        self.removed_ext = self._grown(self.removed_ext, self.size + 2, capacity + 2)
-        self.removed = self.removed_ext[2:]
+        self.removed_ext = self._grown(self.removed_ext, self.size, capacity + 2)
+        self.removed_ext[REMOVED] = self.node_voxels
+        self.removed = self.removed_ext[:capacity]
         if self.is_leaf_level:
             self.mask = self._grown(self.mask, self.size, capacity)
         else:
             self.slots = self._grown(self.slots, self.size, capacity)
             self.cumfree = self._grown(self.cumfree, self.size, capacity)
+        self._row_views()
+
+    def _row_views(self) -> None:
+        # Rows as single items: writing rows[nodes] = ... through these is 2-3x faster than
+        # the same assignment of a 2-d array, which numpy copies element by element.
+        if self.is_leaf_level:
+            self.slot_rows = self.cumfree_rows = None
+        else:
+            self.slot_rows = _as_rows(self.slots)
+            self.cumfree_rows = _as_rows(self.cumfree)
 
     def push_free(self, index: np.ndarray) -> None:
         if index.size == 0:
@@ -138,6 +160,103 @@ class _Level:
             self.free_stack = self._grown(self.free_stack, self.n_free, max(needed, 2 * self.free_stack.size))
         self.free_stack[self.n_free : needed] = index
         self.n_free = needed
+
+
+class _RegionPlan:
+    """Constants of a region descent that depend only on the tree and the region's axes.
+
+    The descent tests "cells", the projections of child boxes onto the region's axes; a node
+    has ``cells_per_node = 2**len(axes)`` distinct ones.  Built once per axes tuple by
+    :meth:`SampleSpaceTree._region_plan`, because rebuilding them costs a good part of a carve.
+
+    Attributes
+    ----------
+    cells_per_node : int
+    child_cell : (2**d,) int64
+        Index of each child's cell among its node's cells.
+    cell_offsets : list of (d, cells_per_node, 1) int64
+        Per level, the voxel offset of each cell from its node's origin (0 off the axes).
+    cell_bits : (cells_per_node,) uint64
+        Voxel-mask bits of the children that fall into each cell.
+    walk_tables : (cells_per_node, 1, 2**d) int32
+        For the walk down to the region's common cell: row ``j`` marks the children in cell
+        ``j`` with 0 (descend) and the others with -1 (disjoint), like _CellBatch codes.
+    box_base, box_scale : (2, d, 1) float
+    box_shift : list of (2, d, 1) int64
+        The low and high corners of the box of a cell with voxel origin ``k`` (d,) at a level
+        are ``box_base + (k + box_shift[level]) * box_scale``: ``low + k * voxel_size`` and
+        ``low + (k + side) * voxel_size`` exactly as :meth:`SampleSpaceTree.voxel_bounds`
+        computes them, and on the axes the region ignores (where ``k`` is 0) ``low`` and
+        ``high + 0 * 0``, the whole tree.
+    """
+
+    __slots__ = ("cells_per_node", "child_cell", "cell_offsets", "cell_bits", "walk_tables", "box_base",
+                 "box_scale", "box_shift")
+
+
+class _CellBatch:
+    """Region tests of the cells of several consecutive levels below some parent cells.
+
+    Level ``j`` of the batch (tree level ``level + j``) holds every child cell of every cell
+    of level ``j - 1`` (of the ``p`` parents for ``j = 0``); all levels share one numbering,
+    level ``j`` occupying ``offsets[j]:offsets[j + 1]``, and child ``c`` of the cell at
+    ``offsets[j - 1] + q`` of a level of ``n`` cells sits at ``offsets[j] + c * n + q``.
+
+    Attributes
+    ----------
+    level, end : int
+        The tree levels covered are ``level .. end - 1``.
+    origins : list of (d, n_j) int64
+        Voxel origins of the cells, per level.
+    offsets : list of int
+        Where each level starts in the shared numbering (and, last, the total ``N``).
+    status : (N,) int8
+        0 disjoint, 1 split (intersects, not contained), 2 contained.
+    code : (N,) int64
+        Per cell, its own index when split, -1 when disjoint, -2 when contained: gathered
+        per (node, child) this is what a level of the descent does with each child.
+    children : list of (2**d,) int64
+        ``children[j] + q`` indexes the cells of the children of a node whose own cell is
+        ``q`` (an index of level ``j - 1``, or a parent number for ``j = 0``).
+    any_inside : list of bool
+        Whether level ``j`` has a contained cell.
+    """
+
+    __slots__ = ("level", "end", "origins", "status", "code", "offsets", "children", "any_inside")
+
+    def __init__(self, level: int, parents: int, origins: list[np.ndarray], status: np.ndarray,
+                 plan: _RegionPlan) -> None:
+        self.level = level
+        self.end = level + len(origins)
+        self.origins = origins
+        self.status = status
+        sizes = [parents] + [o.shape[1] for o in origins]
+        self.offsets = [0]
+        for size in sizes[1:]:
+            self.offsets.append(self.offsets[-1] + size)
+        inside = status == 2
+        self.code = np.where(status == 1, np.arange(status.size), np.where(inside, -2, -1))
+        # Cells of level j - 1 are numbered from offsets[j - 1] (parents from 0).
+        parent_starts = [0] + self.offsets[:-2]
+        self.children = [plan.child_cell * sizes[j] + (self.offsets[j] - parent_starts[j])
+                         for j in range(len(origins))]
+        self.any_inside = np.logical_or.reduceat(inside, self.offsets[:-1]).tolist()
+
+    def parent_offset(self, j: int) -> int:
+        """Where the numbering of the cells one level above batch level ``j`` starts."""
+        return self.offsets[j - 1] if j else 0
+
+    def inside_bits(self, j: int, cell_bits: np.ndarray) -> np.ndarray:
+        """Voxel-mask bits of the contained children, per cell of the level above ``j``."""
+        inside = self.status[self.offsets[j] : self.offsets[j + 1]].reshape(cell_bits.size, -1) == 2
+        return (inside * cell_bits[:, None]).sum(axis=0, dtype=np.uint64)
+
+    def split_cells(self, node_cell: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Origins of the split cells of the last level, and ``node_cell`` renumbered among them."""
+        last = len(self.origins) - 1
+        split = self.status[self.offsets[last] : self.offsets[last + 1]] == 1
+        number = np.cumsum(split) - 1
+        return self.origins[last][:, split], number.take(node_cell - self.offsets[last])
 
 
 class SampleSpaceTree:
@@ -241,6 +360,16 @@ class SampleSpaceTree:
         self._child_bits_index = np.arange(self._branching, dtype=np.uint64)
         self._child_bits = np.uint64(1) << self._child_bits_index
         self._select_table = _select_table(d) if d <= 3 else None
+        # _prefix_ones[j, c] = 1 for j < c or c = 2**d: counts @ _prefix_ones are the exclusive
+        # prefix sums of a row of child counts followed by their total.
+        self._prefix_ones = np.triu(np.ones((self._branching, self._branching + 1)), k=1)
+        self._prefix_ones[:, -1] = 1.0
+        # Per region axes, constants of the region descent (see _region_plan).
+        self._plans: dict[tuple[int, ...], _RegionPlan] = {}
+        # Plain floats for per-carve scalar code, where numpy scalars cost more.
+        self._low_list = low_arr.tolist()
+        self._high_list = high_arr.tolist()
+        self._size_list = self.voxel_size.tolist()
         count_dtype = np.int32 if d * depth <= 30 else np.int64
         # cumfree row of a node whose children are all free, per level.
         self._free_cumfree = [
@@ -258,21 +387,29 @@ class SampleSpaceTree:
         """Allocate ``count`` nodes at ``level``, all children FREE (or all REMOVED)."""
         pool = self._levels[level]
         reuse = min(count, pool.n_free)
-        index = np.empty(count, dtype=np.int64)
-        index[:reuse] = pool.free_stack[pool.n_free - reuse : pool.n_free]
-        pool.n_free -= reuse
         fresh = count - reuse
+        first_fresh = pool.size
         if fresh:
-            pool.reserve(pool.size + fresh)
-            index[reuse:] = np.arange(pool.size, pool.size + fresh)
+            pool.reserve(first_fresh + fresh)
             pool.size += fresh
-        if pool.is_leaf_level:
-            pool.mask[index] = self._full_mask if removed else np.uint64(0)
-        else:
-            pool.slots[index] = REMOVED if removed else FREE
-            pool.cumfree[index] = 0 if removed else self._free_cumfree[level]
-        pool.removed[index] = self._node_voxels[level] if removed else 0
+            # New rows are contiguous: slice assignments are far cheaper than fancy ones.
+            self._init_rows(level, slice(first_fresh, first_fresh + fresh), removed)
+        index = np.arange(first_fresh - reuse, first_fresh + fresh)
+        if reuse:
+            index[:reuse] = pool.free_stack[pool.n_free - reuse : pool.n_free]
+            pool.n_free -= reuse
+            self._init_rows(level, index[:reuse], removed)
         return index
+
+    def _init_rows(self, level: int, rows: slice | np.ndarray, removed: bool) -> None:
+        """Make the nodes ``rows`` of ``level`` entirely free (or entirely removed)."""
+        pool = self._levels[level]
+        if pool.is_leaf_level:
+            pool.mask[rows] = self._full_mask if removed else np.uint64(0)
+        else:
+            pool.slots[rows] = REMOVED if removed else FREE
+            pool.cumfree[rows] = 0 if removed else self._free_cumfree[level]
+        pool.removed[rows] = self._node_voxels[level] if removed else 0
 
     def _release_subtrees(self, level: int, index: np.ndarray) -> None:
         """Return nodes at ``level`` and everything below them to the free stacks."""
@@ -302,7 +439,7 @@ class SampleSpaceTree:
                 continue
             rows = pool.slots.take(nodes, axis=0)
             child_full = self._node_voxels[level + 1]
-            child_removed = self._levels[level + 1].removed_ext.take(rows + 2)
+            child_removed = self._levels[level + 1].removed_ext.take(rows)
             uniform = (child_removed == 0) | (child_removed == child_full)
             uniform &= rows >= 0
             if uniform.any():
@@ -311,18 +448,51 @@ class SampleSpaceTree:
                 self._levels[level + 1].push_free(rows[uniform].astype(np.int64))
                 rows[uniform] = np.where(child_removed[uniform] == 0, FREE, REMOVED)
                 pool.slots[nodes] = rows
-            free = child_full - child_removed
-            if nodes.size < 512:
-                cum = free.cumsum(axis=1, dtype=pool.cumfree.dtype)
-            else:
-                # Column by column: a scan along a short axis is slow in numpy for many rows.
-                cum = np.empty(free.shape, dtype=pool.cumfree.dtype)
-                cum[:, 0] = free[:, 0]
-                for c in range(1, self._branching):
-                    np.add(cum[:, c - 1], free[:, c], out=cum[:, c])
-            pool.removed[nodes] = self._node_voxels[level] - cum[:, -1]
-            cum -= free  # exclusive prefix sums
-            pool.cumfree[nodes] = cum
+            self._store_counts(level, nodes, child_removed)
+
+    def _store_counts(self, level: int, nodes: np.ndarray, child_removed: np.ndarray) -> np.ndarray:
+        """Set ``removed`` and ``cumfree`` of inner nodes from their children's removed counts.
+
+        Parameters
+        ----------
+        level : int
+            An inner level.
+        nodes : (m,) int
+            Node indices at ``level``.
+        child_removed : (m, 2**d) int64
+            Removed voxels below each child slot (sentinels included).
+
+        Returns
+        -------
+        removed : (m,) int
+            The new removed counts of ``nodes``.
+        """
+        pool = self._levels[level]
+        if child_removed.size <= _MATMUL_SIZE and self._node_voxels[level] <= _EXACT_FLOAT_INT:
+            # Prefix sums of the removed counts as one product with a (2**d, 2**d + 1) matrix
+            # of ones (exclusive sums, then the total): BLAS beats a scan along the short
+            # child axis 2-4x for small tables, and float64 sums of integers are exact
+            # while every partial sum stays below 2**53.
+            sums = child_removed.astype(np.float64) @ self._prefix_ones
+            removed = sums[:, -1]
+            pool.removed[nodes] = removed
+            cumfree = self._free_cumfree[level] - sums[:, :-1]
+            pool.cumfree_rows[nodes] = _as_rows(cumfree.astype(pool.cumfree.dtype))
+            return removed
+        free = self._node_voxels[level + 1] - child_removed
+        if nodes.size < 512:
+            cum = free.cumsum(axis=1, dtype=pool.cumfree.dtype)
+        else:
+            # Column by column: a scan along a short axis is slow in numpy for many rows.
+            cum = np.empty(free.shape, dtype=pool.cumfree.dtype)
+            cum[:, 0] = free[:, 0]
+            for c in range(1, self._branching):
+                np.add(cum[:, c - 1], free[:, c], out=cum[:, c])
+        removed = self._node_voxels[level] - cum[:, -1]
+        pool.removed[nodes] = removed
+        cum -= free  # exclusive prefix sums
+        pool.cumfree_rows[nodes] = _as_rows(cum)
+        return removed
 
     # ------------------------------------------------------------------ coordinates
     def _keys_of(self, points: np.ndarray, name: str = "points") -> np.ndarray:
@@ -583,12 +753,12 @@ class SampleSpaceTree:
         # Plain floats: this runs once per carve on two numbers, where numpy calls cost more.
         for a, lo_a, hi_a in zip(region_axes, b_lo, b_hi):
             lo_a, hi_a = float(lo_a), float(hi_a)
-            low, high = float(self.low[a]), float(self.high[a])
+            low, high = self._low_list[a], self._high_list[a]
             if not (hi_a >= low and lo_a <= high):  # misses the tree (or NaN)
                 return None
             # Widen by a hair so that rounding can only make the walk start higher up.
             pad = 1e-9 * max(high - low, 1.0)
-            size = float(self.voxel_size[a])
+            size = self._size_list[a]
             k_lo = min(max(math.floor((max(lo_a - pad, low) - low) / size), 0), self._cells - 1)
             k_hi = min(max(math.floor((min(hi_a + pad, high) - low) / size), 0), self._cells - 1)
             key[a] = k_lo
@@ -597,138 +767,238 @@ class SampleSpaceTree:
             return None  # inside one voxel's half-open range: no whole voxel fits
         return self.depth - differing_bits, key
 
+    def _region_plan(self, axes: tuple[int, ...]) -> _RegionPlan:
+        """The (cached) descent constants for regions over ``axes``."""
+        plan = self._plans.get(axes)
+        if plan is not None:
+            return plan
+        d, B = self.d, self._branching
+        cells_per_node = 1 << len(axes)
+        children = np.arange(B)
+        child_cell = np.zeros(B, dtype=np.int64)
+        offsets = np.zeros((d, cells_per_node), dtype=np.int64)
+        for j, a in enumerate(axes):
+            child_cell |= ((children >> a) & 1) << j
+            offsets[a] = (np.arange(cells_per_node) >> j) & 1
+        plan = _RegionPlan()
+        plan.cells_per_node = cells_per_node
+        plan.child_cell = child_cell
+        plan.cell_offsets = [
+            offsets[:, :, None] * (1 << (self.depth - level - 1)) for level in range(self.depth)
+        ]
+        in_cell = child_cell[None, :] == np.arange(cells_per_node)[:, None]  # (cells, B)
+        plan.cell_bits = np.where(in_cell, self._child_bits, np.uint64(0)).sum(axis=1, dtype=np.uint64)
+        plan.walk_tables = np.where(in_cell, 0, -1).astype(np.int32)[:, None, :]
+        ignored = np.array([a not in axes for a in range(d)])[:, None]
+        low, high, size = self.low[:, None], self.high[:, None], self.voxel_size[:, None]
+        plan.box_base = np.stack([low, np.where(ignored, high, low)])
+        plan.box_scale = np.stack([size, np.where(ignored, 0.0, size)])
+        plan.box_shift = [
+            np.stack([np.zeros((d, 1), dtype=np.int64), np.where(ignored, 0, 1 << (self.depth - level - 1))])
+            for level in range(self.depth)
+        ]
+        self._plans[axes] = plan
+        return plan
+
     def _apply_region(self, region: RegionLike, carve: bool) -> int:
         """Vectorised descent: contained children become uniform, intersected ones split.
 
         Regions that declare ``axes`` answer the same for boxes that differ only on other
         axes, so the tests run once per distinct projection (a "cell") and are shared by all
         nodes above it, e.g. by every yaw block of a disc extruded over yaw.
+
+        The cells of several levels are tested in one call (see _CellBatch); per level, one
+        gather of the cells' codes by (node, child) then says for every child of every node
+        whether it is split (and into which cell), disjoint or inside.  The counts are
+        recomputed afterwards from what the descent recorded (only the children it descended
+        into can have changed, so only they can have become uniform).
         """
         contains, intersects = self._region_tests(region)
         classify = getattr(region, "classify", None) if hasattr(region, "contains") else None
         axes = self._region_axes(region)
-        d, B = self.d, self._branching
-        cells_per_node = 1 << len(axes)
-        # Index of each child's projection among a node's 2**len(axes) projected children.
-        child_cell = np.zeros(B, dtype=np.int64)
-        for j, a in enumerate(axes):
-            child_cell |= ((np.arange(B) >> a) & 1) << j
-        cell_offsets = np.zeros((d, cells_per_node), dtype=np.int64)
-        for j, a in enumerate(axes):
-            cell_offsets[a] = (np.arange(cells_per_node) >> j) & 1
-        projected = np.zeros(d, dtype=bool)
-        projected[list(axes)] = True
-        all_projected = bool(projected.all())
-
-        before = self.removed_voxels
-        target, other = (REMOVED, FREE) if carve else (FREE, REMOVED)
-        visited = [_EMPTY_INDEX] * self.depth
-        nodes = np.zeros(1, dtype=np.int64)
-        node_cell = np.zeros(1, dtype=np.int64)
-        cell_origin = np.zeros((d, 1), dtype=np.int64)  # voxel origin of each cell
-        low = self.low[:, None]
-        size = self.voxel_size[:, None]
-        high = self.high[:, None]
         found = self._common_cell_level(region, axes)
         if found is None:
             return 0  # the region's bounds hold no whole voxel
-        start, bits = found
+        start, key = found
+        plan = self._region_plan(axes)
+        d, depth = self.d, self.depth
+
+        before = self.removed_voxels
+        target, other = (REMOVED, FREE) if carve else (FREE, REMOVED)
+        nodes = np.zeros(1, dtype=np.int64)
+        node_cell = _EMPTY_INDEX  # each node's cell, an index into the batch's arrays
+        # Voxel origin of the single cell at `start` that holds the region's bounding box.
+        cell_origin = np.zeros((d, 1), dtype=np.int64)
+        for a in axes:
+            cell_origin[a, 0] = (key[a] >> (depth - start)) << (depth - start)
+        inner: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (nodes, rows, split at)
+        leaf: tuple[np.ndarray, np.ndarray] | None = None  # (nodes, new masks)
         changed = False  # whether any slot or mask was written (else no recount is needed)
-        if start:
-            # Above `start` the region's bounding box lies inside a single cell, which
-            # cannot be contained (it holds more than the box) and is the only one the
-            # region can share volume with: walk straight down to it, creating nodes.
-            for level in range(start):
-                visited[level] = nodes
-                pool = self._levels[level]
-                shift = self.depth - level - 1
-                wanted = np.ones(B, dtype=bool)
-                for a in axes:
-                    wanted &= ((np.arange(B) >> a) & 1) == ((bits[a] >> shift) & 1)
-                columns = np.nonzero(wanted)[0]
-                rows = pool.slots.take(nodes, axis=0)
-                sub = rows[:, columns]
-                need = sub == other
-                if need.any():
-                    sub[need] = self._alloc(level + 1, int(np.count_nonzero(need)), removed=not carve)
-                    rows[:, columns] = sub
-                    pool.slots[nodes] = rows
-                    changed = True
-                nodes = sub[sub != target].astype(np.int64)
-            node_cell = np.zeros(nodes.size, dtype=np.int64)
-            cell_origin = np.zeros((d, 1), dtype=np.int64)
-            for a in axes:
-                cell_origin[a, 0] = (bits[a] >> (self.depth - start)) << (self.depth - start)
-        for level in range(start, self.depth):
+        tests = (contains, intersects, classify)
+        batch: _CellBatch | None = None
+        leaf_bits = None  # the voxel bits to set (or clear) in each node of the last level
+        for level in range(depth):
             if nodes.size == 0:
                 break
-            visited[level] = nodes
             pool = self._levels[level]
-            side = 1 << (self.depth - level - 1)  # child edge in voxels
-            origin = (cell_origin[:, :, None] + cell_offsets[:, None, :] * side).reshape(d, -1)
-            # Child cell boxes in (d, n) layout, passed transposed so lo[:, a] is contiguous.
-            # Corners are low + k * voxel_size exactly as voxel_bounds() computes them; on
-            # axes the region ignores, boxes span the whole tree.
-            lo = low + origin * size
-            hi = low + (origin + side) * size
-            if not all_projected:
-                lo = np.where(projected[:, None], lo, low)
-                hi = np.where(projected[:, None], hi, high)
-            if classify is not None:
-                status = _checked(classify(lo.T, hi.T), lo.shape[1], "classify", np.int8)
-                inside = status == 2
+            if level < start:
+                # Above `start` the region's bounding box lies inside a single cell, which
+                # cannot be contained (it holds more than the box) and is the only one the
+                # region can share volume with: walk straight down to it, creating nodes.
+                shift = depth - level - 1
+                cell = sum(((key[a] >> shift) & 1) << j for j, a in enumerate(axes))
+                per_child, any_inside = plan.walk_tables[cell], False  # (1, B), broadcast
             else:
-                inside = _checked(contains(lo.T, hi.T), lo.shape[1], "contains")
-            if pool.is_leaf_level:
-                bits = np.bitwise_or.reduce(
-                    np.where(inside.reshape(-1, cells_per_node)[:, child_cell], self._child_bits, np.uint64(0)),
-                    axis=1,
-                )
-                old_masks = pool.mask[nodes]
-                new_masks = old_masks | bits[node_cell] if carve else old_masks & ~bits[node_cell]
-                if (new_masks != old_masks).any():
-                    pool.mask[nodes] = new_masks
-                    changed = True
-                break
-            if classify is not None:
-                touch = status == 1
-            elif intersects is None:
-                touch = ~inside
-            else:
-                touch = _checked(intersects(lo.T, hi.T), lo.shape[1], "intersects") & ~inside
-            # Per (node, child): which projected cell it falls into.
-            which = node_cell[:, None] * cells_per_node + child_cell
+                if batch is None or level == batch.end:
+                    if batch is None:
+                        node_cell = np.zeros(nodes.size, dtype=np.int64)  # all in cell_origin
+                    batch, node_cell = self._next_batch(batch, tests, plan, cell_origin, node_cell, level)
+                j = level - batch.level
+                if pool.is_leaf_level:
+                    if leaf_bits is None:  # the first tested level is the last one
+                        leaf_bits = batch.inside_bits(j, plan.cell_bits).take(node_cell - batch.parent_offset(j))
+                    old_masks = pool.mask.take(nodes)
+                    new_masks = old_masks | leaf_bits if carve else old_masks & ~leaf_bits
+                    if (new_masks != old_masks).any():
+                        pool.mask[nodes] = new_masks
+                        changed = True
+                    leaf = (nodes, new_masks)
+                    break
+                per_child = batch.code.take(batch.children[j] + node_cell[:, None])  # (m, B)
+                any_inside = batch.any_inside[j]
             rows = pool.slots.take(nodes, axis=0)
             level_changed = False
-            if inside.any():
-                hit = inside[which] & (rows != target)
-                if hit.any():
-                    swallowed = rows[hit]
+            if any_inside:
+                inside = per_child == -2
+                swallowed = rows[inside]
+                if (swallowed != target).any():
                     swallowed = swallowed[swallowed >= 0]
                     if swallowed.size:
                         self._release_subtrees(level + 1, swallowed.astype(np.int64))
-                    rows[hit] = target
+                    rows[inside] = target
                     level_changed = True
-            split = touch[which] & (rows != target)
-            need = split & (rows == other)
-            if need.any():
-                rows[need] = self._alloc(level + 1, int(np.count_nonzero(need)), removed=not carve)
+            # ndarray methods rather than np.flatnonzero / np.count_nonzero: those add
+            # Python-level wrappers, which cost about as much as the work on small arrays.
+            split_at = ((per_child >= 0) & (rows != target)).reshape(-1).nonzero()[0]
+            flat_rows = rows.reshape(-1)
+            children = flat_rows.take(split_at)
+            if level == depth - 2 and level >= start:
+                # The children are leaves, so their new masks are known here: a new leaf
+                # that would end up uniform (none or all of its voxels inside, common along
+                # the boundary) is settled in its slot instead of created and pruned again.
+                cells = per_child.reshape(-1).take(split_at)
+                if level + 1 == batch.end:
+                    batch, cells = self._next_batch(batch, tests, plan, cell_origin, cells, level + 1)
+                j = level + 1 - batch.level
+                leaf_bits = batch.inside_bits(j, plan.cell_bits).take(cells - batch.parent_offset(j))
+                uniform = (leaf_bits == 0) | (leaf_bits == self._full_mask)
+                settled = (uniform & (children == other)).nonzero()[0]
+                if settled.size:
+                    whole = settled[leaf_bits.take(settled) != 0]
+                    if whole.size:
+                        flat_rows[split_at.take(whole)] = target
+                        level_changed = True
+                    keep = np.ones(split_at.size, dtype=bool)
+                    keep[settled] = False
+                    split_at, children, leaf_bits = split_at[keep], children[keep], leaf_bits[keep]
+            need = (children == other).nonzero()[0]
+            if need.size:
+                children[need] = self._alloc(level + 1, need.size, removed=not carve)
+                flat_rows[split_at] = children
                 level_changed = True
             if level_changed:
-                pool.slots[nodes] = rows
+                pool.slot_rows[nodes] = _as_rows(rows)
                 changed = True
-            nodes = rows[split].astype(np.int64)
-            cell_ids = which[split]
-            used = np.zeros(inside.size, dtype=bool)
-            used[cell_ids] = True
-            remap = used.cumsum()
-            remap -= 1
-            node_cell = remap[cell_ids]
-            cell_origin = origin[:, used]
+            inner.append((nodes, rows, split_at))
+            if level >= start and leaf_bits is None:
+                node_cell = per_child.reshape(-1).take(split_at)
+            nodes = children
         if not changed:
             return 0  # nothing was created or carved: the counts still hold
-        self._recount(visited)
+        self._recount_descent(inner, leaf)
         return self._finish_mutation(before, carve)
+
+    def _next_batch(self, batch: "_CellBatch | None", tests: tuple, plan: _RegionPlan,
+                    start_cell: np.ndarray, cells: np.ndarray, level: int) -> tuple["_CellBatch", np.ndarray]:
+        """The cell tests from ``level`` on, after ``batch`` (None: from ``start_cell`` (d, 1)).
+
+        ``cells`` are the cells of nodes at ``level`` in ``batch``'s numbering (all 0 when
+        ``batch`` is None); returned renumbered for the new batch.
+        """
+        if batch is None:
+            parents = start_cell
+        else:
+            parents, cells = batch.split_cells(cells)
+        return self._test_cells(*tests, plan, parents, level), cells
+
+    def _test_cells(self, contains, intersects, classify, plan: _RegionPlan, parents: np.ndarray,
+                    level: int) -> "_CellBatch":
+        """Region tests of all cells below ``parents`` for one or more levels from ``level``.
+
+        ``parents`` (d, p) int64 are the voxel origins of the cells of the nodes at ``level``.
+        As many levels are tested, in one call, as hold at most ``_BATCH_CELLS`` cells
+        together (at least one level).
+        """
+        d = self.d
+        origins, corners, total = [], [], 0
+        origin = parents
+        while level + len(origins) < self.depth:
+            at = level + len(origins)
+            # Child-major (child c of cell q of p at c * p + q), so that numpy's inner loops
+            # run along the long axis.
+            origin = (plan.cell_offsets[at] + origin[:, None, :]).reshape(d, -1)
+            total += origin.shape[1]
+            if origins and total > _BATCH_CELLS:
+                break
+            origins.append(origin)
+            corners.append(origin + plan.box_shift[at])
+        # Converting first keeps the product a fast float-float loop; the values are those
+        # of low + k * voxel_size all the same.
+        corners = corners[0] if len(corners) == 1 else np.concatenate(corners, axis=2)
+        # Boxes in (d, n) layout, passed transposed so that lo[:, a] is contiguous.
+        lo, hi = plan.box_base + corners.astype(np.float64) * plan.box_scale
+        n = lo.shape[1]
+        if classify is not None:
+            status = _checked(classify(lo.T, hi.T), n, "classify", np.int8)
+        else:
+            # The last level only needs contains (a voxel cannot be split); its "split"
+            # answers are not used.
+            inside = _checked(contains(lo.T, hi.T), n, "contains")
+            status = inside.view(np.int8) * np.int8(2)
+            if intersects is None:
+                status += ~inside
+            else:
+                status += _checked(intersects(lo.T, hi.T), n, "intersects") & ~inside
+        return _CellBatch(level, parents.shape[1], origins, status, plan)
+
+    def _recount_descent(self, inner: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                         leaf: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """Recount the nodes a region descent visited, bottom-up, pruning uniform children.
+
+        ``inner[level]`` is ``(nodes, rows, split_at)``: the visited nodes, their current slot
+        rows and the flat positions in ``rows`` of the children visited one level down (in
+        the order of that level's nodes); ``leaf`` is ``(nodes, masks)`` at the last level.
+        Children outside ``split_at`` did not change, so they stay non-uniform.
+        """
+        counts = _EMPTY_INDEX  # new removed counts of the nodes one level down
+        if leaf is not None:
+            nodes, masks = leaf
+            counts = _popcount(masks)
+            self._levels[-1].removed[nodes] = counts
+        for level in range(len(inner) - 1, -1, -1):
+            nodes, rows, split_at = inner[level]
+            below = self._levels[level + 1]
+            if counts.size:
+                child_full = self._node_voxels[level + 1]
+                uniform = (counts == 0) | (counts == child_full)
+                if uniform.any():
+                    # A uniform child has only sentinel children (they were pruned first), so
+                    # releasing the single node is enough.
+                    below_nodes = rows.reshape(-1).take(split_at[uniform])
+                    below.push_free(below_nodes.astype(np.int64))
+                    rows.reshape(-1)[split_at[uniform]] = np.where(counts[uniform] == 0, FREE, REMOVED)
+                    self._levels[level].slot_rows[nodes] = _as_rows(rows)
+            counts = self._store_counts(level, nodes, below.removed_ext.take(rows))
 
     def carve_region(self, region: RegionLike) -> int:
         """Remove every voxel that lies entirely inside a region.
@@ -1435,6 +1705,17 @@ def _count_true_per_row(flags: np.ndarray) -> np.ndarray:
     for j in range(B // 8):
         total += ((words[:, j] * ones) >> np.uint64(56)).astype(np.int64)
     return total
+
+
+def _as_rows(table: np.ndarray) -> np.ndarray:
+    """A C-contiguous (m, k) array as (m,) items of k values each (a view)."""
+    return table.view(_row_dtype(table.shape[1] * table.itemsize)).reshape(-1)
+
+
+@lru_cache(maxsize=None)
+def _row_dtype(nbytes: int) -> np.dtype:
+    # Cached: building a dtype from a tuple goes through Python code and costs microseconds.
+    return np.dtype((np.void, nbytes))
 
 
 def _checked(out: np.ndarray, n: int, what: str, dtype: type = np.bool_) -> np.ndarray:
