@@ -42,7 +42,7 @@ def main() -> None:
     header = (f"{'world':>5} {'uniform cpu s':>10} {'shrink cpu s':>9} {'ratio':>6} {'sample+carve %':>15} "
               f"{'us/check u':>11} {'us/check s':>11} {'rejected u':>11} {'rejected s':>11}")
     print(header)
-    totals = np.zeros(5)
+    totals = np.zeros(7)
     for seed in range(1, args.worlds + 1):
         world = generate_world(seed)
         with_checker = MissionPlanner(world, PlannerOptions(iterations=1))
@@ -63,14 +63,17 @@ def main() -> None:
         cs = sum(r.collision_checks for r in shrink)
         ru = sum(r.rejected_nodes for r in uniform)
         rs = sum(r.rejected_nodes for r in shrink)
-        totals += (tu, ts, overhead, ru, rs)
+        wall_u = sum(r.planning_time_s for r in uniform)
+        wall_s = sum(r.planning_time_s for r in shrink)
+        totals += (tu, ts, overhead, ru, rs, wall_u, wall_s)
         print(f"{seed:5d} {tu:10.2f} {ts:9.2f} {ts / tu:6.2f} {100 * overhead / ts:15.2f} "
               f"{1e6 * tu / cu:11.1f} {1e6 * ts / cs:11.1f} {ru:11d} {rs:11d}")
-    tu, ts, overhead, ru, rs = totals
+    tu, ts, overhead, ru, rs, wall_u, wall_s = totals
     print(f"{'all':>5} {tu:10.2f} {ts:9.2f} {ts / tu:6.2f} {100 * overhead / ts:15.2f} {'':>11} {'':>11} "
           f"{int(ru):11d} {int(rs):11d}")
-    print(f"shrinking sampler: sampling + carving = {100 * overhead / ts:.2f} % of its planning time; "
-          f"wall time {ts / tu:.2f}x uniform; rejected nodes {100 * (rs - ru) / ru:+.1f} %")
+    print(f"shrinking sampler: sampling + carving = {100 * overhead / ts:.2f} % of its planning CPU time; "
+          f"CPU time {ts / tu:.2f}x uniform (wall time {wall_s / wall_u:.2f}x); "
+          f"rejected nodes {100 * (rs - ru) / ru:+.1f} %")
 
 
 if __name__ == "__main__":

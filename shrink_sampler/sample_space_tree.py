@@ -22,7 +22,6 @@ import json
 import math
 import os
 import struct
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 from typing import Callable, Sequence
@@ -30,6 +29,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from shrink_sampler import morton
+from shrink_sampler.atomic_files import atomic_write_bytes
 from shrink_sampler.regions import BoxRegion
 
 __all__ = ["SampleSpaceTree", "BufferedSampler", "NoFreeSpaceError", "FREE", "REMOVED"]
@@ -1540,20 +1540,7 @@ class SampleSpaceTree:
         header_bytes = json.dumps(header, sort_keys=True).encode("utf-8")
         body = _PREFIX.pack(_MAGIC, _FORMAT_VERSION, len(header_bytes)) + header_bytes + payload
         data = body + hashlib.sha256(body).digest()
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                handle.write(data)
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
+        atomic_write_bytes(path, data)
 
     @classmethod
     def load(cls, path: str | os.PathLike, expected_signature: str | None = None) -> "SampleSpaceTree":
