@@ -21,8 +21,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> 
         ``path``.
     """
     path = Path(path)
-    if path.parent and not path.parent.exists():
-        raise ValueError(f"cannot write {path}: folder {path.parent} does not exist")
+    # A missing folder raises FileNotFoundError from mkstemp, naming the folder.
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
     try:
         with os.fdopen(handle, "wb") as stream:
