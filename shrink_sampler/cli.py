@@ -216,19 +216,9 @@ def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = Fa
 
 
 def carved_overlay(strategy, resolution: int = 400) -> dict[str, Any]:
-    """The carved base region on a grid over the floor, for ``draw_world_top_down(carved=...)``."""
-    xmin, xmax, ymin, ymax = strategy.world.bounds
-    ny = max(int(resolution * (ymax - ymin) / (xmax - xmin)), 1)
-    xs = np.linspace(xmin, xmax, resolution, endpoint=False) + 0.5 * (xmax - xmin) / resolution
-    ys = np.linspace(ymin, ymax, ny, endpoint=False) + 0.5 * (ymax - ymin) / ny
-    grid_x, grid_y = np.meshgrid(xs, ys)
-    points = np.zeros((grid_x.size, len(strategy.tracked_dimensions)))
-    tracked = list(strategy.options.tracked)
-    points[:, tracked.index("base_x")] = grid_x.ravel()
-    points[:, tracked.index("base_y")] = grid_y.ravel()
-    # With yaw tracked too, show the base positions carved for yaw 0 (carving is yaw-independent).
-    mask = ~strategy.tree.is_free(points).reshape(grid_x.shape)
-    return {"mask": mask, "label": f"carved base region ({strategy.options.carve})"}
+    """The carved base region as ``draw_world_top_down(carved=...)`` wants it."""
+    return {"mask": strategy.carved_base_mask(resolution),
+            "label": f"carved base region ({strategy.options.carve})"}
 
 
 def _write_pictures(world, document: dict[str, Any], out: Path, stem: str, strategy=None) -> list[Path]:

@@ -324,7 +324,6 @@ def execute_run(spec: RunSpec) -> dict[str, Any]:
     base region at the end of the run (see :func:`encode_mask`).
     """
     # Imported here so that loading suites and reading results never touches OMPL or pybullet.
-    from shrink_sampler.cli import carved_overlay
     from shrink_sampler.missions import mission_configurations
     from shrink_sampler.planning import MissionPlanner, PlannerOptions
     from shrink_sampler.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
@@ -354,7 +353,7 @@ def execute_run(spec: RunSpec) -> dict[str, Any]:
         "world_signature": world.signature(),
         "configurations": np.asarray(configurations).tolist(),
         "missions": [r.to_dict(include_path=False) for r in results],
-        "carved_mask": (encode_mask(carved_overlay(strategy, CARVED_MASK_RESOLUTION)["mask"])
+        "carved_mask": (encode_mask(strategy.carved_base_mask(CARVED_MASK_RESOLUTION))
                         if strategy is not None else None),
         "wall_time_s": time.perf_counter() - began,
         "host": platform.node(),

@@ -220,6 +220,33 @@ class ShrinkingSampling:
             "carve_mode": self.options.carve,
         }
 
+    def carved_base_mask(self, resolution: int = 400) -> np.ndarray:
+        """Which base positions are carved, on a grid over the floor.
+
+        Parameters
+        ----------
+        resolution : int
+            Cells along x; y gets as many as keep the cells square.
+
+        Returns
+        -------
+        (ny, resolution) bool array
+            Row 0 at ymin, column 0 at xmin; True where the cell centre's base position is
+            removed. With yaw tracked too, the answer for yaw 0 (carving never depends on yaw).
+        """
+        if not isinstance(resolution, (int, np.integer)) or resolution < 1:
+            raise ValueError(f"resolution must be a positive integer, got {resolution!r}")
+        xmin, xmax, ymin, ymax = self.world.bounds
+        ny = max(int(resolution * (ymax - ymin) / (xmax - xmin)), 1)
+        xs = xmin + (np.arange(resolution) + 0.5) * (xmax - xmin) / resolution
+        ys = ymin + (np.arange(ny) + 0.5) * (ymax - ymin) / ny
+        grid_x, grid_y = np.meshgrid(xs, ys)
+        points = np.zeros((grid_x.size, len(self.tracked_dimensions)))
+        tracked = list(self.options.tracked)
+        points[:, tracked.index("base_x")] = grid_x.ravel()
+        points[:, tracked.index("base_y")] = grid_y.ravel()
+        return ~self.tree.is_free(points).reshape(grid_x.shape)
+
     def signature(self) -> str:
         """What a saved tree must match: world, robot, tracked dimensions, depth and carve rule."""
         o = self.options

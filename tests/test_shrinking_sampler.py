@@ -285,3 +285,17 @@ def test_tree_saved_for_another_robot_is_refused(world41, tmp_path, monkeypatch)
     monkeypatch.setattr(module, "robot_signature", lambda: "another robot")
     with pytest.raises(ValueError, match="signature"):
         ShrinkingSampling(world41, rng=np.random.default_rng(15)).load_tree(path)
+
+
+def test_carved_base_mask_matches_the_tree(world41):
+    knowledge = ShrinkingSampling(world41, rng=np.random.default_rng(16))
+    knowledge.tree.carve_region(DiscRegion(center=(1.0, 1.0), radius=0.5, axes=(0, 1)))
+    mask = knowledge.carved_base_mask(100)
+    assert mask.shape == (60, 100)
+    ys, xs = np.nonzero(mask)
+    centres = np.stack([-5 + (xs + 0.5) * 0.1, -3 + (ys + 0.5) * 0.1], axis=1)
+    assert np.all(np.linalg.norm(centres - 1.0, axis=1) <= 0.5)
+    assert mask[int((1.0 + 3) / 0.1), int((1.0 + 5) / 0.1)]
+    assert mask.sum() > 0.8 * np.pi * 0.25 / 0.01
+    with pytest.raises(ValueError, match="resolution"):
+        knowledge.carved_base_mask(0)
