@@ -54,11 +54,11 @@ class BulletSceneOptions:
 
 
 @contextlib.contextmanager
-def _c_stdout_to_stderr() -> Iterator[None]:
-    """Send what C code prints to stdout to stderr instead, for the duration of the block.
+def _c_stdout_silenced() -> Iterator[None]:
+    """Discard what C code prints to stdout for the duration of the block.
 
     pybullet's connect prints ``argv[0]=`` with printf; on stdout it would corrupt the
-    ``--json`` document.
+    ``--json`` document, and it says nothing a user needs.
     """
     sys.stdout.flush()
     try:
@@ -66,17 +66,19 @@ def _c_stdout_to_stderr() -> Iterator[None]:
     except OSError:  # no real stdout (e.g. a closed descriptor): nothing to protect
         yield
         return
+    devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(2, 1)
+        os.dup2(devnull, 1)
         yield
     finally:
         os.dup2(saved, 1)
         os.close(saved)
+        os.close(devnull)
 
 
 def connect_direct() -> bullet_client.BulletClient:
     """A private pybullet DIRECT client (never the global one), connected quietly."""
-    with _c_stdout_to_stderr():
+    with _c_stdout_silenced():
         return bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
 
 
