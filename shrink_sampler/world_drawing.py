@@ -181,7 +181,7 @@ def draw_world_top_down(
 
     if start_xy is not None:
         ax.scatter([start_xy[0]], [start_xy[1]], marker="*", s=180, color=_START_COLOUR,
-                   edgecolor="black", linewidth=0.6, zorder=8)
+                   edgecolor="black", linewidth=0.6, zorder=10)  # above a goal in the same room
         legend_handles.append(Line2D([], [], marker="*", linestyle="none", color=_START_COLOUR,
                                      markeredgecolor="black", markersize=11, label="start"))
     for k, goal_xy in enumerate(goal_xys):
