@@ -14,7 +14,6 @@ import time
 import numpy as np
 
 from shrink_sampler.bullet_scene import BulletScene
-from shrink_sampler.ompl_bindings import ob
 from shrink_sampler.planning import MissionPlanner, PlannerOptions
 from shrink_sampler.state_space import array_to_state
 from shrink_sampler.world import generate_world

@@ -168,7 +168,6 @@ class BulletScene:
         if missing:
             raise ValueError(f"robot URDF lacks the joints {missing}")
         self.joint_indices = [by_name[name] for name in JOINT_NAMES]
-        self._link_index = {name: index for index, name in self.link_names.items()}
 
     def _has_geometry(self, link: int) -> bool:
         return len(self.client.getCollisionShapeData(self.robot, link)) > 0
@@ -188,16 +187,6 @@ class BulletScene:
 
     # -- queries ------------------------------------------------------------------------------
 
-    def link_index(self, name: str) -> int:
-        """pybullet link index of the robot link called ``name``."""
-        try:
-            return self._link_index[name]
-        except KeyError:
-            raise ValueError(f"the robot has no link called {name!r}") from None
-
-    def footprint(self, body: int) -> ObstacleFootprint | None:
-        return self._footprints.get(body)
-
     def set_configuration(self, q) -> None:
         """Put the robot at q, 7 numbers in ``JOINT_NAMES`` order (no validation: the hot path)."""
         pybullet.resetJointStatesMultiDof(self.robot, self.joint_indices,
@@ -213,8 +202,7 @@ class BulletScene:
         # costs a few microseconds per call, and this runs tens of thousands of times a mission.
         client_id = self._client_id
         robot = self.robot
-        pybullet.resetJointStatesMultiDof(robot, self.joint_indices, targetValues=[[float(v)] for v in q],
-                                          physicsClientId=client_id)
+        self.set_configuration(q)
         pybullet.performCollisionDetection(physicsClientId=client_id)
         contacts = pybullet.getContactPoints(bodyA=robot, physicsClientId=client_id)
         if not contacts:

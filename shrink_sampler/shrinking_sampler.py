@@ -182,12 +182,6 @@ class ShrinkingSampling:
         self.samples_drawn += 1
         return q
 
-    def draw_batch(self, n: int) -> np.ndarray:
-        """n configurations (n, 7) drawn the same way as :meth:`draw`."""
-        q = self.rng.uniform(self.low, self.high, size=(n, 7))
-        q[:, self.tracked_dimensions] = self.tree.sample(n, self.rng)
-        return q
-
     # -- metrics and persistence ---------------------------------------------------------------
 
     def begin_mission(self) -> None:

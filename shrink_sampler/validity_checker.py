@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 
-import numpy as np
 
 from shrink_sampler.bullet_scene import BulletScene
 from shrink_sampler.collision_report import CollisionReport

@@ -6,11 +6,9 @@ import itertools
 import math
 
 import numpy as np
-import pybullet
 import pytest
 
 from shrink_sampler.bullet_scene import BulletScene, BulletSceneOptions
-from shrink_sampler.ompl_bindings import ob
 from shrink_sampler.planning import MissionPlanner, PlannerOptions
 from shrink_sampler.state_space import array_to_state
 

@@ -127,7 +127,6 @@ def test_sampler_is_uniform_over_the_free_part(world41):
     rng = np.random.default_rng(5)
     for center in rng.uniform([-4, -2.5], [4, 2.5], size=(25, 2)):
         knowledge.tree.carve_region(DiscRegion(center=center, radius=0.6, axes=(0, 1)))
-    space = ob.SE2StateSpace()  # any space: the sampler writes through the compound layout below
     from shrink_sampler.state_space import StateSpaceOptions, make_state_space
 
     space = make_state_space(StateSpaceOptions(bounds=world41.bounds))
