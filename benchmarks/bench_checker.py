@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from shrink_sampler.bullet_scene import BulletScene
-from shrink_sampler.planning import MissionPlanner, PlannerOptions
-from shrink_sampler.state_space import array_to_state
-from shrink_sampler.world import generate_world
+from shrink_sampler.collision.bullet_scene import BulletScene
+from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
+from shrink_sampler.ompl_adapter.state_space import array_to_state
+from shrink_sampler.world.generator import generate_world
 
 
 def random_configurations(rng: np.random.Generator, n: int, bounds) -> np.ndarray:

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from shrink_sampler import SampleSpaceTree
-from shrink_sampler.regions import DiscRegion, RoundedRectangleRegion
+from shrink_sampler.tree.regions import DiscRegion, RoundedRectangleRegion
 
 LOW3 = np.array([-5.0, -3.0, -np.pi])
 HIGH3 = np.array([5.0, 3.0, np.pi])

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_text
-from shrink_sampler.planning import PlannerOptions
+from shrink_sampler.planning.mission_planner import PlannerOptions
 
 EXIT_USAGE = 2
 
@@ -149,13 +149,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _make_world(args):
-    from shrink_sampler.world import generate_world
+    from shrink_sampler.world.generator import generate_world
 
     return generate_world(args.seed, rooms=args.rooms, width=args.width, length=args.length)
 
 
 def command_world(args) -> int:
-    from shrink_sampler.world_drawing import save_world_figure
+    from shrink_sampler.drawing.world_drawing import save_world_figure
 
     world = _make_world(args)
     save_world_figure(world, args.out, title=f"world seed {args.seed}, {args.rooms} rooms")
@@ -164,7 +164,7 @@ def command_world(args) -> int:
         world.save(args.json_path)
         print(f"wrote {args.json_path}")
     if args.render is not None:
-        from shrink_sampler.scene_render import save_world_render
+        from shrink_sampler.drawing.scene_render import save_world_render
 
         start = np.zeros(7)
         start[:2] = world.room_points[0]
@@ -181,14 +181,14 @@ def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = Fa
     (dict, ShrinkingSampling or None)
         The JSON document of the run, and the shrinking sampler's knowledge if any.
     """
-    from shrink_sampler.missions import mission_configurations
-    from shrink_sampler.planning import MissionPlanner
+    from shrink_sampler.planning.missions import mission_configurations
+    from shrink_sampler.planning.mission_planner import MissionPlanner
 
     options = PlannerOptions(iterations=args.iterations, time_limit_s=args.time_limit, planner=args.planner,
                              max_distance=args.max_distance)
     strategy = None
     if sampler == "shrink":
-        from shrink_sampler.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
+        from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
 
         strategy = ShrinkingSampling(world, ShrinkingSamplingOptions(carve=args.carve),
                                      rng=np.random.default_rng([args.seed, 2]))
@@ -222,8 +222,8 @@ def carved_overlay(strategy, resolution: int = 400) -> dict[str, Any]:
 
 
 def _write_pictures(world, document: dict[str, Any], out: Path, stem: str, strategy=None) -> list[Path]:
-    from shrink_sampler.scene_render import save_world_render
-    from shrink_sampler.world_drawing import save_world_figure
+    from shrink_sampler.drawing.scene_render import save_world_render
+    from shrink_sampler.drawing.world_drawing import save_world_figure
 
     out.mkdir(parents=True, exist_ok=True)
     configurations = np.asarray(document["configurations"])
@@ -287,7 +287,7 @@ def _demo_summary(uniform: list[dict], shrink: list[dict]) -> str:
 
 
 def command_bench(args) -> int:
-    from shrink_sampler.experiments import command_bench as run_bench
+    from shrink_sampler.experiments.runner import command_bench as run_bench
 
     return run_bench(args)
 

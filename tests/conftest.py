@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shrink_sampler.world import generate_world
+from shrink_sampler.world.generator import generate_world
 
 
 @pytest.fixture(scope="session")
@@ -15,7 +15,7 @@ def world41():
 
 @pytest.fixture(scope="session")
 def scene41(world41):
-    from shrink_sampler.bullet_scene import BulletScene
+    from shrink_sampler.collision.bullet_scene import BulletScene
 
     scene = BulletScene(world41)
     yield scene

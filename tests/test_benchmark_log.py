@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from shrink_sampler.benchmark_log import (
+from shrink_sampler.experiments.benchmark_log import (
     PLANNER_STATUS,
     RUN_PROPERTIES,
     BenchmarkLog,
@@ -92,7 +92,7 @@ def test_official_snippet_parses():
 
 
 def test_planner_status_matches_the_bindings():
-    from shrink_sampler.ompl_bindings import ob
+    from shrink_sampler.ompl_adapter.bindings import ob
 
     count = int(ob.PlannerStatus.StatusType.TYPE_COUNT)
     names = tuple(ob.PlannerStatus(ob.PlannerStatus.StatusType(i)).asString() for i in range(count))
@@ -185,7 +185,7 @@ def test_database_in_the_planner_arena_schema(tmp_path):
 
 def test_logged_planner_settings_are_the_planner_defaults():
     """The runs plan with PlannerOptions' defaults; the logs must say what those are."""
-    from shrink_sampler.planning import PlannerOptions
+    from shrink_sampler.planning.mission_planner import PlannerOptions
 
     task = {"id": "t", "rooms": 4, "goals": 1, "world_seed": 1, "width": 10.0, "length": 6.0}
     spec = {"task": task, "seed": 0, "sampler": "uniform", "iterations": 10, "time_limit_s": 1.0, "carve": "contact"}

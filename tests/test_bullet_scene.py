@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from shrink_sampler.bullet_scene import BulletScene, BulletSceneOptions
-from shrink_sampler.planning import MissionPlanner, PlannerOptions
-from shrink_sampler.state_space import array_to_state
+from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
+from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
+from shrink_sampler.ompl_adapter.state_space import array_to_state
 
 from conftest import random_configurations
 

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shrink_sampler.benchmark_log import read_benchmark_log
+from shrink_sampler.experiments.benchmark_log import read_benchmark_log
 from shrink_sampler.cli import main
-from shrink_sampler.experiments import (
+from shrink_sampler.experiments.runner import (
     RunSpec,
     TaskSpec,
     _run_in_worker,
@@ -23,7 +23,7 @@ from shrink_sampler.experiments import (
     run_suite,
     suite_from_dict,
 )
-from shrink_sampler.results_report import BEGIN_MARK, RunIndex, oracle_table, paired_table, per_goal_table
+from shrink_sampler.experiments.results_report import BEGIN_MARK, RunIndex, oracle_table, paired_table, per_goal_table
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from shrink_sampler import morton
+from shrink_sampler.tree import morton
 
 
 @pytest.mark.parametrize("d,bits", [(1, 1), (1, 20), (1, 64), (2, 8), (2, 31), (3, 8), (3, 21),

@@ -15,7 +15,7 @@ def _run(code: str) -> subprocess.CompletedProcess:
 def test_planning_a_tiny_problem_exits_cleanly():
     result = _run("""
         import shrink_sampler
-        from shrink_sampler.ompl_bindings import ob, og
+        from shrink_sampler.ompl_adapter.bindings import ob, og
         space = ob.RealVectorStateSpace(2)
         bounds = ob.RealVectorBounds(2); bounds.setLow(0.0); bounds.setHigh(1.0); space.setBounds(bounds)
         setup = og.SimpleSetup(space)
@@ -32,7 +32,7 @@ def test_planning_a_tiny_problem_exits_cleanly():
 
 
 def test_package_import_alone_exits_cleanly():
-    result = _run("import shrink_sampler.ompl_bindings, shrink_sampler.planning")
+    result = _run("import shrink_sampler.ompl_adapter.bindings, shrink_sampler.planning.mission_planner")
     assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
 
 
@@ -43,11 +43,11 @@ def test_every_module_imports_ompl_only_through_the_door():
 
     package = pathlib.Path(shrink_sampler.__file__).parent
     offenders = []
-    for path in package.glob("*.py"):
-        if path.name == "ompl_bindings.py":
+    for path in package.rglob("*.py"):
+        if path.relative_to(package).as_posix() == "ompl_adapter/bindings.py":
             continue
         for line in path.read_text().splitlines():
             stripped = line.strip()
             if stripped.startswith(("import ompl", "from ompl")):
-                offenders.append(f"{path.name}: {stripped}")
+                offenders.append(f"{path.relative_to(package)}: {stripped}")
     assert offenders == []

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from shrink_sampler.paired_statistics import (
+from shrink_sampler.experiments.paired_statistics import (
     PairedSummary,
     bootstrap_median_ci,
     format_p,

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shrink_sampler.missions import mission_configurations
-from shrink_sampler.planning import MissionPlanner, PlannerOptions, mission_seed
-from shrink_sampler.robot_model import ARM_JOINT_LIMITS
+from shrink_sampler.planning.missions import mission_configurations
+from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions, mission_seed
+from shrink_sampler.robot.model import ARM_JOINT_LIMITS
 
 
 @pytest.fixture(scope="module")

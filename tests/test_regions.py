@@ -7,7 +7,7 @@ point of the box is inside.  Both are also checked not to be vacuous.
 import numpy as np
 import pytest
 
-from shrink_sampler.regions import BoxRegion, DiscRegion, RoundedRectangleRegion
+from shrink_sampler.tree.regions import BoxRegion, DiscRegion, RoundedRectangleRegion
 
 
 def random_boxes(rng, n, d, scale):

@@ -19,7 +19,7 @@ import pytest
 import yourdfpy
 from pybullet_utils import bullet_client
 
-from shrink_sampler import robot_model as rm
+from shrink_sampler.robot import model as rm
 
 N_RANDOM = 200
 POS_TOL = 1e-6

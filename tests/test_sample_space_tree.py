@@ -5,8 +5,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from shrink_sampler import SampleSpaceTree
-from shrink_sampler.regions import BoxRegion, DiscRegion, RoundedRectangleRegion
-from shrink_sampler.sample_space_tree import NoFreeSpaceError
+from shrink_sampler.tree.regions import BoxRegion, DiscRegion, RoundedRectangleRegion
+from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError
 
 from test_tree_model import DenseModel
 

@@ -7,15 +7,15 @@ import pybullet
 import pytest
 from scipy import stats
 
-from shrink_sampler.bullet_scene import connect_direct
-from shrink_sampler.missions import mission_configurations
-from shrink_sampler.ompl_bindings import ob
-from shrink_sampler.planning import MissionPlanner, PlannerOptions
-from shrink_sampler.regions import DiscRegion
-from shrink_sampler.robot_model import BASE_HEIGHT, BASE_RADIUS
-from shrink_sampler.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
-from shrink_sampler.state_space import state_to_array
-from shrink_sampler.world import generate_world
+from shrink_sampler.collision.bullet_scene import connect_direct
+from shrink_sampler.planning.missions import mission_configurations
+from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
+from shrink_sampler.tree.regions import DiscRegion
+from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
+from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
+from shrink_sampler.ompl_adapter.state_space import state_to_array
+from shrink_sampler.world.generator import generate_world
 
 
 class BaseOnlyChecker:
@@ -127,7 +127,7 @@ def test_sampler_is_uniform_over_the_free_part(world41):
     rng = np.random.default_rng(5)
     for center in rng.uniform([-4, -2.5], [4, 2.5], size=(25, 2)):
         knowledge.tree.carve_region(DiscRegion(center=center, radius=0.6, axes=(0, 1)))
-    from shrink_sampler.state_space import StateSpaceOptions, make_state_space
+    from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, make_state_space
 
     space = make_state_space(StateSpaceOptions(bounds=world41.bounds))
     sampler = knowledge.allocate(space)
@@ -168,7 +168,7 @@ def test_no_sample_lands_in_a_voxel_carved_before_it_was_handed_out(world41):
 
 
 def test_sample_near_and_gaussian_stay_free_and_close(world41):
-    from shrink_sampler.state_space import StateSpaceOptions, array_to_state, make_state_space
+    from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, array_to_state, make_state_space
 
     knowledge = ShrinkingSampling(world41, rng=np.random.default_rng(7))
     center = np.array([0.0, 0.0, 0.5, 0.1, -0.2, 0.3, 3.0])
@@ -260,7 +260,7 @@ def test_oracle_carves_the_whole_base_obstacle_region_soundly(world41):
 
 
 def test_sample_near_a_fully_carved_neighbourhood_falls_back_to_all_free_space(world41):
-    from shrink_sampler.state_space import StateSpaceOptions, array_to_state, make_state_space
+    from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, array_to_state, make_state_space
 
     knowledge = ShrinkingSampling(world41, rng=np.random.default_rng(14))
     center = np.array([1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -276,7 +276,7 @@ def test_sample_near_a_fully_carved_neighbourhood_falls_back_to_all_free_space(w
 
 
 def test_tree_saved_for_another_robot_is_refused(world41, tmp_path, monkeypatch):
-    import shrink_sampler.shrinking_sampler as module
+    import shrink_sampler.ompl_adapter.shrinking_sampler as module
 
     knowledge = ShrinkingSampling(world41, rng=np.random.default_rng(15))
     path = tmp_path / "tree.sst"

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from shrink_sampler.ompl_bindings import ob
-from shrink_sampler.state_space import (
+from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.ompl_adapter.state_space import (
     StateSpaceOptions,
     array_to_state,
     make_state_space,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from shrink_sampler import SampleSpaceTree
-from shrink_sampler.regions import DiscRegion
+from shrink_sampler.tree.regions import DiscRegion
 
 
 @pytest.fixture

@@ -5,8 +5,8 @@ import pytest
 from scipy import stats
 
 from shrink_sampler import SampleSpaceTree
-from shrink_sampler.regions import DiscRegion, RoundedRectangleRegion
-from shrink_sampler.sample_space_tree import BufferedSampler, NoFreeSpaceError
+from shrink_sampler.tree.regions import DiscRegion, RoundedRectangleRegion
+from shrink_sampler.tree.sample_space_tree import BufferedSampler, NoFreeSpaceError
 
 from test_tree_model import DenseModel
 

@@ -20,8 +20,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-import shrink_sampler.world as world_module
-from shrink_sampler.world import Box, Gate, World, base_obstacle_boxes, generate_world
+import shrink_sampler.world.generator as world_module
+from shrink_sampler.world.generator import Box, Gate, World, base_obstacle_boxes, generate_world
 
 SEEDS = range(50)
 BASE_RADIUS = 0.2
@@ -196,7 +196,7 @@ def test_same_seed_same_world_and_different_seeds_differ(worlds):
 def test_signature_is_sha256_of_canonical_json_and_stable_across_processes(worlds):
     signature = worlds[7].signature()
     assert len(signature) == 64 and int(signature, 16) >= 0
-    code = "from shrink_sampler.world import generate_world; print(generate_world(7).signature())"
+    code = "from shrink_sampler.world.generator import generate_world; print(generate_world(7).signature())"
     environment = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p), PYTHONHASHSEED="123")
     output = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=environment

@@ -23,7 +23,7 @@ if "ompl.util" in sys.modules and not getattr(sys.modules["ompl"], "_shrink_samp
     import warnings
 
     warnings.warn(
-        "ompl.util was imported before shrink_sampler.ompl_bindings; the OMPL 1.7.0 wheel may "
+        "ompl.util was imported before shrink_sampler.ompl_adapter.bindings; the OMPL 1.7.0 wheel may "
         "crash at interpreter exit (double libompl). Import shrink_sampler first.",
         RuntimeWarning,
         stacklevel=2,

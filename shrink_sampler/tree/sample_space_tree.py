@@ -28,9 +28,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from shrink_sampler import morton
+from shrink_sampler.tree import morton
 from shrink_sampler.atomic_files import atomic_write_bytes
-from shrink_sampler.regions import BoxRegion
+from shrink_sampler.tree.regions import BoxRegion
 
 __all__ = ["SampleSpaceTree", "BufferedSampler", "NoFreeSpaceError", "FREE", "REMOVED"]
 
@@ -1007,7 +1007,7 @@ class SampleSpaceTree:
         ----------
         region : object or callable
             Either an object with vectorised ``contains(lo, hi)`` and ``intersects(lo, hi)``
-            (see :mod:`shrink_sampler.regions`; cost grows with the region's boundary), or a
+            (see :mod:`shrink_sampler.tree.regions`; cost grows with the region's boundary), or a
             plain callable ``inside(lo, hi) -> (n,) bool`` telling whether boxes lie entirely
             inside.  A plain callable (or an object without ``intersects``) gives no way to
             skip boxes, so the whole tree down to single voxels is visited: only viable for

@@ -11,10 +11,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 
 
-from shrink_sampler.bullet_scene import BulletScene
-from shrink_sampler.collision_report import CollisionReport
-from shrink_sampler.ompl_bindings import ob
-from shrink_sampler.state_space import state_to_list
+from shrink_sampler.collision.bullet_scene import BulletScene
+from shrink_sampler.collision.reports import CollisionReport
+from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.ompl_adapter.state_space import state_to_list
 
 CollisionListener = Callable[[list[CollisionReport]], None]
 

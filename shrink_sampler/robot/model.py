@@ -363,7 +363,7 @@ def validate_configuration(q: ArrayLike, tol: float = 1e-9) -> NDArray[np.float6
 
 
 def urdf_path() -> Path:
-    """Path of the packaged robot description ``shrink_sampler/data/mobile_manipulator.urdf``.
+    """Path of the packaged robot description ``shrink_sampler/robot/data/mobile_manipulator.urdf``.
 
     Returns
     -------

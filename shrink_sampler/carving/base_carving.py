@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shrink_sampler.collision_report import CollisionReport, ObstacleFootprint
-from shrink_sampler.regions import DiscRegion, RoundedRectangleRegion
-from shrink_sampler.robot_model import BASE_HEIGHT, BASE_RADIUS
-from shrink_sampler.sample_space_tree import SampleSpaceTree
+from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
+from shrink_sampler.tree.regions import DiscRegion, RoundedRectangleRegion
+from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
+from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
 CARVE_MODES = ("contact", "obstacle")
 

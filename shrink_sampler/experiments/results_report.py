@@ -19,7 +19,7 @@ Rules (also printed under the tables):
   (Table II: the first missions of all seeds; Table III: every mission of every seed); the
   marked columns then show the mark instead of a number, as the paper did.
 - Per task: median, 95 % percentile bootstrap CI, Wilcoxon signed-rank p of the paired values
-  (:mod:`shrink_sampler.paired_statistics`). Pooled rows: the same over every pair of every task,
+  (:mod:`shrink_sampler.experiments.paired_statistics`). Pooled rows: the same over every pair of every task,
   with a one-sample Wilcoxon test of the log ratios log(shrink / uniform) against 0 (scale-free
   across tasks, and symmetric where the % difference is not).
 - Oracle fraction of a mission = (R_uniform - R_shrink) / (R_uniform - R_oracle), the share of
@@ -43,9 +43,9 @@ from typing import Any
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write, atomic_write_text
-from shrink_sampler.benchmark_log import suite_logs, write_benchmark_database, write_benchmark_log
-from shrink_sampler.experiments import BenchSuite, TaskSpec, decode_mask, load_suite_results
-from shrink_sampler.paired_statistics import (
+from shrink_sampler.experiments.benchmark_log import suite_logs, write_benchmark_database, write_benchmark_log
+from shrink_sampler.experiments.runner import BenchSuite, TaskSpec, decode_mask, load_suite_results
+from shrink_sampler.experiments.paired_statistics import (
     BOOTSTRAP_RESAMPLES,
     PairedSummary,
     bootstrap_median_ci,
@@ -543,8 +543,8 @@ def plot_world_carved(index: RunIndex, path: Path) -> Path | None:
     """The largest task's world with the shrink run's carved region next to the oracle's."""
     from matplotlib.figure import Figure
 
-    from shrink_sampler.world import generate_world
-    from shrink_sampler.world_drawing import draw_world_top_down
+    from shrink_sampler.world.generator import generate_world
+    from shrink_sampler.drawing.world_drawing import draw_world_top_down
 
     for task in sorted(index.suite.tasks, key=lambda t: (-t.rooms, -t.goals)):
         for seed in index.suite.seeds:

@@ -34,17 +34,17 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from shrink_sampler.bullet_scene import BulletScene, BulletSceneOptions
-from shrink_sampler.collision_report import CollisionReport
-from shrink_sampler.ompl_bindings import ob, og, ou
-from shrink_sampler.state_space import (
+from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
+from shrink_sampler.collision.reports import CollisionReport
+from shrink_sampler.ompl_adapter.bindings import ob, og, ou
+from shrink_sampler.ompl_adapter.state_space import (
     StateSpaceOptions,
     array_to_state,
     make_state_space,
     state_to_array,
 )
-from shrink_sampler.validity_checker import PybulletValidityChecker
-from shrink_sampler.world import World
+from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
+from shrink_sampler.world.generator import World
 
 PLANNERS = ("RRTstar", "RRT", "RRTConnect")
 

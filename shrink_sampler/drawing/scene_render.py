@@ -9,8 +9,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_bytes
-from shrink_sampler.bullet_scene import BulletScene, BulletSceneOptions
-from shrink_sampler.world import World
+from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
+from shrink_sampler.world.generator import World
 
 
 def render_world(world: World, configurations: Sequence[np.ndarray], *, width: int = 960,

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shrink_sampler.ompl_bindings import ob
-from shrink_sampler.robot_model import ARM_JOINT_LIMITS, JOINT_NAMES
+from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.robot.model import ARM_JOINT_LIMITS, JOINT_NAMES
 
 STATE_DIMENSION = 7
 #: Indices of q that are angles wrapping at +-pi.

@@ -16,11 +16,11 @@ and oracle samplers draw from ``default_rng([world_seed, seed, 2])``.
 Resume: each finished run is written atomically to ``<out>/runs/<task>_seed<k>_<sampler>.json``
 the moment it finishes. A re-run skips every run whose file exists, parses and was made for the
 very same run specification (suite changes invalidate it); a missing, partial or corrupt file
-is redone. Tables are built from these files only (:mod:`shrink_sampler.results_report`).
+is redone. Tables are built from these files only (:mod:`shrink_sampler.experiments.results_report`).
 
 Workers: ``--workers N`` runs N spawn-started worker processes; each run builds (and closes)
 its own :class:`MissionPlanner`, hence one pybullet client per worker at any time. Workers
-import OMPL only through :mod:`shrink_sampler.ompl_bindings`, so they exit cleanly.
+import OMPL only through :mod:`shrink_sampler.ompl_adapter.bindings`, so they exit cleanly.
 """
 
 from __future__ import annotations
@@ -324,10 +324,10 @@ def execute_run(spec: RunSpec) -> dict[str, Any]:
     base region at the end of the run (see :func:`encode_mask`).
     """
     # Imported here so that loading suites and reading results never touches OMPL or pybullet.
-    from shrink_sampler.missions import mission_configurations
-    from shrink_sampler.planning import MissionPlanner, PlannerOptions
-    from shrink_sampler.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
-    from shrink_sampler.world import generate_world
+    from shrink_sampler.planning.missions import mission_configurations
+    from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
+    from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
+    from shrink_sampler.world.generator import generate_world
 
     began = time.perf_counter()
     task = spec.task
@@ -528,7 +528,7 @@ def command_bench(args: Any) -> int:
             return 130
         progress(f"bench: {len(outcome.done)} runs done in {_duration(outcome.wall_time_s)}, "
                  f"{len(outcome.skipped)} skipped, {len(outcome.failed)} failed")
-    from shrink_sampler.results_report import ReportOptions, write_report
+    from shrink_sampler.experiments.results_report import ReportOptions, write_report
 
     command = "shrink-sampler " + " ".join(sys.argv[1:])
     record = Path(args.out) / "bench_command.txt"

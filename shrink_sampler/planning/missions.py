@@ -13,8 +13,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from shrink_sampler.robot_model import ARM_JOINT_LIMITS
-from shrink_sampler.world import World
+from shrink_sampler.robot.model import ARM_JOINT_LIMITS
+from shrink_sampler.world.generator import World
 
 #: How many arm poses are tried at one room point before the goal is declared impossible.
 MAX_GOAL_DRAWS = 500

@@ -23,13 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.base_carving import BaseCarver, BaseCarvingOptions
-from shrink_sampler.collision_report import CollisionReport, ObstacleFootprint
-from shrink_sampler.ompl_bindings import ob
-from shrink_sampler.robot_model import ARM_JOINT_LIMITS, JOINT_NAMES, urdf_path
-from shrink_sampler.sample_space_tree import NoFreeSpaceError, SampleSpaceTree
-from shrink_sampler.state_space import PERIODIC_DIMENSIONS, state_to_array, write_array_to_state
-from shrink_sampler.world import World, base_obstacle_boxes
+from shrink_sampler.carving.base_carving import BaseCarver, BaseCarvingOptions
+from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
+from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.robot.model import ARM_JOINT_LIMITS, JOINT_NAMES, urdf_path
+from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError, SampleSpaceTree
+from shrink_sampler.ompl_adapter.state_space import PERIODIC_DIMENSIONS, state_to_array, write_array_to_state
+from shrink_sampler.world.generator import World, base_obstacle_boxes
 
 #: Iterations between two points of the per-mission carved-fraction trace.
 TRACE_EVERY = 25
@@ -46,7 +46,7 @@ class ShrinkingSamplingOptions:
     Attributes
     ----------
     carve : {"contact", "obstacle"}
-        What a base collision removes, see :mod:`shrink_sampler.base_carving`.
+        What a base collision removes, see :mod:`shrink_sampler.carving.base_carving`.
     tracked : tuple of str
         Joint names (``JOINT_NAMES``) the tree tracks; must include base_x and base_y. The
         base's obstacle region does not depend on yaw (the base is a cylinder), so tracking

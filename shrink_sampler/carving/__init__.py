@@ -1,0 +1,1 @@
+"""Carving (pure numpy): turning collision reports into regions that certainly collide."""

@@ -1,0 +1,1 @@
+"""Pictures: top-down matplotlib drawings and headless pybullet renders of worlds and paths."""

@@ -1,0 +1,1 @@
+"""Experiments: benchmark suites, resumable runs, paired statistics, OMPL logs and the report."""
