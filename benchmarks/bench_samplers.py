@@ -18,7 +18,7 @@ import numpy as np
 
 from shrink_sampler.planning.missions import mission_configurations
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
-from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
+from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
 from shrink_sampler.world.generator import generate_world
 
 

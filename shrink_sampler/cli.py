@@ -188,7 +188,7 @@ def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = Fa
                              max_distance=args.max_distance)
     strategy = None
     if sampler == "shrink":
-        from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
+        from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
 
         strategy = ShrinkingSampling(world, ShrinkingSamplingOptions(carve=args.carve),
                                      rng=np.random.default_rng([args.seed, 2]))

@@ -32,3 +32,56 @@ def random_configurations(rng: np.random.Generator, n: int, bounds=(-5.0, 5.0, -
     q[:, 3:6] = rng.uniform(-np.pi / 2, np.pi / 2, (n, 3))
     q[:, 6] = rng.uniform(-np.pi, np.pi, n)
     return q
+
+
+class BaseOnlyChecker:
+    """An independent check of the base alone: a bare cylinder against the world's boxes.
+
+    Its own pybullet client, no robot URDF, fresh closest-point queries, boxes preselected
+    by their footprint distance in numpy. pybullet is imported here, not at the top, so that
+    tests of the numpy rooms do not load it unless they need this reference.
+    """
+
+    def __init__(self, world):
+        import pybullet
+
+        from shrink_sampler.collision.bullet_scene import connect_direct
+        from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
+
+        self.base_radius, self.base_height = BASE_RADIUS, BASE_HEIGHT
+        self.client = connect_direct()
+        self.world = world
+        shape = self.client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=BASE_RADIUS, height=BASE_HEIGHT)
+        self.cylinder = self.client.createMultiBody(1.0, shape, basePosition=[0, 0, BASE_HEIGHT / 2])
+        self.boxes = []
+        for box in world.boxes:
+            half = [s / 2 for s in box.size]
+            body = self.client.createMultiBody(0.0, self.client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half),
+                                               basePosition=box.center,
+                                               baseOrientation=self.client.getQuaternionFromEuler((0, 0, box.yaw)))
+            self.boxes.append((box, body))
+
+    def collides(self, xy: np.ndarray) -> np.ndarray:
+        result = np.zeros(len(xy), dtype=bool)
+        near = [(body, box.footprint_distance(xy) < self.base_radius + 0.01) for box, body in self.boxes
+                if box.z_min < self.base_height]
+        for i, (x, y) in enumerate(xy):
+            self.client.resetBasePositionAndOrientation(self.cylinder, [x, y, self.base_height / 2], [0, 0, 0, 1])
+            for body, close in near:
+                if close[i] and any(p[8] < 0 for p in self.client.getClosestPoints(self.cylinder, body, 0.0)):
+                    result[i] = True
+                    break
+        return result
+
+    def close(self):
+        self.client.disconnect()
+
+
+def removed_configurations(knowledge, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n configurations (n, 7) uniform over a knowledge's removed voxels times the untracked box."""
+    tracked = knowledge.tracked_dimensions
+    found = []
+    while sum(len(f) for f in found) < n:
+        q = rng.uniform(knowledge.low, knowledge.high, size=(200_000, 7))
+        found.append(q[~knowledge.tree.is_free(q[:, tracked])])
+    return np.concatenate(found)[:n]

@@ -326,7 +326,7 @@ def execute_run(spec: RunSpec) -> dict[str, Any]:
     # Imported here so that loading suites and reading results never touches OMPL or pybullet.
     from shrink_sampler.planning.missions import mission_configurations
     from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
-    from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
+    from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
     from shrink_sampler.world.generator import generate_world
 
     began = time.perf_counter()

@@ -37,6 +37,7 @@ import numpy as np
 from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
 from shrink_sampler.collision.reports import CollisionReport
 from shrink_sampler.ompl_adapter.bindings import ob, og, ou
+from shrink_sampler.ompl_adapter.state_sampler import SamplingKnowledge, state_sampler_allocator
 from shrink_sampler.ompl_adapter.state_space import (
     StateSpaceOptions,
     array_to_state,
@@ -49,13 +50,14 @@ from shrink_sampler.world.generator import World
 PLANNERS = ("RRTstar", "RRT", "RRTConnect")
 
 
-class SamplingStrategy(Protocol):
-    """What a sampler plug-in offers the planner (the uniform baseline is ``None``)."""
+class SamplingStrategy(SamplingKnowledge, Protocol):
+    """What a sampler plug-in offers the planner (the uniform baseline is ``None``).
+
+    Its draws reach OMPL through :func:`state_sampler_allocator`; the rest are the hooks the
+    planner calls.
+    """
 
     name: str
-
-    def allocate(self, space: ob.StateSpace) -> ob.StateSampler:
-        """OMPL state sampler allocator: a plain callable taking the space."""
 
     def on_collision(self, reports: list[CollisionReport]) -> None:
         """Learn from the collisions of one configuration."""
@@ -190,7 +192,7 @@ class MissionPlanner:
         self.space = make_state_space(StateSpaceOptions(bounds=world.bounds,
                                                         longest_valid_segment=self.options.longest_valid_segment))
         if strategy is not None:
-            self.space.setStateSamplerAllocator(ob.StateSamplerAllocator(strategy.allocate))
+            self.space.setStateSamplerAllocator(ob.StateSamplerAllocator(state_sampler_allocator(strategy)))
         self.space_information = ob.SpaceInformation(self.space)
         self.checker = PybulletValidityChecker(self.space_information, self.scene)
         if strategy is not None:

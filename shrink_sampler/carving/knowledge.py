@@ -1,10 +1,12 @@
-"""The shrinking sampler as an OMPL plug-in: sampler, allocator and the knowledge they share.
+"""What the shrinking sampler knows, in numpy: where the base certainly collides, and draws from the rest.
 
 Data flow: the validity checker reports every collision to :meth:`ShrinkingSampling.on_collision`;
 base collisions are carved into a :class:`SampleSpaceTree` over the tracked dimensions; every
-:class:`ShrinkingStateSampler` that OMPL allocates draws the tracked dimensions from that tree
-and the others uniformly. The tree belongs to the :class:`ShrinkingSampling` object, not to a
-sampler or a planner, so it outlives both and carries over between missions.
+draw takes the tracked dimensions from that tree and the others uniformly. The tree belongs to
+the :class:`ShrinkingSampling` object, not to a sampler or a planner, so it outlives both and
+carries over between missions. OMPL sees this object through
+:mod:`shrink_sampler.ompl_adapter.state_sampler`, which only converts states to arrays and back;
+nothing here imports OMPL or pybullet.
 
 Samples are drawn in batches (numpy is fast per batch, slow per call). A batch drawn before a
 carve is re-checked against the tree before its next sample is handed out, so no sample lies
@@ -25,17 +27,15 @@ import numpy as np
 
 from shrink_sampler.carving.base_carving import BaseCarver, BaseCarvingOptions
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
-from shrink_sampler.ompl_adapter.bindings import ob
-from shrink_sampler.robot.model import ARM_JOINT_LIMITS, JOINT_NAMES, urdf_path
+from shrink_sampler.robot.model import ARM_JOINT_LIMITS, CONTINUOUS_JOINT_INDICES, JOINT_NAMES, urdf_path
 from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError, SampleSpaceTree
-from shrink_sampler.ompl_adapter.state_space import PERIODIC_DIMENSIONS, state_to_array, write_array_to_state
 from shrink_sampler.world.generator import World, base_obstacle_boxes
 
 #: Iterations between two points of the per-mission carved-fraction trace.
 TRACE_EVERY = 25
 
 #: Tries before a Gaussian draw gives up on landing in free space and falls back (documented
-#: in :meth:`ShrinkingStateSampler.sampleGaussian`).
+#: in :meth:`ShrinkingSampling.draw_gaussian`).
 GAUSSIAN_TRIES = 100
 
 
@@ -86,7 +86,7 @@ def robot_signature() -> str:
 
 
 class ShrinkingSampling:
-    """Knowledge of where the base certainly collides, and the OMPL sampler allocator using it.
+    """Knowledge of where the base certainly collides, and uniform draws from the rest.
 
     Parameters
     ----------
@@ -94,13 +94,16 @@ class ShrinkingSampling:
         Gives the bounds of base x and y, and the signature a saved tree must match.
     options : ShrinkingSamplingOptions, optional
     rng : numpy.random.Generator
-        The only source of randomness of every sampler allocated.
+        The only source of randomness of every draw.
 
     Notes
     -----
-    ``allocate`` is the allocator: pass it (wrapped in ``ob.StateSamplerAllocator``) to
-    ``space.setStateSamplerAllocator`` of any OMPL setup over the SE2 x R^3 x SO2 space, and
-    ``on_collision`` to the validity checker's collision listeners.
+    Configurations are arrays (7,) in ``JOINT_NAMES`` order. To plan with OMPL, pass
+    ``state_sampler_allocator(knowledge)`` (:mod:`shrink_sampler.ompl_adapter.state_sampler`,
+    wrapped in ``ob.StateSamplerAllocator``) to ``space.setStateSamplerAllocator`` of any OMPL
+    setup over the SE2 x R^3 x SO2 space, and ``on_collision`` to the validity checker's
+    collision listeners. ``sampler_time_s`` and ``samplers_allocated`` are counted by that
+    adapter: the time its samplers spend (conversions included) and how many it made.
     """
 
     def __init__(self, world: World, options: ShrinkingSamplingOptions | None = None, *,
@@ -115,7 +118,7 @@ class ShrinkingSampling:
         self.low, self.high = configuration_bounds(world)
         self.tree = SampleSpaceTree(self.low[self.tracked_dimensions], self.high[self.tracked_dimensions],
                                     self.options.depth,
-                                    periodic=[int(d) in PERIODIC_DIMENSIONS for d in self.tracked_dimensions])
+                                    periodic=[int(d) in CONTINUOUS_JOINT_INDICES for d in self.tracked_dimensions])
         self._make_carver()
         self.samplers_allocated = 0
         self.samples_drawn = 0
@@ -152,12 +155,7 @@ class ShrinkingSampling:
         self.begin_mission()
         return removed
 
-    # -- the OMPL side -------------------------------------------------------------------------
-
-    def allocate(self, space: ob.StateSpace) -> "ShrinkingStateSampler":
-        """The state sampler allocator: a plain callable, as in OMPL's Python demos."""
-        self.samplers_allocated += 1
-        return ShrinkingStateSampler(space, self)
+    # -- learning ------------------------------------------------------------------------------
 
     def on_collision(self, reports: list[CollisionReport]) -> None:
         """Collision listener: carve what the reports prove."""
@@ -181,6 +179,65 @@ class ShrinkingSampling:
         q[self.tracked_dimensions] = self._tracked_sampler.draw()
         self.samples_drawn += 1
         return q
+
+    def draw_near(self, center: np.ndarray, distance: float) -> np.ndarray:
+        """One configuration (7,) uniform over the free part of the box of half-width ``distance``.
+
+        Tracked dimensions come from :meth:`SampleSpaceTree.sample_near` (the axis-aligned box
+        [center - distance, center + distance], clipped to the bounds, wrapped on angles); the
+        others uniformly from the same box. When that box holds no free space the sample is
+        drawn uniformly from all free space instead (:meth:`draw`).
+        """
+        center = self._configuration(center, "center")
+        distance = float(distance)
+        q = self._uniform_box(center, distance)
+        tracked = self.tracked_dimensions
+        try:
+            q[tracked] = self.tree.sample_near(center[tracked], distance, 1, self.rng)[0]
+        except NoFreeSpaceError:
+            q = self.draw().copy()
+        return q
+
+    def draw_gaussian(self, mean: np.ndarray, std: float) -> np.ndarray:
+        """One configuration (7,), normal around ``mean`` with standard deviation ``std`` in every coordinate.
+
+        Draws whose tracked coordinates fall in carved space are redrawn, up to
+        ``GAUSSIAN_TRIES`` times; then the sample falls back to :meth:`draw_near` with distance
+        3 * std. Coordinates are clipped to the bounds, angles wrapped.
+        """
+        mean = self._configuration(mean, "mean")
+        std = float(std)
+        draws = mean + self.rng.normal(0.0, std, size=(GAUSSIAN_TRIES, 7))
+        draws = self._into_bounds(draws)
+        free = np.flatnonzero(self.tree.is_free(draws[:, self.tracked_dimensions]))
+        if len(free):
+            return draws[free[0]]
+        return self.draw_near(mean, 3.0 * std)
+
+    @staticmethod
+    def _configuration(q: np.ndarray, what: str) -> np.ndarray:
+        """q as a float array (7,); the draws take configurations from outside (any adapter)."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (7,):
+            raise ValueError(f"{what} must be a configuration of shape (7,), got shape {q.shape}")
+        return q
+
+    def _into_bounds(self, q: np.ndarray) -> np.ndarray:
+        """Wrap angles into [-pi, pi) and clip the other coordinates of q (n, 7) to the bounds."""
+        q = np.array(q, dtype=float)
+        for d in CONTINUOUS_JOINT_INDICES:
+            q[..., d] = (q[..., d] + math.pi) % (2.0 * math.pi) - math.pi
+        # The voxel grid is half-open, so the upper bound itself is stepped just inside.
+        return np.clip(q, self.low, np.nextafter(self.high, -np.inf))
+
+    def _uniform_box(self, center: np.ndarray, distance: float) -> np.ndarray:
+        """Uniform in the box around center (7,), wrapped on angles, clipped elsewhere."""
+        low = np.maximum(center - distance, self.low)
+        high = np.minimum(center + distance, self.high)
+        q = self.rng.uniform(low, high)
+        for d in CONTINUOUS_JOINT_INDICES:
+            q[d] = center[d] + self.rng.uniform(-min(distance, math.pi), min(distance, math.pi))
+        return self._into_bounds(q[None, :])[0]
 
     # -- metrics and persistence ---------------------------------------------------------------
 
@@ -281,79 +338,3 @@ def configuration_bounds(world: World) -> tuple[np.ndarray, np.ndarray]:
     high = np.array([xmax, ymax, math.pi, *limits[:, 1], math.pi])
     return low, high
 
-
-class ShrinkingStateSampler(ob.StateSampler):
-    """OMPL state sampler drawing from a :class:`ShrinkingSampling`'s free space.
-
-    Made by :meth:`ShrinkingSampling.allocate`; every instance shares that object's tree.
-    """
-
-    def __init__(self, space: ob.StateSpace, knowledge: ShrinkingSampling) -> None:
-        super().__init__(space)
-        self.knowledge = knowledge
-
-    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
-        """Uniform over free tracked space times the untracked dimensions' bounds."""
-        knowledge = self.knowledge
-        began = time.perf_counter()
-        write_array_to_state(knowledge.draw(), state)
-        knowledge.sampler_time_s += time.perf_counter() - began
-
-    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
-        """Uniform over the free part of the box of half-width ``distance`` around ``near``.
-
-        Tracked dimensions come from :meth:`SampleSpaceTree.sample_near` (the axis-aligned box
-        [near - distance, near + distance], clipped to the bounds, wrapped on angles); the others
-        uniformly from the same box. When that box holds no free space the sample is drawn
-        uniformly from all free space instead.
-        """
-        knowledge = self.knowledge
-        began = time.perf_counter()
-        center = state_to_array(near)
-        q = _uniform_box(knowledge, center, float(distance))
-        tracked = knowledge.tracked_dimensions
-        try:
-            q[tracked] = knowledge.tree.sample_near(center[tracked], float(distance), 1, knowledge.rng)[0]
-        except NoFreeSpaceError:
-            q = knowledge.draw().copy()
-        write_array_to_state(q, state)
-        knowledge.sampler_time_s += time.perf_counter() - began
-
-    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
-        """Normal around ``mean`` with standard deviation ``stdDev`` in every coordinate.
-
-        Draws whose tracked coordinates fall in carved space are redrawn, up to
-        ``GAUSSIAN_TRIES`` times; then the sample falls back to :meth:`sampleUniformNear` with
-        distance 3 * stdDev. Coordinates are clipped to the bounds, angles wrapped.
-        """
-        knowledge = self.knowledge
-        began = time.perf_counter()
-        center = state_to_array(mean)
-        tracked = knowledge.tracked_dimensions
-        draws = center + knowledge.rng.normal(0.0, float(stdDev), size=(GAUSSIAN_TRIES, 7))
-        draws = _into_bounds(knowledge, draws)
-        free = np.flatnonzero(knowledge.tree.is_free(draws[:, tracked]))
-        knowledge.sampler_time_s += time.perf_counter() - began
-        if len(free):
-            write_array_to_state(draws[free[0]], state)
-        else:
-            self.sampleUniformNear(state, mean, 3.0 * float(stdDev))
-
-
-def _into_bounds(knowledge: ShrinkingSampling, q: np.ndarray) -> np.ndarray:
-    """Wrap angles into [-pi, pi) and clip the other coordinates of q (n, 7) to the bounds."""
-    q = np.array(q, dtype=float)
-    for d in PERIODIC_DIMENSIONS:
-        q[..., d] = (q[..., d] + math.pi) % (2.0 * math.pi) - math.pi
-    # The voxel grid is half-open, so the upper bound itself is stepped just inside.
-    return np.clip(q, knowledge.low, np.nextafter(knowledge.high, -np.inf))
-
-
-def _uniform_box(knowledge: ShrinkingSampling, center: np.ndarray, distance: float) -> np.ndarray:
-    """Uniform in the box around center (7,), wrapped on angles, clipped elsewhere."""
-    low = np.maximum(center - distance, knowledge.low)
-    high = np.minimum(center + distance, knowledge.high)
-    q = knowledge.rng.uniform(low, high)
-    for d in PERIODIC_DIMENSIONS:
-        q[d] = center[d] + knowledge.rng.uniform(-min(distance, math.pi), min(distance, math.pi))
-    return _into_bounds(knowledge, q[None, :])[0]
