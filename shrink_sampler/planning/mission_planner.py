@@ -16,6 +16,18 @@ How each metric is counted (``MissionResult``):
   check.
 - ``first_solution_iteration``: the 1-based iteration during which the first exact solution
   was found (OMPL's intermediate-solution callback fires inside that iteration); None if none.
+  An exact solution needs the goal state itself in the tree, so the first solution can only
+  come on a goal-bias iteration; the goal-bias coin uses OMPL's RNG, which every sampler of a
+  run shares, so paired differences of this metric are often exactly 0.
+- ``first_solution_time_s`` / ``first_solution_cpu_s``: wall and process CPU time from the start
+  of ``solve`` to that solution.
+- ``rewires``: vertices whose parent RRT* changed to the new state, counted by the instrumented
+  motion validator (:mod:`shrink_sampler.ompl_adapter.motion_validator`), with
+  ``rewire_checks`` (attempts) and ``motion_checks`` (every motion check); ``rejected_invalid_state``
+  and ``rejected_failed_motion`` split ``rejected_nodes`` by whether the new state itself
+  collided, and ``rejected_state_groups`` counts the robot link groups of those new states.
+- ``range``: RRT*'s range actually used (OMPL's default, 0.2 x the space's maximum extent,
+  unless set).
 - ``path_length``: length of the final exact solution in OMPL's metric on SE2 x R^3 x SO2
   (``PathGeometric.length()``, wrap-aware); None if not solved.
 - ``collision_checks``: configurations the validity checker examined during the mission
@@ -43,6 +55,7 @@ from shrink_sampler.ompl_adapter.state_space import (
     make_state_space,
     state_to_array,
 )
+from shrink_sampler.ompl_adapter.motion_validator import InstrumentedMotionValidator
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
 from shrink_sampler.world.generator import World
 
@@ -76,36 +89,52 @@ class PlannerOptions:
 
     Attributes
     ----------
-    iterations : int
-        RRT* iteration budget per mission (the paper used 1000).
+    iterations : int or None
+        RRT* iteration budget per mission (the paper used 1000); None for no iteration budget
+        (then ``time_budget_s`` must be set).
+    time_budget_s : float or None
+        CPU-time budget per mission in seconds (process time of ``solve``, which other load on
+        the machine does not inflate); with ``iterations`` too, whichever ends first. Users
+        compare planners at equal time, so equal-time studies set this.
     time_limit_s : float
-        Wall-time cap per mission, a safety net on top of the budget.
+        Wall-time cap per mission, a safety net on top of the budgets.
     goal_bias : float
         Probability of sampling the goal (the paper's 5 %).
-    max_distance : float
-        RRT*'s range: the longest extension, in OMPL's metric.
+    max_distance : float or None
+        RRT*'s range: the longest extension, in OMPL's metric. None is OMPL's own default,
+        0.2 x the space's maximum extent (4.36 for the 10 x 6 m floor). With k-nearest RRT*, a
+        neighbour is only connected or rewired when it is closer than the range, and the new
+        state sits exactly at the range whenever the sample is farther: a short range (1.5)
+        makes RRT* almost never rewire, i.e. it plans like RRT (``docs/results.md``).
     planner : str
         One of ``PLANNERS``; RRTstar is the subject, the others check the sampler plugs in.
     longest_valid_segment : float
         Motion-check resolution, see :class:`StateSpaceOptions`.
     """
 
-    iterations: int = 1000
+    iterations: int | None = 1000
     time_limit_s: float = 120.0
     goal_bias: float = 0.05
-    max_distance: float = 1.5
+    max_distance: float | None = None
     planner: str = "RRTstar"
     longest_valid_segment: float = 0.04
+    time_budget_s: float | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.iterations, (int, np.integer)) or self.iterations < 1:
-            raise ValueError(f"iterations must be a positive integer, got {self.iterations!r}")
+        if self.iterations is not None and (isinstance(self.iterations, bool)
+                                            or not isinstance(self.iterations, (int, np.integer))
+                                            or self.iterations < 1):
+            raise ValueError(f"iterations must be a positive integer or None, got {self.iterations!r}")
+        if self.time_budget_s is not None and not (self.time_budget_s > 0 and math.isfinite(self.time_budget_s)):
+            raise ValueError(f"time_budget_s must be a positive number or None, got {self.time_budget_s}")
+        if self.iterations is None and self.time_budget_s is None:
+            raise ValueError("a mission needs a budget: set iterations, time_budget_s or both")
         if not (self.time_limit_s > 0 and math.isfinite(self.time_limit_s)):
             raise ValueError(f"time_limit_s must be positive, got {self.time_limit_s}")
         if not 0.0 <= self.goal_bias <= 1.0:
             raise ValueError(f"goal_bias must lie in [0, 1], got {self.goal_bias}")
-        if not (self.max_distance > 0 and math.isfinite(self.max_distance)):
-            raise ValueError(f"max_distance must be positive, got {self.max_distance}")
+        if self.max_distance is not None and not (self.max_distance > 0 and math.isfinite(self.max_distance)):
+            raise ValueError(f"max_distance must be positive or None (OMPL's default), got {self.max_distance}")
         if self.planner not in PLANNERS:
             raise ValueError(f"planner must be one of {PLANNERS}, got {self.planner!r}")
 
@@ -132,6 +161,15 @@ class MissionResult:
     goal: list[float]
     path: list[list[float]] = field(default_factory=list, repr=False)
     first_solution_time_s: float | None = None
+    first_solution_cpu_s: float | None = None
+    range: float | None = None
+    motion_checks: int = 0
+    rewires: int = 0
+    rewire_checks: int = 0
+    parent_checks: int = 0
+    rejected_invalid_state: int = 0
+    rejected_failed_motion: int = 0
+    rejected_state_groups: dict[str, int] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self, include_path: bool = True) -> dict[str, Any]:
@@ -196,6 +234,9 @@ class MissionPlanner:
         if strategy is not None:
             self.checker.add_collision_listener(strategy.on_collision)
         self.space_information.setStateValidityChecker(self.checker)
+        self.motion_validator = InstrumentedMotionValidator(
+            self.space_information, lambda: self.checker.counters.checks, lambda: self.checker.last_reports)
+        self.space_information.setMotionValidator(self.motion_validator)
         self.space_information.setup()
         self.missions_planned = 0
 
@@ -203,10 +244,17 @@ class MissionPlanner:
     def sampler_name(self) -> str:
         return "uniform" if self.strategy is None else self.strategy.name
 
+    @property
+    def planner_range(self) -> float:
+        """RRT*'s range: the option, or OMPL's default 0.2 x the space's maximum extent."""
+        if self.options.max_distance is not None:
+            return float(self.options.max_distance)
+        return 0.2 * float(self.space.getMaximumExtent())
+
     def _make_planner(self) -> ob.Planner:
         name = self.options.planner
         planner = getattr(og, name)(self.space_information)
-        planner.setRange(self.options.max_distance)
+        planner.setRange(self.planner_range)
         if name != "RRTConnect":
             planner.setGoalBias(self.options.goal_bias)
         return planner
@@ -238,15 +286,19 @@ class MissionPlanner:
         planner.setup()
 
         iteration = 0
-        first_solution: list[float] = []  # [iteration, seconds]
-        budget = self.options.iterations
+        first_solution: list[float] = []  # [iteration, wall seconds, CPU seconds]
+        budget = self.options.iterations if self.options.iterations is not None else math.inf
+        cpu_budget = self.options.time_budget_s if self.options.time_budget_s is not None else math.inf
         time_limit = self.options.time_limit_s
+        motion_validator = self.motion_validator
+        motion_validator.reset()
         began = time.perf_counter()
+        cpu_began = time.process_time()
         next_report = began + 5.0
 
         def on_solution(_planner, _states, _cost) -> None:
             if not first_solution:
-                first_solution.extend((iteration, time.perf_counter() - began))
+                first_solution.extend((iteration, time.perf_counter() - began, time.process_time() - cpu_began))
 
         pdef.setIntermediateSolutionCallback(ob.ReportIntermediateSolutionFn(on_solution))
 
@@ -255,18 +307,19 @@ class MissionPlanner:
         def should_stop() -> bool:
             nonlocal iteration, next_report
             iteration += 1
-            if iteration > budget:
+            motion_validator.begin_iteration()
+            if iteration > budget or time.process_time() - cpu_began > cpu_budget:
                 return True
             if on_iteration is not None:
                 on_iteration(iteration)
             now = time.perf_counter()
             if now > next_report and progress is not None:
-                progress(f"  mission {self.missions_planned}: iteration {iteration}/{budget}")
+                of = f"/{budget}" if self.options.iterations is not None else ""
+                progress(f"  mission {self.missions_planned}: iteration {iteration}{of}")
                 next_report = now + 5.0
             return now - began > time_limit
 
         counters_before = self.checker.counters.copy()
-        cpu_began = time.process_time()
         planner.solve(ob.PlannerTerminationCondition(ob.PlannerTerminationConditionFn(should_stop)))
         planning_time = time.perf_counter() - began
         planning_cpu = time.process_time() - cpu_began
@@ -303,6 +356,9 @@ class MissionPlanner:
             goal=[float(v) for v in state_to_array(goal_state)],
             path=path,
             first_solution_time_s=first_solution[1] if first_solution else None,
+            first_solution_cpu_s=first_solution[2] if first_solution else None,
+            range=self.planner_range,
+            **self.motion_validator.counters.to_dict(),
             extra=self.strategy.mission_metrics() if self.strategy is not None else {},
         )
         self.missions_planned += 1

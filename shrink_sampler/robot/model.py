@@ -59,6 +59,8 @@ __all__ = [
     "validate_configuration",
     "urdf_path",
     "check_urdf",
+    "LINK_GROUPS",
+    "link_group",
 ]
 
 # --- dimensions (metres) -----------------------------------------------------------------------
@@ -452,3 +454,22 @@ def check_urdf(path: str | Path) -> Path:
         if links[name].find("collision/geometry") is None:
             raise ValueError(f"robot URDF {path}: link {name!r} has no collision geometry")
     return path
+
+
+#: Link groups of the collision attribution: the base, the arm links a 6-D carving over
+#: (x, y, yaw, shoulder, elbow, wrist pitch) can learn, and the hand (moved by the wrist roll).
+LINK_GROUPS: Final[dict[str, str]] = {
+    "base_link": "base",
+    "lower_arm_link": "arm",
+    "forearm_link": "arm",
+    "wrist_link": "arm",
+    "hand_link": "hand",
+}
+
+
+def link_group(link: str) -> str:
+    """``"base"``, ``"arm"`` or ``"hand"``: the group of a link of :data:`ROBOT_LINK_NAMES`."""
+    try:
+        return LINK_GROUPS[link]
+    except KeyError:
+        raise ValueError(f"{link!r} is not a robot link with geometry; those are {list(LINK_GROUPS)}") from None
