@@ -139,3 +139,19 @@ def test_a_mission_needs_a_budget():
         PlannerOptions(iterations=None)
     with pytest.raises(ValueError, match="time_budget_s"):
         PlannerOptions(time_budget_s=-1.0)
+
+
+@pytest.mark.parametrize("planner_name", ["RRTstar", "RRT"])
+def test_start_equal_to_goal_is_solved_at_once(world, planner_name):
+    planner = MissionPlanner(world, PlannerOptions(iterations=50, planner=planner_name))
+    try:
+        start, _ = _configurations(world, planner)
+        result = planner.plan(start, start, seed=5)
+    finally:
+        planner.close()
+    assert result.solved
+    assert result.path_length == pytest.approx(0.0, abs=1e-12)
+    assert result.iterations == 0 and result.rejected_nodes == 0
+    assert result.first_solution_iteration == 0
+    np.testing.assert_allclose(result.path_array()[0], start)
+    np.testing.assert_allclose(result.path_array()[-1], start)

@@ -263,6 +263,9 @@ class MissionPlanner:
              progress: Callable[[str], None] | None = None) -> MissionResult:
         """Plan from ``start`` to ``goal`` (each (7,)) within the iteration budget.
 
+        A goal that the start already satisfies is solved at once (0 iterations, a two-state
+        path of length ~0, ``first_solution_iteration`` 0).
+
         Raises
         ------
         ValueError
@@ -320,14 +323,22 @@ class MissionPlanner:
             return now - began > time_limit
 
         counters_before = self.checker.counters.copy()
-        planner.solve(ob.PlannerTerminationCondition(ob.PlannerTerminationConditionFn(should_stop)))
+        # RRT* only tests new vertices against the goal, so a start that already satisfies it
+        # (within the goal's threshold) would never count as solved: it is, at once, by a path of
+        # length ~0 (OMPL's RRT behaves so too).
+        trivial = bool(pdef.getGoal().isSatisfied(start_state()))
+        if trivial:
+            pdef.addSolutionPath(og.PathGeometric(self.space_information, start_state(), goal_state()))
+            first_solution.extend((0, 0.0, 0.0))
+        else:
+            planner.solve(ob.PlannerTerminationCondition(ob.PlannerTerminationConditionFn(should_stop)))
         planning_time = time.perf_counter() - began
         planning_cpu = time.process_time() - cpu_began
         counts = self.checker.counters.since(counters_before)
 
         data = ob.PlannerData(self.space_information)
         planner.getPlannerData(data)
-        iterations = self._iterations(planner, iteration)
+        iterations = 0 if trivial else self._iterations(planner, iteration)
         solved = bool(pdef.hasExactSolution())
         path: list[list[float]] = []
         path_length = None
@@ -342,7 +353,7 @@ class MissionPlanner:
             sampler=self.sampler_name,
             solved=solved,
             first_solution_iteration=int(first_solution[0]) if first_solution else None,
-            rejected_nodes=self._rejected_nodes(iterations, data),
+            rejected_nodes=0 if trivial else self._rejected_nodes(iterations, data),
             path_length=path_length,
             iterations=iterations,
             planning_time_s=planning_time,
