@@ -125,7 +125,7 @@ def test_task_log_holds_every_mission():
         return {"mission": k, "solved": solved, "rejected_nodes": rejected, "path_length": 3.5 if solved else None,
                 "iterations": 1000, "planning_time_s": 4.25, "collision_checks": 12345,
                 "first_solution_iteration": 321 if solved else None, "first_solution_time_s": 1.5 if solved else None,
-                "carved_fraction": 0.125}
+                "carved_fraction": 0.125, "range": 4.36}
 
     task = {"id": "t1", "rooms": 4, "goals": 2, "world_seed": 7, "width": 10.0, "length": 6.0}
     spec = {"task": task, "iterations": 1000, "time_limit_s": 60.0, "carve": "contact"}
@@ -183,15 +183,15 @@ def test_database_in_the_planner_arena_schema(tmp_path):
         assert connection.execute("SELECT description FROM enums WHERE value = 6").fetchone() == ("Exact solution",)
 
 
-def test_logged_planner_settings_are_the_planner_defaults():
-    """The runs plan with PlannerOptions' defaults; the logs must say what those are."""
+def test_logged_planner_settings_are_what_the_missions_used():
+    """The logs say the range each mission recorded and PlannerOptions' goal bias."""
     from shrink_sampler.planning.mission_planner import PlannerOptions
 
     task = {"id": "t", "rooms": 4, "goals": 1, "world_seed": 1, "width": 10.0, "length": 6.0}
     spec = {"task": task, "seed": 0, "sampler": "uniform", "iterations": 10, "time_limit_s": 1.0, "carve": "contact"}
     mission = {"mission": 0, "solved": False, "rejected_nodes": 3, "path_length": None, "iterations": 10,
-               "planning_time_s": 0.1, "collision_checks": 5, "first_solution_iteration": None}
+               "planning_time_s": 0.1, "collision_checks": 5, "first_solution_iteration": None, "range": 4.25}
     log = task_log(task, [{"spec": spec, "wall_time_s": 1.0, "missions": [mission]}], host="h", date="d")
     defaults = PlannerOptions()
-    assert float(log.planners[0].common["range"]) == defaults.max_distance
+    assert float(log.planners[0].common["range"]) == 4.25
     assert float(log.planners[0].common["goal_bias"]) == defaults.goal_bias

@@ -110,7 +110,9 @@ def test_allocator_plugs_into_planners_and_every_mission_learns_into_one_tree(wo
     total = knowledge.tree.total_voxels
     results = _plan(world41, knowledge, planner_name=planner_name, goals=2, iterations=150)
     assert knowledge.samplers_allocated >= 2  # at least one per mission
-    assert knowledge.samples_drawn >= 100
+    # Every iteration but the goal-bias ones (5 %) draws one sample from the allocated sampler.
+    iterations = sum(r.iterations for r in results)
+    assert iterations > 0 and knowledge.samples_drawn >= 0.8 * iterations
     # What the checker's collisions carved in each mission is exactly what the samplers' tree lost.
     carved = sum(r.extra["voxels_carved"] for r in results)
     assert carved > 0 and knowledge.tree.free_voxels == total - carved

@@ -374,6 +374,14 @@ def mission_run(seed: int, mission: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
+def _shared_setting(documents: Sequence[Mapping[str, Any]], key: str) -> str:
+    """The value of the mission field ``key`` that every mission of ``documents`` shares."""
+    values = {m[key] for d in documents for m in d["missions"]}
+    if len(values) != 1:
+        raise ValueError(f"missions of one logged planner must share one {key}, got {sorted(values)}")
+    return format_value(values.pop())
+
+
 def task_log(task: Mapping[str, Any], documents: Sequence[Mapping[str, Any]], *, host: str, date: str,
              cpuinfo: str | None = None, seed: int = 0) -> BenchmarkLog:
     """The benchmark log of one task from its run documents (all samplers, all seeds).
@@ -396,7 +404,8 @@ def task_log(task: Mapping[str, Any], documents: Sequence[Mapping[str, Any]], *,
         if sampler not in by_sampler:
             continue
         planner = PlannerLog(name=f"geometric_RRTstar_{sampler}", properties=list(RUN_PROPERTIES),
-                             common={"range": "1.5", "goal_bias": "0.05", "sampler": sampler,
+                             common={"range": _shared_setting(by_sampler[sampler], "range"),
+                                     "goal_bias": "0.05", "sampler": sampler,
                                      "iteration_budget": str(spec["iterations"]),
                                      "carve": spec["carve"] if sampler != "uniform" else "none"})
         for document in by_sampler[sampler]:
