@@ -26,7 +26,6 @@ How each metric is counted (``MissionResult``):
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -44,9 +43,8 @@ from shrink_sampler.ompl_adapter.state_space import (
     state_to_array,
 )
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
+from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.world.generator import World
-
-PLANNERS = ("RRTstar", "RRT", "RRTConnect")
 
 
 class SamplingStrategy(Protocol):
@@ -68,46 +66,6 @@ class SamplingStrategy(Protocol):
 
     def mission_metrics(self) -> dict[str, Any]:
         """Extra per-mission fields for :class:`MissionResult`."""
-
-
-@dataclass(frozen=True)
-class PlannerOptions:
-    """How each mission is planned.
-
-    Attributes
-    ----------
-    iterations : int
-        RRT* iteration budget per mission (the paper used 1000).
-    time_limit_s : float
-        Wall-time cap per mission, a safety net on top of the budget.
-    goal_bias : float
-        Probability of sampling the goal (the paper's 5 %).
-    max_distance : float
-        RRT*'s range: the longest extension, in OMPL's metric.
-    planner : str
-        One of ``PLANNERS``; RRTstar is the subject, the others check the sampler plugs in.
-    longest_valid_segment : float
-        Motion-check resolution, see :class:`StateSpaceOptions`.
-    """
-
-    iterations: int = 1000
-    time_limit_s: float = 120.0
-    goal_bias: float = 0.05
-    max_distance: float = 1.5
-    planner: str = "RRTstar"
-    longest_valid_segment: float = 0.04
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.iterations, (int, np.integer)) or self.iterations < 1:
-            raise ValueError(f"iterations must be a positive integer, got {self.iterations!r}")
-        if not (self.time_limit_s > 0 and math.isfinite(self.time_limit_s)):
-            raise ValueError(f"time_limit_s must be positive, got {self.time_limit_s}")
-        if not 0.0 <= self.goal_bias <= 1.0:
-            raise ValueError(f"goal_bias must lie in [0, 1], got {self.goal_bias}")
-        if not (self.max_distance > 0 and math.isfinite(self.max_distance)):
-            raise ValueError(f"max_distance must be positive, got {self.max_distance}")
-        if self.planner not in PLANNERS:
-            raise ValueError(f"planner must be one of {PLANNERS}, got {self.planner!r}")
 
 
 @dataclass
