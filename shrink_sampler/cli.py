@@ -17,9 +17,14 @@ from typing import Any
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_text
-from shrink_sampler.planning.mission_planner import PlannerOptions
+from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.planning.planner_options import PlannerOptions
+from shrink_sampler.planning.runs import SAMPLERS, RunResult, RunSpec, TaskSpec, execute_run, make_world
 
 EXIT_USAGE = 2
+
+#: Run seed of ``plan`` and ``demo``: ``plan --seed S`` is the bench's run (world seed S, run seed 0).
+PLAN_RUN_SEED = 0
 
 TABLE_COLUMNS = (
     ("mission", "mission", "{:d}"),
@@ -106,12 +111,12 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
     parser.add_argument("--planner", choices=("RRTstar", "RRT"), default="RRTstar")
     parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
                         help=f"RRT* range in OMPL's metric (default {PlannerOptions.max_distance})")
-    parser.add_argument("--carve", choices=("contact", "obstacle"), default="contact",
+    parser.add_argument("--carve", choices=CARVE_MODES, default="contact",
                         help="what a base collision removes (default contact, the paper's)")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
                         help="folder for pictures (created)")
     if not demo:
-        parser.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform")
+        parser.add_argument("--sampler", choices=SAMPLERS, default="uniform")
         parser.add_argument("--json", action="store_true", help="print one JSON document on stdout")
         parser.add_argument("--save-tree", type=Path, help="save the learned sample space here")
         parser.add_argument("--load-tree", type=Path, help="start from a sample space saved by --save-tree")
@@ -142,22 +147,16 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--suite", type=Path, default=Path("scenarios/bench_suite.json"), help="suite JSON")
     bench.add_argument("--out", type=Path, default=Path("out/bench"), help="runs, tables, plots and logs")
     bench.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes")
-    bench.add_argument("--carve", choices=("contact", "obstacle"), help="override the suite's carve rule")
+    bench.add_argument("--carve", choices=CARVE_MODES, help="override the suite's carve rule")
     bench.add_argument("--docs", type=Path, help="also write results.md and images into this folder")
     bench.add_argument("--report-only", action="store_true", help="build the report from finished runs only")
     return parser
 
 
-def _make_world(args):
-    from shrink_sampler.world.generator import generate_world
-
-    return generate_world(args.seed, rooms=args.rooms, width=args.width, length=args.length)
-
-
 def command_world(args) -> int:
     from shrink_sampler.drawing.world_drawing import save_world_figure
 
-    world = _make_world(args)
+    world = make_world(args.seed, args.rooms, args.width, args.length)
     save_world_figure(world, args.out, title=f"world seed {args.seed}, {args.rooms} rooms")
     print(f"wrote {args.out}")
     if args.json_path is not None:
@@ -173,46 +172,25 @@ def command_world(args) -> int:
     return 0
 
 
-def run_plan(world, args, sampler: str, *, configurations=None, quiet: bool = False):
-    """Plan ``args.goals`` successive missions with one sampler.
+def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
+    """The run ``plan`` and ``demo`` make: the bench's run (world seed ``--seed``, run seed 0)."""
+    task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
+    return RunSpec(task, PLAN_RUN_SEED, sampler, args.iterations, args.time_limit, args.carve,
+                   planner=args.planner, max_distance=args.max_distance)
 
-    Returns
-    -------
-    (dict, ShrinkingSampling or None)
-        The JSON document of the run, and the shrinking sampler's knowledge if any.
-    """
-    from shrink_sampler.planning.missions import mission_configurations
-    from shrink_sampler.planning.mission_planner import MissionPlanner
 
-    options = PlannerOptions(iterations=args.iterations, time_limit_s=args.time_limit, planner=args.planner,
-                             max_distance=args.max_distance)
-    strategy = None
-    if sampler == "shrink":
-        from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
-
-        strategy = ShrinkingSampling(world, ShrinkingSamplingOptions(carve=args.carve),
-                                     rng=np.random.default_rng([args.seed, 2]))
-        if getattr(args, "load_tree", None) is not None:
-            strategy.load_tree(args.load_tree)
-    planner = MissionPlanner(world, options, strategy)
-    try:
-        if configurations is None:
-            configurations = mission_configurations(world, args.goals, np.random.default_rng([args.seed, 1]),
-                                                    lambda q: not planner.scene.in_collision(q))
-        results = planner.plan_sequence(configurations, args.seed, None if quiet else _progress)
-    finally:
-        planner.close()
-    if strategy is not None and getattr(args, "save_tree", None) is not None:
-        strategy.save_tree(args.save_tree)
-    document = {
-        "world": world.to_dict(),
-        "sampler": sampler,
-        "seed": args.seed,
-        "iterations": args.iterations,
-        "configurations": np.asarray(configurations).tolist(),
-        "missions": [r.to_dict() for r in results],
+def plan_document(result: RunResult) -> dict[str, Any]:
+    """The JSON document of ``plan``: world, run and every mission with its path."""
+    spec = result.spec
+    return {
+        "world": result.world.to_dict(),
+        "sampler": spec.sampler,
+        "seed": spec.task.world_seed,
+        "iterations": spec.iterations,
+        "configurations": np.asarray(result.configurations).tolist(),
+        "missions": [m.to_dict() for m in result.missions],
+        "spec": spec.to_dict(),
     }
-    return document, strategy
 
 
 def carved_overlay(strategy, resolution: int = 400) -> dict[str, Any]:
@@ -238,11 +216,16 @@ def _write_pictures(world, document: dict[str, Any], out: Path, stem: str, strat
 
 
 def command_plan(args) -> int:
-    world = _make_world(args)
-    document, strategy = run_plan(world, args, args.sampler, quiet=False)
+    spec = plan_run_spec(args, args.sampler)
+    if args.save_tree is not None and spec.sampler == "uniform":
+        raise UsageError("--save-tree needs --sampler shrink or oracle: the uniform sampler learns no sample space")
+    result = execute_run(spec, tree=args.load_tree, progress=_progress)
+    if args.save_tree is not None:
+        result.strategy.save_tree(args.save_tree)
+    document = plan_document(result)
     pictures = []
     if args.out is not None:
-        pictures = _write_pictures(world, document, args.out, args.sampler, strategy)
+        pictures = _write_pictures(result.world, document, args.out, args.sampler, result.strategy)
         atomic_write_text(args.out / f"{args.sampler}_missions.json", json.dumps(document, indent=1))
     if args.json:
         json.dump(document, sys.stdout)
@@ -256,19 +239,19 @@ def command_plan(args) -> int:
 
 def command_demo(args) -> int:
     began = time.perf_counter()
-    world = _make_world(args)
-    _progress(f"demo: world seed {args.seed}, {args.rooms} rooms, {args.goals} goals, "
+    _progress(f"demo: world seed {args.seed} (run seed {PLAN_RUN_SEED}), {args.rooms} rooms, {args.goals} goals, "
               f"{args.iterations} iterations per mission, samplers uniform and shrink ({args.carve})")
-    uniform, _ = run_plan(world, args, "uniform")
-    configurations = np.asarray(uniform["configurations"])
-    shrink, strategy = run_plan(world, args, "shrink", configurations=configurations)
+    # Both runs of one task and seed: same world, start, goals and OMPL seed, a paired sample.
+    uniform_run = execute_run(plan_run_spec(args, "uniform"), progress=_progress)
+    shrink_run = execute_run(plan_run_spec(args, "shrink"), progress=_progress)
+    uniform, shrink = plan_document(uniform_run), plan_document(shrink_run)
     rows = uniform["missions"] + shrink["missions"]
     rows.sort(key=lambda r: (r["mission"], r["sampler"] != "uniform"))
     print(mission_table(rows))
     print(_demo_summary(uniform["missions"], shrink["missions"]))
     out: Path = args.out
-    pictures = (_write_pictures(world, uniform, out, "uniform")
-                + _write_pictures(world, shrink, out, "shrink", strategy))
+    pictures = (_write_pictures(uniform_run.world, uniform, out, "uniform")
+                + _write_pictures(shrink_run.world, shrink, out, "shrink", shrink_run.strategy))
     atomic_write_text(out / "demo.json", json.dumps({"uniform": uniform, "shrink": shrink}, indent=1))
     print(f"pictures and demo.json in {out.resolve()}: " + ", ".join(p.name for p in pictures))
     print(f"demo took {time.perf_counter() - began:.0f} s")

@@ -71,6 +71,36 @@ def test_tree_persists_across_processes_and_is_refused_elsewhere(tmp_path):
     assert "signature" in other.stderr
 
 
+@pytest.fixture(scope="module")
+def bench_world41(tmp_path_factory):
+    """The bench's runs of world 41 (6 rooms, 2 goals, 60 iterations), seed 0."""
+    from shrink_sampler.experiments.run_files import load_run, run_path
+    from shrink_sampler.experiments.runner import run_suite
+    from shrink_sampler.experiments.suite import suite_from_dict
+
+    suite = suite_from_dict({"name": "w41", "iterations": 60, "time_limit_s": 120, "seeds": [0],
+                             "samplers": ["uniform", "shrink"],
+                             "tasks": [{"id": "w41", "rooms": 6, "goals": 2, "world_seed": 41}]})
+    out = tmp_path_factory.mktemp("bench41")
+    assert not run_suite(suite, out).failed
+    return {spec.sampler: load_run(run_path(out, spec), spec) for spec in suite.runs()}
+
+
+@pytest.mark.parametrize("sampler", ["uniform", "shrink"])
+def test_plan_is_the_bench_run_of_its_world_and_seed_0(bench_world41, sampler, capsys):
+    """``plan --seed S`` = the bench's run (world seed S, run seed 0), timings aside."""
+    assert main(["plan", "--seed", "41", "--goals", "2", "--iterations", "60", "--sampler", sampler, "--json"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    bench = bench_world41[sampler]
+
+    def comparable(missions, drop=()):
+        return [{k: v for k, v in m.items() if not k.endswith("_s") and k not in drop} for m in missions]
+
+    assert plan["configurations"] == bench["configurations"]
+    assert comparable(plan["missions"], drop=("path",)) == comparable(bench["missions"])
+    assert plan["spec"]["seed"] == bench["spec"]["seed"] == 0 and plan["seed"] == 41
+
+
 def test_demo_runs_small(tmp_path, capsys):
     assert main(["demo", "--goals", "1", "--iterations", "60", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

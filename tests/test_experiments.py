@@ -13,16 +13,10 @@ import pytest
 
 from shrink_sampler.experiments.benchmark_log import read_benchmark_log
 from shrink_sampler.cli import main
-from shrink_sampler.experiments.runner import (
-    RunSpec,
-    TaskSpec,
-    _run_in_worker,
-    load_run,
-    load_suite,
-    run_path,
-    run_suite,
-    suite_from_dict,
-)
+from shrink_sampler.experiments.run_files import load_run, run_path
+from shrink_sampler.experiments.runner import _run_in_worker, run_suite
+from shrink_sampler.experiments.suite import load_suite, suite_from_dict
+from shrink_sampler.planning.runs import RunSpec, TaskSpec
 from shrink_sampler.experiments.results_report import BEGIN_MARK, RunIndex, oracle_table, paired_table, per_goal_table
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from shrink_sampler.atomic_files import atomic_write_text
+from shrink_sampler.planning.runs import SAMPLERS, RunSpec
 
 #: ``ompl::base::PlannerStatus::asString`` for StatusType 0 .. TYPE_COUNT - 1, exactly as OMPL 1.7.0
 #: writes them into the enum line (its asString has no case for ABORT and INFEASIBLE, so those
@@ -383,20 +384,22 @@ def task_log(task: Mapping[str, Any], documents: Sequence[Mapping[str, Any]], *,
     task : dict
         ``TaskSpec`` as a dict (id, rooms, goals, world_seed, width, length).
     documents : sequence of dict
-        Run documents of :func:`shrink_sampler.experiments.execute_run` for this task.
+        Run documents (:func:`shrink_sampler.experiments.run_files.run_document`) of this task.
     """
     if not documents:
         raise ValueError(f"task {task['id']} has no finished runs to log")
     spec = documents[0]["spec"]
+    options = RunSpec.from_dict(spec).planner_options()
     by_sampler: dict[str, list[Mapping[str, Any]]] = {}
     for document in sorted(documents, key=lambda d: (d["spec"]["sampler"], d["spec"]["seed"])):
         by_sampler.setdefault(document["spec"]["sampler"], []).append(document)
     planners = []
-    for sampler in ("uniform", "shrink", "oracle"):
+    for sampler in SAMPLERS:
         if sampler not in by_sampler:
             continue
-        planner = PlannerLog(name=f"geometric_RRTstar_{sampler}", properties=list(RUN_PROPERTIES),
-                             common={"range": "1.5", "goal_bias": "0.05", "sampler": sampler,
+        planner = PlannerLog(name=f"geometric_{options.planner}_{sampler}", properties=list(RUN_PROPERTIES),
+                             common={"range": f"{options.max_distance:g}", "goal_bias": f"{options.goal_bias:g}",
+                                     "sampler": sampler,
                                      "iteration_budget": str(spec["iterations"]),
                                      "carve": spec["carve"] if sampler != "uniform" else "none"})
         for document in by_sampler[sampler]:
