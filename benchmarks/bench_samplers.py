@@ -3,8 +3,8 @@
 Usage: python benchmarks/bench_samplers.py [--worlds 5] [--goals 3] [--iterations 1000]
                                            [--carve contact|obstacle]
 
-For each world (seeds 1..N, 6 rooms) both samplers plan the same start and goals with the same
-planner seeds. Prints per world: planning CPU time of each (wall time is at the mercy of
+For each world (seeds 1..N, 6 rooms) both samplers make the bench's run of that world with run
+seed 0 (:mod:`shrink_sampler.planning.runs`): the same start, goals and planner seeds. Prints per world: planning CPU time of each (wall time is at the mercy of
 whatever else runs on the machine), the ratio, the share of the
 shrinking run's planning time spent in sampling plus carving, and the time per collision
 check (the samplers steer RRT* differently, so they do different numbers of checks).
@@ -16,18 +16,9 @@ import argparse
 
 import numpy as np
 
-from shrink_sampler.planning.missions import mission_configurations
-from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
-from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
-from shrink_sampler.world.generator import generate_world
-
-
-def run(world, configurations, strategy, iterations: int, seed: int):
-    planner = MissionPlanner(world, PlannerOptions(iterations=iterations), strategy)
-    try:
-        return planner.plan_sequence(configurations, seed)
-    finally:
-        planner.close()
+from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.planning.planner_options import PlannerOptions
+from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
 
 
 def main() -> None:
@@ -35,7 +26,7 @@ def main() -> None:
     parser.add_argument("--worlds", type=int, default=5)
     parser.add_argument("--goals", type=int, default=3)
     parser.add_argument("--iterations", type=int, default=1000)
-    parser.add_argument("--carve", choices=("contact", "obstacle"), default="contact")
+    parser.add_argument("--carve", choices=CARVE_MODES, default="contact")
     args = parser.parse_args()
 
     print(f"{args.worlds} worlds x {args.goals} missions x {args.iterations} iterations, carve={args.carve}")
@@ -44,17 +35,10 @@ def main() -> None:
     print(header)
     totals = np.zeros(7)
     for seed in range(1, args.worlds + 1):
-        world = generate_world(seed)
-        with_checker = MissionPlanner(world, PlannerOptions(iterations=1))
-        try:
-            configurations = mission_configurations(world, args.goals, np.random.default_rng([seed, 1]),
-                                                    lambda q: not with_checker.scene.in_collision(q))
-        finally:
-            with_checker.close()
-        uniform = run(world, configurations, None, args.iterations, seed)
-        knowledge = ShrinkingSampling(world, ShrinkingSamplingOptions(carve=args.carve),
-                                      rng=np.random.default_rng([seed, 2]))
-        shrink = run(world, configurations, knowledge, args.iterations, seed)
+        task = TaskSpec(f"world{seed}", 6, args.goals, seed)
+        uniform, shrink = (execute_run(RunSpec(task, 0, sampler, args.iterations, PlannerOptions.time_limit_s,
+                                               args.carve)).missions
+                           for sampler in ("uniform", "shrink"))
         # CPU time of the planning process: other load on a shared machine does not inflate it.
         tu = sum(r.planning_cpu_s for r in uniform)
         ts = sum(r.planning_cpu_s for r in shrink)
