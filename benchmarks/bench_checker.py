@@ -16,7 +16,7 @@ import numpy as np
 from shrink_sampler.collision.bullet_scene import BulletScene
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.ompl_adapter.state_space import array_to_state
-from shrink_sampler.world.generator import generate_world
+from shrink_sampler.world import WorldOptions, generate_world
 
 
 def random_configurations(rng: np.random.Generator, n: int, bounds) -> np.ndarray:
@@ -32,7 +32,7 @@ def main() -> None:
     parser.add_argument("--rooms", type=int, default=6)
     parser.add_argument("--checks", type=int, default=20000)
     args = parser.parse_args()
-    world = generate_world(args.seed, rooms=args.rooms)
+    world = generate_world(args.seed, WorldOptions(rooms=args.rooms))
     configurations = random_configurations(np.random.default_rng(0), args.checks, world.bounds)
 
     with BulletScene(world) as scene:

@@ -19,7 +19,7 @@ import numpy as np
 from shrink_sampler.planning.missions import mission_configurations
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
-from shrink_sampler.world.generator import generate_world
+from shrink_sampler.world import generate_world
 
 
 def run(world, configurations, strategy, iterations: int, seed: int):

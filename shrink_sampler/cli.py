@@ -18,6 +18,7 @@ import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_text
 from shrink_sampler.planning.mission_planner import PlannerOptions
+from shrink_sampler.robot.model import STATE_DIMENSION
 
 EXIT_USAGE = 2
 
@@ -149,9 +150,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _make_world(args):
-    from shrink_sampler.world.generator import generate_world
+    from shrink_sampler.world import WorldOptions, generate_world
 
-    return generate_world(args.seed, rooms=args.rooms, width=args.width, length=args.length)
+    return generate_world(args.seed, WorldOptions(rooms=args.rooms, width=args.width, length=args.length))
 
 
 def command_world(args) -> int:
@@ -166,7 +167,7 @@ def command_world(args) -> int:
     if args.render is not None:
         from shrink_sampler.drawing.scene_render import save_world_render
 
-        start = np.zeros(7)
+        start = np.zeros(STATE_DIMENSION)
         start[:2] = world.room_points[0]
         save_world_render(world, args.render, [start])
         print(f"wrote {args.render}")
@@ -227,7 +228,7 @@ def _write_pictures(world, document: dict[str, Any], out: Path, stem: str, strat
 
     out.mkdir(parents=True, exist_ok=True)
     configurations = np.asarray(document["configurations"])
-    traces = [np.asarray(m["path"], float).reshape(-1, 7)[:, :2] for m in document["missions"] if m["solved"]]
+    traces = [np.asarray(m["path"], float).reshape(-1, STATE_DIMENSION)[:, :2] for m in document["missions"] if m["solved"]]
     top = out / f"{stem}_top.png"
     save_world_figure(world, top, base_traces=traces, start=configurations[0, :2],
                       goals=configurations[1:, :2], title=f"{stem}: world seed {document['seed']}",

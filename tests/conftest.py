@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shrink_sampler.world.generator import generate_world
+from shrink_sampler.world import generate_world
 
 
 @pytest.fixture(scope="session")

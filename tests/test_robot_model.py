@@ -370,6 +370,50 @@ def test_validate_rejects_bad_shape():
         rm.validate_configuration(np.zeros(5))
 
 
+# --- configuration bounds and angle wrapping --------------------------------------------------
+
+
+def test_state_dimension_and_continuous_joints_are_the_urdfs(urdf):
+    assert rm.STATE_DIMENSION == len(urdf.actuated_joint_names) == 7
+    continuous = [i for i, name in enumerate(urdf.actuated_joint_names) if urdf.joint_map[name].type == "continuous"]
+    assert tuple(continuous) == rm.CONTINUOUS_JOINT_INDICES
+
+
+def test_configuration_bounds_are_the_floor_the_angles_and_the_urdf_limits(urdf):
+    low, high = rm.configuration_bounds((-5.0, 4.0, -3.0, 2.5))
+    assert low.shape == high.shape == (rm.STATE_DIMENSION,)
+    for index, name in enumerate(rm.JOINT_NAMES):
+        joint = urdf.joint_map[name]
+        if name in ("base_x", "base_y"):
+            continue
+        if joint.type == "continuous":
+            assert (low[index], high[index]) == (-math.pi, math.pi), name
+        else:
+            assert (low[index], high[index]) == pytest.approx((joint.limit.lower, joint.limit.upper), abs=1e-15)
+    assert (low[0], high[0], low[1], high[1]) == (-5.0, 4.0, -3.0, 2.5)
+    # Every configuration inside the bounds is accepted by the robot's own limit check.
+    rng = np.random.default_rng(4)
+    rm.validate_configuration(rng.uniform(low, high, (500, rm.STATE_DIMENSION)))
+
+
+@pytest.mark.parametrize("floor", [(1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 2.0, 2.0), (0.0, 1.0, 0.0), (0.0, np.inf, 0.0, 1.0),
+                                   "abcd", None])
+def test_configuration_bounds_name_a_bad_floor(floor):
+    with pytest.raises(ValueError, match="floor_bounds"):
+        rm.configuration_bounds(floor)
+
+
+def test_wrap_angle_lands_in_minus_pi_to_pi_on_the_same_angle():
+    angles = np.random.default_rng(5).uniform(-50.0, 50.0, 10_000)
+    wrapped = rm.wrap_angle(angles)
+    assert wrapped.shape == angles.shape
+    assert np.all((wrapped >= -math.pi) & (wrapped < math.pi))
+    turns = (angles - wrapped) / (2.0 * math.pi)
+    np.testing.assert_allclose(turns, np.round(turns), atol=1e-12)
+    assert rm.wrap_angle(math.pi) == -math.pi and rm.wrap_angle(-math.pi) == -math.pi
+    assert isinstance(rm.wrap_angle(7.0), float) and rm.wrap_angle(7.0) == pytest.approx(7.0 - 2.0 * math.pi)
+
+
 # --- check_urdf -------------------------------------------------------------------------------
 
 

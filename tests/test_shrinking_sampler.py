@@ -15,7 +15,7 @@ from shrink_sampler.tree.regions import DiscRegion
 from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
 from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
 from shrink_sampler.ompl_adapter.state_space import state_to_array
-from shrink_sampler.world.generator import generate_world
+from shrink_sampler.world import generate_world
 
 
 class BaseOnlyChecker:

@@ -14,8 +14,8 @@ from shrink_sampler.ompl_adapter.state_space import (
     make_state_space,
     state_bounds,
     state_to_array,
-    wrap_angle,
 )
+from shrink_sampler.robot.model import configuration_bounds, wrap_angle
 
 from conftest import random_configurations
 
@@ -29,6 +29,14 @@ def test_bounds_follow_world_and_joint_limits(space):
     low, high = state_bounds(space)
     np.testing.assert_allclose(low, [-5, -3, -math.pi, -math.pi / 2, -math.pi / 2, -math.pi / 2, -math.pi])
     np.testing.assert_allclose(high, [5, 3, math.pi, math.pi / 2, math.pi / 2, math.pi / 2, math.pi])
+
+
+def test_space_limits_are_the_robot_models_configuration_bounds(space):
+    low, high = configuration_bounds((-5.0, 5.0, -3.0, 3.0))
+    base, arm = space.getSubspace(0).getBounds(), space.getSubspace(1).getBounds()
+    assert [base.low[0], base.high[0], base.low[1], base.high[1]] == [low[0], high[0], low[1], high[1]]
+    assert [arm.low[i] for i in range(3)] == low[3:6].tolist()
+    assert [arm.high[i] for i in range(3)] == high[3:6].tolist()
 
 
 def test_round_trip_array_state_array(space):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -20,12 +21,35 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-import shrink_sampler.world.generator as world_module
-from shrink_sampler.world.generator import Box, Gate, World, base_obstacle_boxes, generate_world
+import shrink_sampler.world as world_package
+from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
+from shrink_sampler.world import Box, Gate, World, WorldOptions, base_obstacle_boxes, generate_world
 
 SEEDS = range(50)
-BASE_RADIUS = 0.2
 GRID_RESOLUTION = 0.025
+
+# sha256 of World.to_json() for worlds made by the generator before it took a WorldOptions
+# (commit e6035a0, where every option was a keyword argument of generate_world): refactoring
+# the generator must not change one byte of a world, or saved trees and results stop matching.
+REFERENCE_WORLD_SHA256 = [
+    (0, {}, "99fda0b1570c3c11cc4f31b66ab796f5df7aa59f4b0987da5265f6c7a193693c"),
+    (1, {}, "4963f97d860a6ba064429ddb4bda75d028970bfb25c29c47a837d56ebae34388"),
+    (2, {}, "61dcbf2632b89f7988974722af79308a5f2a42ccf87fd6e1dcb6491e66287041"),
+    (3, {}, "71e1e914a3808a76d6dbb0bd95392aaae9a97431bfa811f6a9e14da073542973"),
+    (7, {}, "48b01edbed4f6896e3b4567ef3519fe8320248ebcaeddb4bb849f912b61c2eea"),
+    (41, {}, "e8193f1dbe6112fdaa3517f9ee28c59be4cf2811419caaad9986e8bad48ac371"),
+    (42, {}, "8811f1a0fee2313223a96f4b60b563dab3644bc7e6eb1643baed350017f1c97d"),
+    (123, {}, "b07f5582c5b7a61fa4b4d51ba65737f9ec06b177dd8f8d72f77e501d6d6d9e43"),
+    (5, {"rooms": 4, "clearance": 0.7}, "54094fe03ca100c27927bedb821549cef83cdffff5eec12203de5a0d0fc2e85b"),
+    (3, {"rooms": 2, "width": 3.0, "length": 2.0}, "ba9c1850d32a117972f077ad6423168134c53ea2077defcdca3f070221375a7c"),
+    (11, {"rooms": 9, "width": 12.0, "length": 8.0}, "9d49b92810fc7f142d4bd868dc7fc23646f2c178605ee473728cca77a16743bd"),
+    (
+        9,
+        {"rooms": 3, "wall_height": 2.5, "wall_thickness": 0.15, "gate_min_width": 0.7,
+         "lintel_height_range": (1.0, 1.5), "passage_clearance": 0.08, "check_resolution": 0.03},
+        "4f5615f4a1a8e9bbfddf94437477d877a77183058bb4b47b93f6509ed7792e39",
+    ),
+]
 
 
 @pytest.fixture(scope="module")
@@ -184,6 +208,12 @@ def test_load_of_malformed_files_raises_value_error(worlds, tmp_path):
         World.load(tmp_path / "missing.json")
 
 
+@pytest.mark.parametrize(("seed", "options", "digest"), REFERENCE_WORLD_SHA256)
+def test_worlds_are_byte_identical_to_the_reference_generator(seed, options, digest):
+    world = generate_world(seed, WorldOptions(**options))
+    assert hashlib.sha256(world.to_json().encode("utf-8")).hexdigest() == digest
+
+
 def test_same_seed_same_world_and_different_seeds_differ(worlds):
     assert generate_world(41) == worlds[41]
     assert generate_world(41).signature() == worlds[41].signature()
@@ -196,7 +226,7 @@ def test_same_seed_same_world_and_different_seeds_differ(worlds):
 def test_signature_is_sha256_of_canonical_json_and_stable_across_processes(worlds):
     signature = worlds[7].signature()
     assert len(signature) == 64 and int(signature, 16) >= 0
-    code = "from shrink_sampler.world.generator import generate_world; print(generate_world(7).signature())"
+    code = "from shrink_sampler.world import generate_world; print(generate_world(7).signature())"
     environment = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p), PYTHONHASHSEED="123")
     output = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=environment
@@ -319,7 +349,7 @@ def test_room_points_keep_clear_of_every_wall_face(worlds):
 
 
 def test_clearance_option_is_honoured():
-    world = generate_world(5, rooms=4, clearance=0.7)
+    world = generate_world(5, WorldOptions(rooms=4, clearance=0.7))
     points = world.room_points_array()
     assert min(float(footprint_distance(points, box).min()) for box in world.boxes) >= 0.7 - 1e-9
 
@@ -328,6 +358,7 @@ def test_base_obstacle_boxes_are_walls_and_perimeter_only(worlds):
     world = worlds[41]
     obstacles = base_obstacle_boxes(world)
     assert set(obstacles) == set(world.boxes_of_kind("wall", "perimeter"))
+    assert set(obstacles) == {box for box in world.boxes if box.z_min < BASE_HEIGHT}
     assert not any(box.kind == "lintel" for box in obstacles)
     tall = base_obstacle_boxes(world, base_height=1.8)
     assert set(tall) == set(world.boxes)
@@ -337,7 +368,7 @@ def test_base_obstacle_boxes_are_walls_and_perimeter_only(worlds):
 
 def test_other_sizes_and_room_counts_work():
     for rooms, width, length in ((2, 2.0, 2.0), (3, 4.0, 3.0), (15, 10.0, 6.0)):
-        world = generate_world(11, rooms=rooms, width=width, length=length)
+        world = generate_world(11, WorldOptions(rooms=rooms, width=width, length=length))
         assert world.room_count == rooms and world.bounds == (-width / 2, width / 2, -length / 2, length / 2)
         assert reachable_rooms(world) == set(range(rooms))
 
@@ -345,7 +376,7 @@ def test_other_sizes_and_room_counts_work():
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**63 - 1), rooms=st.integers(2, 9))
 def test_any_seed_gives_a_connected_round_tripping_world(seed, rooms):
-    world = generate_world(seed, rooms=rooms)
+    world = generate_world(seed, WorldOptions(rooms=rooms))
     assert World.from_json(world.to_json()) == world
     assert reachable_rooms(world) == set(range(rooms))
     assert all(box.size[0] >= 0.05 for box in world.boxes_of_kind("wall"))
@@ -382,27 +413,67 @@ def test_any_seed_gives_a_connected_round_tripping_world(seed, rooms):
     ],
 )
 def test_bad_input_raises_value_error_naming_it(arguments, message):
-    call = {"seed": 0, **arguments}
+    options = dict(arguments)
+    seed = options.pop("seed", 0)
     with pytest.raises(ValueError, match=message):
-        generate_world(**call)
+        generate_world(seed, WorldOptions(**options))
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        ({"gate_width_fraction": 1.5}, "gate_width_fraction"),
+        ({"gate_end_margin": 0.0}, "gate_end_margin"),
+        ({"passage_clearance": -0.01}, "passage_clearance"),
+        ({"min_wall_length": float("inf")}, "min_wall_length"),
+        ({"check_resolution": 0.0}, "check_resolution"),
+        ({"max_attempts": 2.5}, "max_attempts"),
+        ({"wall_height": True}, "wall_height"),
+        ({"lintel_height_range": (1.0,)}, "lintel_height_range"),
+        ({"lintel_height_range": "1.0"}, "lintel_height_range"),
+    ],
+)
+def test_world_options_name_the_bad_field(arguments, message):
+    with pytest.raises(ValueError, match=message):
+        WorldOptions(**arguments)
+
+
+def test_world_options_are_frozen_canonical_and_keyword_only():
+    options = WorldOptions(rooms=np.int64(3), width=8, lintel_height_range=np.array([1.0, 1.5]))
+    assert (options.rooms, options.width, options.lintel_height_range) == (3, 8.0, (1.0, 1.5))
+    assert type(options.rooms) is int and type(options.width) is float
+    assert options == WorldOptions(rooms=3, width=8.0, lintel_height_range=(1.0, 1.5))
+    assert hash(options) == hash(WorldOptions(rooms=3, width=8.0, lintel_height_range=(1.0, 1.5)))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        options.rooms = 4  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        WorldOptions(3)  # type: ignore[misc]
+    assert generate_world(41, WorldOptions()) == generate_world(41)
+
+
+def test_generate_world_refuses_options_that_are_not_world_options():
+    with pytest.raises(ValueError, match="options must be a WorldOptions"):
+        generate_world(0, {"rooms": 3})  # type: ignore[arg-type]
 
 
 def test_crowded_floor_gives_up_after_bounded_attempts():
     # Passes the quick area bound but twelve points 0.9 m apart do not fit in a 2.1 m square.
     with pytest.raises(ValueError, match="too small for 12 rooms.*3 attempts"):
-        generate_world(0, rooms=12, width=3.0, length=3.0, max_attempts=3)
+        generate_world(0, WorldOptions(rooms=12, width=3.0, length=3.0, max_attempts=3))
 
 
 def test_numpy_integer_seed_is_accepted(worlds):
     assert generate_world(np.int64(41)) == worlds[41]
 
 
-def test_world_module_imports_no_simulator_planner_or_plotting():
-    tree = ast.parse(pathlib.Path(world_module.__file__).read_text())
-    imported = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            imported |= {alias.name.split(".")[0] for alias in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            imported.add(node.module.split(".")[0])
-    assert not imported & {"ompl", "pybullet", "matplotlib"}
+def test_world_modules_import_no_simulator_planner_or_plotting():
+    modules = sorted(pathlib.Path(world_package.__file__).parent.glob("*.py"))
+    assert {module.name for module in modules} >= {"__init__.py", "model.py", "voronoi_rooms.py"}
+    for module in modules:
+        imported = set()
+        for node in ast.walk(ast.parse(module.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                imported.add(node.module.split(".")[0])
+        assert not imported & {"ompl", "pybullet", "matplotlib"}, module.name

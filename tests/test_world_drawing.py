@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from matplotlib.image import imread
 from matplotlib.patches import Polygon
 
-from shrink_sampler.world.generator import World, generate_world
+from shrink_sampler.world import World, generate_world
 from shrink_sampler.drawing.world_drawing import draw_world_top_down, save_world_figure
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -118,9 +118,9 @@ def test_save_refuses_an_axes_and_a_non_world(world, tmp_path):
 def test_drawing_never_touches_pyplot(tmp_path):
     code = (
         "import sys\n"
-        "from shrink_sampler.world.generator import generate_world\n"
+        "from shrink_sampler.world import WorldOptions, generate_world\n"
         "from shrink_sampler.drawing.world_drawing import save_world_figure\n"
-        f"save_world_figure(generate_world(3, rooms=3), {str(tmp_path / 'w.png')!r})\n"
+        f"save_world_figure(generate_world(3, WorldOptions(rooms=3)), {str(tmp_path / 'w.png')!r})\n"
         "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot was imported'\n"
     )
     environment = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))

@@ -28,7 +28,7 @@ from pybullet_utils import bullet_client
 
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.model import JOINT_NAMES, check_urdf, urdf_path
-from shrink_sampler.world.generator import World
+from shrink_sampler.world import World
 
 _WALL_RGBA = {"wall": (0.75, 0.72, 0.65, 1.0), "perimeter": (0.55, 0.55, 0.6, 1.0),
               "lintel": (0.85, 0.45, 0.3, 1.0)}

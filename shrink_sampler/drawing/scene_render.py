@@ -10,7 +10,7 @@ import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_bytes
 from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
-from shrink_sampler.world.generator import World
+from shrink_sampler.world import World
 
 
 def render_world(world: World, configurations: Sequence[np.ndarray], *, width: int = 960,

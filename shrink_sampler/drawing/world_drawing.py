@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write
-from shrink_sampler.world.generator import World
+from shrink_sampler.world import World
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes

@@ -543,7 +543,7 @@ def plot_world_carved(index: RunIndex, path: Path) -> Path | None:
     """The largest task's world with the shrink run's carved region next to the oracle's."""
     from matplotlib.figure import Figure
 
-    from shrink_sampler.world.generator import generate_world
+    from shrink_sampler.world import WorldOptions, generate_world
     from shrink_sampler.drawing.world_drawing import draw_world_top_down
 
     for task in sorted(index.suite.tasks, key=lambda t: (-t.rooms, -t.goals)):
@@ -553,7 +553,7 @@ def plot_world_carved(index: RunIndex, path: Path) -> Path | None:
                            if (task.id, s, "oracle") in index.documents), None)
             if shrink is None or oracle is None:
                 continue
-            world = generate_world(task.world_seed, rooms=task.rooms, width=task.width, length=task.length)
+            world = generate_world(task.world_seed, WorldOptions(rooms=task.rooms, width=task.width, length=task.length))
             configurations = np.asarray(shrink["configurations"])
             # One above the other: the world drawing puts its legend right of the floor.
             figure = Figure(figsize=(12, 9.5))

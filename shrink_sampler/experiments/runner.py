@@ -327,11 +327,11 @@ def execute_run(spec: RunSpec) -> dict[str, Any]:
     from shrink_sampler.planning.missions import mission_configurations
     from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
     from shrink_sampler.ompl_adapter.shrinking_sampler import ShrinkingSampling, ShrinkingSamplingOptions
-    from shrink_sampler.world.generator import generate_world
+    from shrink_sampler.world import WorldOptions, generate_world
 
     began = time.perf_counter()
     task = spec.task
-    world = generate_world(task.world_seed, rooms=task.rooms, width=task.width, length=task.length)
+    world = generate_world(task.world_seed, WorldOptions(rooms=task.rooms, width=task.width, length=task.length))
     strategy = None
     if spec.sampler != "uniform":
         options = ShrinkingSamplingOptions(carve=spec.carve)

@@ -26,10 +26,12 @@ import numpy as np
 from shrink_sampler.carving.base_carving import BaseCarver, BaseCarvingOptions
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.ompl_adapter.bindings import ob
-from shrink_sampler.robot.model import ARM_JOINT_LIMITS, JOINT_NAMES, urdf_path
+from shrink_sampler.robot.model import (
+    CONTINUOUS_JOINT_INDICES, JOINT_NAMES, STATE_DIMENSION, configuration_bounds, urdf_path, wrap_angle,
+)
 from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError, SampleSpaceTree
-from shrink_sampler.ompl_adapter.state_space import PERIODIC_DIMENSIONS, state_to_array, write_array_to_state
-from shrink_sampler.world.generator import World, base_obstacle_boxes
+from shrink_sampler.ompl_adapter.state_space import state_to_array, write_array_to_state
+from shrink_sampler.world import World, base_obstacle_boxes
 
 #: Iterations between two points of the per-mission carved-fraction trace.
 TRACE_EVERY = 25
@@ -112,10 +114,10 @@ class ShrinkingSampling:
         self.options = options or ShrinkingSamplingOptions()
         self.rng = rng
         self.tracked_dimensions = np.array([JOINT_NAMES.index(n) for n in self.options.tracked])
-        self.low, self.high = configuration_bounds(world)
+        self.low, self.high = configuration_bounds(world.bounds)
         self.tree = SampleSpaceTree(self.low[self.tracked_dimensions], self.high[self.tracked_dimensions],
                                     self.options.depth,
-                                    periodic=[int(d) in PERIODIC_DIMENSIONS for d in self.tracked_dimensions])
+                                    periodic=[int(d) in CONTINUOUS_JOINT_INDICES for d in self.tracked_dimensions])
         self._make_carver()
         self.samplers_allocated = 0
         self.samples_drawn = 0
@@ -124,7 +126,7 @@ class ShrinkingSampling:
     def _make_carver(self) -> None:
         """(Re)bind everything that refers to the tree: carver and batched samplers."""
         self._tracked_sampler = self.tree.sampler(self.rng, self.options.batch_size)
-        self._untracked = np.empty((0, 7))
+        self._untracked = np.empty((0, STATE_DIMENSION))
         self._next = 0
         tracked = list(self.options.tracked)
         self.carver = BaseCarver(self.tree, (tracked.index("base_x"), tracked.index("base_y")),
@@ -174,7 +176,7 @@ class ShrinkingSampling:
         its batch after every carve; the untracked ones from a batch of plain uniform draws.
         """
         if self._next >= len(self._untracked):
-            self._untracked = self.rng.uniform(self.low, self.high, size=(self.options.batch_size, 7))
+            self._untracked = self.rng.uniform(self.low, self.high, size=(self.options.batch_size, STATE_DIMENSION))
             self._next = 0
         q = self._untracked[self._next]
         self._next += 1
@@ -273,15 +275,6 @@ class ShrinkingSampling:
         self.begin_mission()
 
 
-def configuration_bounds(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """Limits of q (7,) each: the world's floor, [-pi, pi) for the angles, the arm's limits."""
-    xmin, xmax, ymin, ymax = world.bounds
-    limits = np.asarray(ARM_JOINT_LIMITS, dtype=float)
-    low = np.array([xmin, ymin, -math.pi, *limits[:, 0], -math.pi])
-    high = np.array([xmax, ymax, math.pi, *limits[:, 1], math.pi])
-    return low, high
-
-
 class ShrinkingStateSampler(ob.StateSampler):
     """OMPL state sampler drawing from a :class:`ShrinkingSampling`'s free space.
 
@@ -330,7 +323,7 @@ class ShrinkingStateSampler(ob.StateSampler):
         began = time.perf_counter()
         center = state_to_array(mean)
         tracked = knowledge.tracked_dimensions
-        draws = center + knowledge.rng.normal(0.0, float(stdDev), size=(GAUSSIAN_TRIES, 7))
+        draws = center + knowledge.rng.normal(0.0, float(stdDev), size=(GAUSSIAN_TRIES, STATE_DIMENSION))
         draws = _into_bounds(knowledge, draws)
         free = np.flatnonzero(knowledge.tree.is_free(draws[:, tracked]))
         knowledge.sampler_time_s += time.perf_counter() - began
@@ -343,8 +336,8 @@ class ShrinkingStateSampler(ob.StateSampler):
 def _into_bounds(knowledge: ShrinkingSampling, q: np.ndarray) -> np.ndarray:
     """Wrap angles into [-pi, pi) and clip the other coordinates of q (n, 7) to the bounds."""
     q = np.array(q, dtype=float)
-    for d in PERIODIC_DIMENSIONS:
-        q[..., d] = (q[..., d] + math.pi) % (2.0 * math.pi) - math.pi
+    for d in CONTINUOUS_JOINT_INDICES:
+        q[..., d] = wrap_angle(q[..., d])
     # The voxel grid is half-open, so the upper bound itself is stepped just inside.
     return np.clip(q, knowledge.low, np.nextafter(knowledge.high, -np.inf))
 
@@ -354,6 +347,6 @@ def _uniform_box(knowledge: ShrinkingSampling, center: np.ndarray, distance: flo
     low = np.maximum(center - distance, knowledge.low)
     high = np.minimum(center + distance, knowledge.high)
     q = knowledge.rng.uniform(low, high)
-    for d in PERIODIC_DIMENSIONS:
+    for d in CONTINUOUS_JOINT_INDICES:
         q[d] = center[d] + knowledge.rng.uniform(-min(distance, math.pi), min(distance, math.pi))
     return _into_bounds(knowledge, q[None, :])[0]

@@ -14,11 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from shrink_sampler.ompl_adapter.bindings import ob
-from shrink_sampler.robot.model import ARM_JOINT_LIMITS, JOINT_NAMES
-
-STATE_DIMENSION = 7
-#: Indices of q that are angles wrapping at +-pi.
-PERIODIC_DIMENSIONS = (2, 6)
+from shrink_sampler.robot.model import (
+    ARM_JOINT_INDICES,
+    CONTINUOUS_JOINT_INDICES,
+    JOINT_NAMES,
+    STATE_DIMENSION,
+    configuration_bounds,
+    wrap_angle,
+)
 
 
 @dataclass(frozen=True)
@@ -61,20 +64,19 @@ def make_state_space(options: StateSpaceOptions) -> ob.CompoundStateSpace:
         Subspace 0 is SE(2) (x, y, yaw), 1 is R^3 (shoulder, elbow, wrist pitch), 2 is SO(2)
         (wrist roll). All weights 1.
     """
-    xmin, xmax, ymin, ymax = (float(v) for v in options.bounds)
+    low, high = configuration_bounds(options.bounds)
     base = ob.SE2StateSpace()
     base_bounds = ob.RealVectorBounds(2)
-    base_bounds.setLow(0, xmin)
-    base_bounds.setHigh(0, xmax)
-    base_bounds.setLow(1, ymin)
-    base_bounds.setHigh(1, ymax)
+    for i in range(2):
+        base_bounds.setLow(i, float(low[i]))
+        base_bounds.setHigh(i, float(high[i]))
     base.setBounds(base_bounds)
 
-    arm = ob.RealVectorStateSpace(3)
-    arm_bounds = ob.RealVectorBounds(3)
-    for i, (low, high) in enumerate(np.asarray(ARM_JOINT_LIMITS, dtype=float)):
-        arm_bounds.setLow(i, float(low))
-        arm_bounds.setHigh(i, float(high))
+    arm = ob.RealVectorStateSpace(len(ARM_JOINT_INDICES))
+    arm_bounds = ob.RealVectorBounds(len(ARM_JOINT_INDICES))
+    for i, joint in enumerate(ARM_JOINT_INDICES):
+        arm_bounds.setLow(i, float(low[joint]))
+        arm_bounds.setHigh(i, float(high[joint]))
     arm.setBounds(arm_bounds)
 
     roll = ob.SO2StateSpace()
@@ -93,15 +95,11 @@ def make_state_space(options: StateSpaceOptions) -> ob.CompoundStateSpace:
 def state_bounds(space: ob.CompoundStateSpace) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper limits of every coordinate of q, each of shape (7,).
 
-    Angles that wrap report [-pi, pi].
+    :func:`~shrink_sampler.robot.model.configuration_bounds` of the floor the space was built
+    with (:func:`make_state_space` takes every limit from it); angles that wrap report [-pi, pi].
     """
     base_bounds = space.getSubspace(0).getBounds()
-    arm_bounds = space.getSubspace(1).getBounds()
-    low = np.array([base_bounds.low[0], base_bounds.low[1], -math.pi,
-                    arm_bounds.low[0], arm_bounds.low[1], arm_bounds.low[2], -math.pi])
-    high = np.array([base_bounds.high[0], base_bounds.high[1], math.pi,
-                     arm_bounds.high[0], arm_bounds.high[1], arm_bounds.high[2], math.pi])
-    return low, high
+    return configuration_bounds((base_bounds.low[0], base_bounds.high[0], base_bounds.low[1], base_bounds.high[1]))
 
 
 def state_to_array(state: ob.State | ob.CompoundState) -> np.ndarray:
@@ -156,24 +154,18 @@ def validate_array(space: ob.CompoundStateSpace, q: np.ndarray) -> np.ndarray:
     """Check q against the space and return it as float array (7,) with angles wrapped."""
     q = np.asarray(q, dtype=float)
     if q.shape != (STATE_DIMENSION,):
-        raise ValueError(f"a configuration has shape (7,), got {q.shape}")
+        raise ValueError(f"a configuration has shape ({STATE_DIMENSION},), got {q.shape}")
     low, high = state_bounds(space)
     for i, name in enumerate(JOINT_NAMES):
         if not math.isfinite(q[i]):
             raise ValueError(f"configuration value for {name} is {q[i]}, not a finite number")
     q = q.copy()
-    for i in PERIODIC_DIMENSIONS:
+    for i in CONTINUOUS_JOINT_INDICES:
         q[i] = wrap_angle(q[i])
     for i, name in enumerate(JOINT_NAMES):
-        if i in PERIODIC_DIMENSIONS:
+        if i in CONTINUOUS_JOINT_INDICES:
             continue
         # A hair of tolerance: limits read back from OMPL have gone through float conversions.
         if not (low[i] - 1e-12 <= q[i] <= high[i] + 1e-12):
             raise ValueError(f"configuration value for {name} is {q[i]:.6g}, outside [{low[i]:.6g}, {high[i]:.6g}]")
     return q
-
-
-def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
-    """Map angles into [-pi, pi); a float in gives a float out, an array an array."""
-    wrapped = (np.asarray(angle, dtype=float) + math.pi) % (2.0 * math.pi) - math.pi
-    return float(wrapped) if wrapped.ndim == 0 else wrapped

@@ -44,7 +44,8 @@ from shrink_sampler.ompl_adapter.state_space import (
     state_to_array,
 )
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
-from shrink_sampler.world.generator import World
+from shrink_sampler.robot.model import STATE_DIMENSION
+from shrink_sampler.world import World
 
 PLANNERS = ("RRTstar", "RRT", "RRTConnect")
 
@@ -145,7 +146,7 @@ class MissionResult:
 
     def path_array(self) -> np.ndarray:
         """The solution path, shape (m, 7); empty (0, 7) when not solved."""
-        return np.asarray(self.path, dtype=float).reshape(-1, 7)
+        return np.asarray(self.path, dtype=float).reshape(-1, STATE_DIMENSION)
 
 
 def seed_ompl(seed: int) -> None:
@@ -321,8 +322,9 @@ class MissionPlanner:
             not depend on how the earlier ones went.
         """
         configurations = np.asarray(configurations, dtype=float)
-        if configurations.ndim != 2 or configurations.shape[0] < 2 or configurations.shape[1] != 7:
-            raise ValueError(f"configurations must have shape (m + 1, 7) with m >= 1, got {configurations.shape}")
+        if configurations.ndim != 2 or configurations.shape[0] < 2 or configurations.shape[1] != STATE_DIMENSION:
+            raise ValueError(f"configurations must have shape (m + 1, {STATE_DIMENSION}) with m >= 1, "
+                             f"got {configurations.shape}")
         results = []
         for k in range(len(configurations) - 1):
             result = self.plan(configurations[k], configurations[k + 1], mission_seed(seed, k), progress)

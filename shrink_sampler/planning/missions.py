@@ -13,8 +13,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from shrink_sampler.robot.model import ARM_JOINT_LIMITS
-from shrink_sampler.world.generator import World
+from shrink_sampler.robot.model import ARM_JOINT_LIMITS, STATE_DIMENSION
+from shrink_sampler.world import World
 
 #: How many arm poses are tried at one room point before the goal is declared impossible.
 MAX_GOAL_DRAWS = 500
@@ -50,7 +50,7 @@ def mission_configurations(world: World, goals: int, rng: np.random.Generator,
     points = np.asarray(world.room_points, dtype=float)
     rooms = len(points)
     room = int(rng.integers(rooms))
-    start = np.zeros(7)
+    start = np.zeros(STATE_DIMENSION)
     start[:2] = points[room]
     if not is_free(start):
         raise ValueError(f"the start configuration at room {room} point {points[room].tolist()} is in collision")
@@ -59,7 +59,7 @@ def mission_configurations(world: World, goals: int, rng: np.random.Generator,
     for goal_index in range(1, goals + 1):
         room = int((room + rng.integers(1, rooms)) % rooms)
         for _ in range(MAX_GOAL_DRAWS):
-            q = np.empty(7)
+            q = np.empty(STATE_DIMENSION)
             q[:2] = points[room]
             q[2] = rng.uniform(-math.pi, math.pi)
             q[3:6] = rng.uniform(limits[:, 0], limits[:, 1])

@@ -38,6 +38,7 @@ __all__ = [
     "ROBOT_HEIGHT",
     "ARM_REACH",
     "JOINT_NAMES",
+    "STATE_DIMENSION",
     "JOINT_TYPES",
     "ARM_JOINT_NAMES",
     "ARM_JOINT_INDICES",
@@ -53,6 +54,8 @@ __all__ = [
     "ROBOT_LINK_NAMES",
     "ADJACENT_LINK_PAIRS",
     "LINK_DH_FRAMES",
+    "configuration_bounds",
+    "wrap_angle",
     "link_dh_frame_map",
     "forward_kinematics",
     "link_frames",
@@ -88,6 +91,8 @@ ARM_REACH: Final[float] = 0.975
 JOINT_NAMES: Final[tuple[str, ...]] = (
     "base_x", "base_y", "base_yaw", "shoulder", "elbow", "wrist_pitch", "wrist_roll",
 )
+#: Length of a configuration vector q.
+STATE_DIMENSION: Final[int] = len(JOINT_NAMES)
 #: URDF joint type of each entry of :data:`JOINT_NAMES`.
 JOINT_TYPES: Final[dict[str, str]] = {
     "base_x": "prismatic",
@@ -105,6 +110,7 @@ ARM_JOINT_LIMITS: Final[NDArray[np.float64]] = np.array([[-np.pi / 2, np.pi / 2]
 ARM_JOINT_LIMITS.setflags(write=False)  # shared by every importer; nobody may widen it in place
 #: Joints without limits; a planner should treat them as SO(2).
 CONTINUOUS_JOINTS: Final[tuple[str, ...]] = ("base_yaw", "wrist_roll")
+#: Indices of q that are angles wrapping at +-pi (see :func:`wrap_angle`).
 CONTINUOUS_JOINT_INDICES: Final[tuple[int, ...]] = (2, 6)
 #: |base_x|, |base_y| limit written in the URDF. Deliberately wide: the world's bounds are the
 #: planner's business, the URDF only has to accept every position inside them.
@@ -192,10 +198,10 @@ def _as_batch(q: ArrayLike) -> NDArray[np.float64]:
     arr = np.asarray(q, dtype=float)
     if arr.ndim == 1:
         arr = arr[None, :]
-    if arr.ndim != 2 or arr.shape[1] != len(JOINT_NAMES):
+    if arr.ndim != 2 or arr.shape[1] != STATE_DIMENSION:
         raise ValueError(
-            f"configurations must have shape (7,) or (n, 7) in the order {JOINT_NAMES}; "
-            f"got shape {np.shape(q)}"
+            f"configurations must have shape ({STATE_DIMENSION},) or (n, {STATE_DIMENSION}) in the order "
+            f"{JOINT_NAMES}; got shape {np.shape(q)}"
         )
     return arr
 
@@ -310,6 +316,47 @@ def link_frames(q: ArrayLike, links: tuple[str, ...] = ROBOT_LINK_NAMES) -> NDAr
     index = [_LINK_OFFSETS[name][0] for name in links]
     offsets = np.stack([_LINK_OFFSETS[name][1] for name in links])
     return dh[:, index] @ offsets[None]
+
+
+def configuration_bounds(
+    floor_bounds: tuple[float, float, float, float],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Lower and upper limit of every coordinate of q on a floor.
+
+    Parameters
+    ----------
+    floor_bounds : (xmin, xmax, ymin, ymax)
+        Where the base may stand, metres (usually ``World.bounds``).
+
+    Returns
+    -------
+    low, high : ndarray, shape (7,) each
+        The floor for base_x and base_y, [-pi, pi] for the continuous joints (which wrap,
+        see :func:`wrap_angle`), :data:`ARM_JOINT_LIMITS` for the arm.
+
+    Raises
+    ------
+    ValueError
+        If ``floor_bounds`` is not four finite numbers with xmin < xmax and ymin < ymax.
+    """
+    try:
+        xmin, xmax, ymin, ymax = (float(v) for v in floor_bounds)
+    except (TypeError, ValueError):
+        raise ValueError(f"floor_bounds must be four numbers (xmin, xmax, ymin, ymax), got {floor_bounds!r}") from None
+    if not all(math.isfinite(v) for v in (xmin, xmax, ymin, ymax)) or xmin >= xmax or ymin >= ymax:
+        raise ValueError(f"floor_bounds must be finite with xmin < xmax and ymin < ymax, got {floor_bounds!r}")
+    low = np.empty(STATE_DIMENSION)
+    high = np.empty(STATE_DIMENSION)
+    low[:2], high[:2] = (xmin, ymin), (xmax, ymax)
+    low[list(CONTINUOUS_JOINT_INDICES)], high[list(CONTINUOUS_JOINT_INDICES)] = -math.pi, math.pi
+    low[list(ARM_JOINT_INDICES)], high[list(ARM_JOINT_INDICES)] = ARM_JOINT_LIMITS[:, 0], ARM_JOINT_LIMITS[:, 1]
+    return low, high
+
+
+def wrap_angle(angle: float | ArrayLike) -> float | NDArray[np.float64]:
+    """Map angles into [-pi, pi); a float in gives a float out, an array an array."""
+    wrapped = (np.asarray(angle, dtype=float) + math.pi) % (2.0 * math.pi) - math.pi
+    return float(wrapped) if wrapped.ndim == 0 else wrapped
 
 
 def validate_configuration(q: ArrayLike, tol: float = 1e-9) -> NDArray[np.float64]:

@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from shrink_sampler.world.floor_geometry import rectangle_distance
+
 __all__ = ["BoxRegion", "DiscRegion", "RoundedRectangleRegion", "Region"]
 
 # Relative safety margin that keeps float rounding on the conservative side.
@@ -277,13 +279,8 @@ class RoundedRectangleRegion(Region):
 
     def _outside_distance(self, x: np.ndarray, y: np.ndarray, grow: float) -> np.ndarray:
         """Distance from points to the rectangle whose half extents are grown by ``grow``."""
-        dx, dy = x - self.center[0], y - self.center[1]
-        c, s = self._rot[0, 0], self._rot[1, 0]
-        u = c * dx + s * dy  # coordinates in the rectangle's frame
-        v = -s * dx + c * dy
-        eu = np.maximum(np.abs(u) - (self.half_extents[0] + grow), 0.0)
-        ev = np.maximum(np.abs(v) - (self.half_extents[1] + grow), 0.0)
-        return np.hypot(eu, ev)
+        half = (self.half_extents[0] + grow, self.half_extents[1] + grow)
+        return rectangle_distance(x, y, self.center, half, self.yaw)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounding box over ``axes``: (lo (2,), hi (2,))."""

@@ -1,0 +1,477 @@
+"""The world as data: boxes, gates and the world that holds them, with exact JSON round trips.
+
+A world is a rectangular floor ``x in [-width/2, width/2]``, ``y in [-length/2, length/2]``
+split into rooms, the solid boxes standing on it (walls, lintels over gates, the perimeter)
+and the gates that join the rooms. :mod:`shrink_sampler.world.voronoi_rooms` generates such
+worlds; this module only holds, checks and serialises them. See ``docs/worlds.md`` for the
+JSON schema.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import pathlib
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from shrink_sampler.atomic_files import atomic_write_text
+from shrink_sampler.robot.model import BASE_HEIGHT
+from shrink_sampler.world.fields import finite_float, float_tuple, integer, positive_float
+from shrink_sampler.world.floor_geometry import rectangle_signed_distance
+
+__all__ = [
+    "BOX_KINDS",
+    "Box",
+    "Gate",
+    "World",
+    "WORLD_FORMAT",
+    "WORLD_FORMAT_VERSION",
+    "base_obstacle_boxes",
+]
+
+BOX_KINDS: tuple[str, ...] = ("wall", "lintel", "perimeter")
+WORLD_FORMAT = "shrink-sampler-world"
+WORLD_FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Box:
+    """A solid box standing in the world: a wall piece, a lintel or a perimeter wall.
+
+    Parameters
+    ----------
+    center : sequence of 3 floats
+        Centre of the box in the world frame (x, y, z), metres.
+    size : sequence of 3 floats
+        Full extents (along the box's own x, y, z axes), metres, all positive. For walls the
+        box's x axis runs along the wall, y across it (the thickness), z up.
+    yaw : float
+        Rotation about the vertical axis, radians.
+    kind : {"wall", "lintel", "perimeter"}
+        ``"wall"`` for interior wall pieces, ``"lintel"`` for the part of a wall left above a
+        gate, ``"perimeter"`` for the four border walls.
+
+    Arrays and lists are accepted and stored as tuples of floats so that equality and hashing
+    work; use :meth:`center_array` / :meth:`size_array` for numpy.
+    """
+
+    center: tuple[float, float, float]
+    size: tuple[float, float, float]
+    yaw: float
+    kind: str
+
+    def __post_init__(self) -> None:
+        center = float_tuple(self.center, 3, "center")
+        size = float_tuple(self.size, 3, "size")
+        for axis, extent in zip("xyz", size):
+            if extent <= 0.0:
+                raise ValueError(f"size.{axis} must be positive, got {extent!r}")
+        yaw = finite_float(self.yaw, "yaw")
+        if self.kind not in BOX_KINDS:
+            raise ValueError(f"kind must be one of {BOX_KINDS}, got {self.kind!r}")
+        object.__setattr__(self, "center", center)
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "yaw", yaw)
+
+    @property
+    def z_min(self) -> float:
+        """Height of the box's underside above the floor, metres."""
+        return self.center[2] - 0.5 * self.size[2]
+
+    @property
+    def z_max(self) -> float:
+        """Height of the box's top above the floor, metres."""
+        return self.center[2] + 0.5 * self.size[2]
+
+    def center_array(self) -> np.ndarray:
+        """Centre as a numpy array, shape (3,)."""
+        return np.array(self.center, dtype=float)
+
+    def size_array(self) -> np.ndarray:
+        """Full extents as a numpy array, shape (3,)."""
+        return np.array(self.size, dtype=float)
+
+    def footprint_corners(self) -> np.ndarray:
+        """Corners of the box's footprint on the floor, counter-clockwise, shape (4, 2)."""
+        half_x, half_y = 0.5 * self.size[0], 0.5 * self.size[1]
+        local = np.array([[-half_x, -half_y], [half_x, -half_y], [half_x, half_y], [-half_x, half_y]])
+        cos_yaw, sin_yaw = math.cos(self.yaw), math.sin(self.yaw)
+        rotation = np.array([[cos_yaw, -sin_yaw], [sin_yaw, cos_yaw]])
+        return local @ rotation.T + np.array(self.center[:2])
+
+    def footprint_distance(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance from floor points to the box's footprint (negative inside).
+
+        Parameters
+        ----------
+        points : ndarray, shape (m, 2) or (2,)
+            Points on the floor, metres.
+
+        Returns
+        -------
+        ndarray, shape (m,) (or a float array of shape () for a single point)
+        """
+        points = np.asarray(points, dtype=float)
+        return rectangle_signed_distance(
+            points[..., 0], points[..., 1], self.center[:2], (0.5 * self.size[0], 0.5 * self.size[1]), self.yaw
+        )
+
+
+@dataclass(frozen=True)
+class Gate:
+    """An opening in an interior wall the base can drive through, under a lintel.
+
+    Parameters
+    ----------
+    rooms : (int, int)
+        The two rooms joined by the gate, indices into :attr:`World.room_points`, stored in
+        increasing order.
+    center : sequence of 2 floats
+        Centre of the opening on the wall's centreline (x, y), metres.
+    width : float
+        Width of the opening along the wall, metres.
+    lintel_height : float
+        Height of the lintel's underside above the floor, metres (the clear height).
+    yaw : float
+        Direction of the wall the gate is cut into, radians (same as its wall pieces).
+    """
+
+    rooms: tuple[int, int]
+    center: tuple[float, float]
+    width: float
+    lintel_height: float
+    yaw: float
+
+    def __post_init__(self) -> None:
+        if isinstance(self.rooms, (str, bytes, Mapping)):
+            raise ValueError(f"rooms must be a pair of room indices, got {self.rooms!r}")
+        try:
+            pair = list(self.rooms)
+        except TypeError:
+            raise ValueError(f"rooms must be a pair of room indices, got {self.rooms!r}") from None
+        if len(pair) != 2:
+            raise ValueError(f"rooms must be a pair of room indices, got {self.rooms!r}")
+        first, second = (integer(room, f"rooms[{k}]") for k, room in enumerate(pair))
+        if first == second:
+            raise ValueError(f"rooms must name two different rooms, got {self.rooms!r}")
+        if min(first, second) < 0:
+            raise ValueError(f"rooms must be non-negative room indices, got {self.rooms!r}")
+        object.__setattr__(self, "rooms", (min(first, second), max(first, second)))
+        object.__setattr__(self, "center", float_tuple(self.center, 2, "center"))
+        object.__setattr__(self, "width", positive_float(self.width, "width"))
+        object.__setattr__(self, "lintel_height", positive_float(self.lintel_height, "lintel_height"))
+        object.__setattr__(self, "yaw", finite_float(self.yaw, "yaw"))
+
+    def endpoints(self) -> np.ndarray:
+        """The two ends of the opening on the wall's centreline, shape (2, 2)."""
+        direction = np.array([math.cos(self.yaw), math.sin(self.yaw)])
+        center = np.array(self.center)
+        return np.stack([center - 0.5 * self.width * direction, center + 0.5 * self.width * direction])
+
+
+_WORLD_KEYS = (
+    "format",
+    "version",
+    "seed",
+    "width",
+    "length",
+    "wall_height",
+    "wall_thickness",
+    "room_points",
+    "boxes",
+    "gates",
+)
+
+
+@dataclass(frozen=True)
+class World:
+    """A generated world: the floor, its rooms, the boxes standing on it and the gates.
+
+    Parameters
+    ----------
+    seed : int
+        Seed the world was generated from (kept for the record; the data is self-contained).
+    width, length : float
+        Floor extents along x and y, metres; the floor is centred on the origin.
+    wall_height, wall_thickness : float
+        Height and thickness of every wall, metres.
+    room_points : sequence of (x, y), shape (n, 2)
+        The generating point of each room; room ``k`` is the Voronoi cell of point ``k``.
+    boxes : sequence of Box
+        Every solid in the world (walls, lintels, perimeter).
+    gates : sequence of Gate
+        Every opening; each joins two rooms.
+    """
+
+    seed: int
+    width: float
+    length: float
+    wall_height: float
+    wall_thickness: float
+    room_points: tuple[tuple[float, float], ...]
+    boxes: tuple[Box, ...]
+    gates: tuple[Gate, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "seed", integer(self.seed, "seed"))
+        width = positive_float(self.width, "width")
+        length = positive_float(self.length, "length")
+        object.__setattr__(self, "width", width)
+        object.__setattr__(self, "length", length)
+        object.__setattr__(self, "wall_height", positive_float(self.wall_height, "wall_height"))
+        object.__setattr__(self, "wall_thickness", positive_float(self.wall_thickness, "wall_thickness"))
+
+        if isinstance(self.room_points, np.ndarray):
+            raw_points = self.room_points.tolist()
+        else:
+            raw_points = list(self.room_points)
+        points = tuple(
+            float_tuple(point, 2, f"room_points[{k}]") for k, point in enumerate(raw_points)
+        )
+        if len(points) < 1:
+            raise ValueError("room_points must hold at least one room point")
+        for k, (x, y) in enumerate(points):
+            if not (-0.5 * width <= x <= 0.5 * width and -0.5 * length <= y <= 0.5 * length):
+                raise ValueError(f"room_points[{k}] = {(x, y)} lies outside the floor")
+        object.__setattr__(self, "room_points", points)
+
+        boxes = tuple(self.boxes)
+        for k, box in enumerate(boxes):
+            if not isinstance(box, Box):
+                raise ValueError(f"boxes[{k}] must be a Box, got {type(box).__name__}")
+        object.__setattr__(self, "boxes", boxes)
+
+        gates = tuple(self.gates)
+        for k, gate in enumerate(gates):
+            if not isinstance(gate, Gate):
+                raise ValueError(f"gates[{k}] must be a Gate, got {type(gate).__name__}")
+            if gate.rooms[1] >= len(points):
+                raise ValueError(
+                    f"gates[{k}].rooms = {gate.rooms} names a room beyond the {len(points)} rooms"
+                )
+        object.__setattr__(self, "gates", gates)
+
+    # ---- derived views ---------------------------------------------------------------------
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """Floor bounds ``(xmin, xmax, ymin, ymax)``, metres."""
+        return (-0.5 * self.width, 0.5 * self.width, -0.5 * self.length, 0.5 * self.length)
+
+    @property
+    def room_count(self) -> int:
+        """Number of rooms."""
+        return len(self.room_points)
+
+    @property
+    def adjacency(self) -> tuple[tuple[int, int], ...]:
+        """Room pairs ``(a, b)`` with ``a < b`` joined by at least one gate, sorted."""
+        return tuple(sorted({gate.rooms for gate in self.gates}))
+
+    def neighbours(self) -> dict[int, tuple[int, ...]]:
+        """Rooms reachable in one step through a gate, for every room (sorted tuples)."""
+        neighbour_sets: dict[int, set[int]] = {room: set() for room in range(self.room_count)}
+        for first, second in self.adjacency:
+            neighbour_sets[first].add(second)
+            neighbour_sets[second].add(first)
+        return {room: tuple(sorted(rooms)) for room, rooms in neighbour_sets.items()}
+
+    def room_points_array(self) -> np.ndarray:
+        """Room generating points, shape (n, 2)."""
+        return np.array(self.room_points, dtype=float).reshape(-1, 2)
+
+    def boxes_of_kind(self, *kinds: str) -> tuple[Box, ...]:
+        """The boxes whose kind is one of ``kinds`` (all boxes if none given)."""
+        for kind in kinds:
+            if kind not in BOX_KINDS:
+                raise ValueError(f"kind must be one of {BOX_KINDS}, got {kind!r}")
+        return tuple(box for box in self.boxes if not kinds or box.kind in kinds)
+
+    def box_arrays(self, *kinds: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Boxes (optionally only some kinds) as arrays.
+
+        Returns
+        -------
+        centers : ndarray, shape (m, 3)
+        sizes : ndarray, shape (m, 3)
+            Full extents.
+        yaws : ndarray, shape (m,)
+        """
+        selected = self.boxes_of_kind(*kinds)
+        centers = np.array([box.center for box in selected], dtype=float).reshape(-1, 3)
+        sizes = np.array([box.size for box in selected], dtype=float).reshape(-1, 3)
+        yaws = np.array([box.yaw for box in selected], dtype=float).reshape(-1)
+        return centers, sizes, yaws
+
+    def room_of(self, points: np.ndarray) -> np.ndarray:
+        """Room index of floor points (nearest generating point), shape (m,) for (m, 2) input."""
+        points = np.asarray(points, dtype=float)
+        single = points.ndim == 1
+        points = points.reshape(-1, 2)
+        squared = ((points[:, None, :] - self.room_points_array()[None, :, :]) ** 2).sum(axis=-1)
+        rooms = np.argmin(squared, axis=1)
+        return rooms[0] if single else rooms
+
+    # ---- serialisation ---------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready dict (lists, floats, ints, strings); see docs/worlds.md."""
+        return {
+            "format": WORLD_FORMAT,
+            "version": WORLD_FORMAT_VERSION,
+            "seed": self.seed,
+            "width": self.width,
+            "length": self.length,
+            "wall_height": self.wall_height,
+            "wall_thickness": self.wall_thickness,
+            "room_points": [list(point) for point in self.room_points],
+            "boxes": [
+                {"center": list(box.center), "size": list(box.size), "yaw": box.yaw, "kind": box.kind}
+                for box in self.boxes
+            ],
+            "gates": [
+                {
+                    "rooms": list(gate.rooms),
+                    "center": list(gate.center),
+                    "width": gate.width,
+                    "lintel_height": gate.lintel_height,
+                    "yaw": gate.yaw,
+                }
+                for gate in self.gates
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "World":
+        """Rebuild a world from :meth:`to_dict` output, validating every field.
+
+        Raises
+        ------
+        ValueError
+            Naming the missing, unexpected or bad field (e.g. ``boxes[3].size``).
+        """
+        _require_fields(data, _WORLD_KEYS, "world data")
+        if data["format"] != WORLD_FORMAT:
+            raise ValueError(f"format must be {WORLD_FORMAT!r}, got {data['format']!r}")
+        if data["version"] != WORLD_FORMAT_VERSION or isinstance(data["version"], bool):
+            raise ValueError(f"version must be {WORLD_FORMAT_VERSION}, got {data['version']!r}")
+        for key in ("room_points", "boxes", "gates"):
+            if not isinstance(data[key], list):
+                raise ValueError(f"{key} must be a list, got {type(data[key]).__name__}")
+
+        boxes = []
+        for k, entry in enumerate(data["boxes"]):
+            boxes.append(_rebuild(Box, entry, ("center", "size", "yaw", "kind"), f"boxes[{k}]"))
+        gates = []
+        for k, entry in enumerate(data["gates"]):
+            gates.append(
+                _rebuild(Gate, entry, ("rooms", "center", "width", "lintel_height", "yaw"), f"gates[{k}]")
+            )
+        return cls(
+            seed=data["seed"],
+            width=data["width"],
+            length=data["length"],
+            wall_height=data["wall_height"],
+            wall_thickness=data["wall_thickness"],
+            room_points=data["room_points"],
+            boxes=tuple(boxes),
+            gates=tuple(gates),
+        )
+
+    def to_json(self, *, indent: int | None = None) -> str:
+        """JSON text with sorted keys; compact unless ``indent`` is given. Exact round trip."""
+        separators = (",", ":") if indent is None else (",", ": ")
+        return json.dumps(self.to_dict(), sort_keys=True, separators=separators, indent=indent, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, text: str) -> "World":
+        """Parse :meth:`to_json` output; ValueError for malformed JSON or a bad field."""
+        try:
+            data = json.loads(text)
+        except (json.JSONDecodeError, TypeError) as error:
+            raise ValueError(f"world JSON is malformed: {error}") from None
+        return cls.from_dict(data)
+
+    def save(self, path: str | os.PathLike[str]) -> pathlib.Path:
+        """Write the world as indented JSON, atomically (temp file in the same folder + replace).
+
+        Returns
+        -------
+        pathlib.Path
+            The path written.
+        """
+        path = pathlib.Path(path)
+        return atomic_write_text(path, self.to_json(indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> "World":
+        """Read a world saved by :meth:`save`.
+
+        Raises
+        ------
+        FileNotFoundError
+            If there is no such file.
+        ValueError
+            If the file is not valid UTF-8 JSON or does not describe a valid world.
+        """
+        path = pathlib.Path(path)
+        raw = path.read_bytes()
+        try:
+            return cls.from_json(raw.decode("utf-8"))
+        except UnicodeDecodeError as error:
+            raise ValueError(f"{path}: world file is not UTF-8 text: {error}") from None
+        except ValueError as error:
+            raise ValueError(f"{path}: {error}") from None
+
+    def signature(self) -> str:
+        """SHA-256 hex digest of the canonical (compact, sorted-key) JSON.
+
+        Equal worlds give equal signatures in any process; use it to refuse data (e.g. a saved
+        tree) that was made for another world.
+        """
+        return hashlib.sha256(self.to_json().encode("utf-8")).hexdigest()
+
+
+def _require_fields(entry: Any, fields: Sequence[str], where: str) -> None:
+    """Raise ValueError unless ``entry`` is a mapping with exactly ``fields``."""
+    if not isinstance(entry, Mapping):
+        raise ValueError(f"{where} must be a JSON object, got {type(entry).__name__}")
+    missing = [name for name in fields if name not in entry]
+    if missing:
+        raise ValueError(f"{where} is missing field(s): {', '.join(missing)}")
+    unexpected = sorted(str(name) for name in entry if name not in fields)
+    if unexpected:
+        raise ValueError(f"{where} has unexpected field(s): {', '.join(unexpected)}")
+
+
+def _rebuild(kind: type, entry: Any, fields: Sequence[str], where: str) -> Any:
+    """Construct ``kind`` from a dict with exactly ``fields``, prefixing errors with ``where``."""
+    _require_fields(entry, fields, where)
+    try:
+        return kind(**{name: entry[name] for name in fields})
+    except ValueError as error:
+        raise ValueError(f"{where}.{error}") from None
+
+
+def base_obstacle_boxes(world: World, base_height: float = BASE_HEIGHT) -> tuple[Box, ...]:
+    """The boxes the robot's base can hit: those reaching below the base's top.
+
+    Parameters
+    ----------
+    world : World
+    base_height : float
+        Height of the base's top above the floor, metres (default: the robot model's
+        ``BASE_HEIGHT``).
+
+    Returns
+    -------
+    tuple of Box
+        Walls and perimeter walls; lintels (whose underside is above the base) are left out.
+    """
+    base_height = positive_float(base_height, "base_height")
+    return tuple(box for box in world.boxes if box.z_min < base_height)
