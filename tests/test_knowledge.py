@@ -16,7 +16,7 @@ from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplin
 from shrink_sampler.collision.reports import BASE_LINK, CollisionReport
 from shrink_sampler.robot.model import BASE_RADIUS
 from shrink_sampler.tree.regions import DiscRegion
-from shrink_sampler.world.generator import generate_world
+from shrink_sampler.world import WorldOptions, generate_world
 
 
 def _wrapped_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -28,8 +28,8 @@ def test_importing_and_using_the_knowledge_loads_neither_ompl_nor_pybullet():
         import sys
         import numpy as np
         from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
-        from shrink_sampler.world.generator import generate_world
-        knowledge = ShrinkingSampling.oracle(generate_world(3, rooms=3), ShrinkingSamplingOptions(depth=5),
+        from shrink_sampler.world import WorldOptions, generate_world
+        knowledge = ShrinkingSampling.oracle(generate_world(3, WorldOptions(rooms=3)), ShrinkingSamplingOptions(depth=5),
                                              rng=np.random.default_rng(0))
         q = knowledge.draw()
         knowledge.draw_near(q, 0.5)

@@ -13,7 +13,7 @@ from shrink_sampler.ompl_adapter.bindings import ob, og, ou
 from shrink_sampler.ompl_adapter.state_space import array_to_state, state_to_list
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions, seed_ompl
 from shrink_sampler.planning.missions import mission_configurations
-from shrink_sampler.world.generator import generate_world
+from shrink_sampler.world import generate_world
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplin
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.planning.missions import mission_configurations
 from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
-from shrink_sampler.world.generator import generate_world
+from shrink_sampler.world import WorldOptions, generate_world
 
 TASK = TaskSpec("w", 4, 2, 100)
 
@@ -24,7 +24,7 @@ def test_run_follows_the_documented_seed_convention(sampler):
     spec = RunSpec(TASK, 3, sampler, 60, 60.0, "contact")
     result = execute_run(spec)
 
-    world = generate_world(100, rooms=4)
+    world = generate_world(100, WorldOptions(rooms=4))
     strategy = None
     if sampler != "uniform":
         rng = np.random.default_rng([100, 3, 2])

@@ -27,9 +27,11 @@ import numpy as np
 
 from shrink_sampler.carving.base_carving import BaseCarver, BaseCarvingOptions
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
-from shrink_sampler.robot.model import ARM_JOINT_LIMITS, CONTINUOUS_JOINT_INDICES, JOINT_NAMES, urdf_path
+from shrink_sampler.robot.model import (
+    CONTINUOUS_JOINT_INDICES, JOINT_NAMES, STATE_DIMENSION, configuration_bounds, urdf_path, wrap_angle,
+)
 from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError, SampleSpaceTree
-from shrink_sampler.world.generator import World, base_obstacle_boxes
+from shrink_sampler.world import World, base_obstacle_boxes
 
 #: Iterations between two points of the per-mission carved-fraction trace.
 TRACE_EVERY = 25
@@ -115,7 +117,7 @@ class ShrinkingSampling:
         self.options = options or ShrinkingSamplingOptions()
         self.rng = rng
         self.tracked_dimensions = np.array([JOINT_NAMES.index(n) for n in self.options.tracked])
-        self.low, self.high = configuration_bounds(world)
+        self.low, self.high = configuration_bounds(world.bounds)
         self.tree = SampleSpaceTree(self.low[self.tracked_dimensions], self.high[self.tracked_dimensions],
                                     self.options.depth,
                                     periodic=[int(d) in CONTINUOUS_JOINT_INDICES for d in self.tracked_dimensions])
@@ -127,7 +129,7 @@ class ShrinkingSampling:
     def _make_carver(self) -> None:
         """(Re)bind everything that refers to the tree: carver and batched samplers."""
         self._tracked_sampler = self.tree.sampler(self.rng, self.options.batch_size)
-        self._untracked = np.empty((0, 7))
+        self._untracked = np.empty((0, STATE_DIMENSION))
         self._next = 0
         tracked = list(self.options.tracked)
         self.carver = BaseCarver(self.tree, (tracked.index("base_x"), tracked.index("base_y")),
@@ -172,7 +174,7 @@ class ShrinkingSampling:
         its batch after every carve; the untracked ones from a batch of plain uniform draws.
         """
         if self._next >= len(self._untracked):
-            self._untracked = self.rng.uniform(self.low, self.high, size=(self.options.batch_size, 7))
+            self._untracked = self.rng.uniform(self.low, self.high, size=(self.options.batch_size, STATE_DIMENSION))
             self._next = 0
         q = self._untracked[self._next]
         self._next += 1
@@ -207,7 +209,7 @@ class ShrinkingSampling:
         """
         mean = self._configuration(mean, "mean")
         std = float(std)
-        draws = mean + self.rng.normal(0.0, std, size=(GAUSSIAN_TRIES, 7))
+        draws = mean + self.rng.normal(0.0, std, size=(GAUSSIAN_TRIES, STATE_DIMENSION))
         draws = self._into_bounds(draws)
         free = np.flatnonzero(self.tree.is_free(draws[:, self.tracked_dimensions]))
         if len(free):
@@ -218,15 +220,15 @@ class ShrinkingSampling:
     def _configuration(q: np.ndarray, what: str) -> np.ndarray:
         """q as a float array (7,); the draws take configurations from outside (any adapter)."""
         q = np.asarray(q, dtype=float)
-        if q.shape != (7,):
-            raise ValueError(f"{what} must be a configuration of shape (7,), got shape {q.shape}")
+        if q.shape != (STATE_DIMENSION,):
+            raise ValueError(f"{what} must be a configuration of shape ({STATE_DIMENSION},), got shape {q.shape}")
         return q
 
     def _into_bounds(self, q: np.ndarray) -> np.ndarray:
         """Wrap angles into [-pi, pi) and clip the other coordinates of q (n, 7) to the bounds."""
         q = np.array(q, dtype=float)
         for d in CONTINUOUS_JOINT_INDICES:
-            q[..., d] = (q[..., d] + math.pi) % (2.0 * math.pi) - math.pi
+            q[..., d] = wrap_angle(q[..., d])
         # The voxel grid is half-open, so the upper bound itself is stepped just inside.
         return np.clip(q, self.low, np.nextafter(self.high, -np.inf))
 
@@ -328,13 +330,3 @@ class ShrinkingSampling:
         self.tree = tree
         self._make_carver()
         self.begin_mission()
-
-
-def configuration_bounds(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """Limits of q (7,) each: the world's floor, [-pi, pi) for the angles, the arm's limits."""
-    xmin, xmax, ymin, ymax = world.bounds
-    limits = np.asarray(ARM_JOINT_LIMITS, dtype=float)
-    low = np.array([xmin, ymin, -math.pi, *limits[:, 0], -math.pi])
-    high = np.array([xmax, ymax, math.pi, *limits[:, 1], math.pi])
-    return low, high
-

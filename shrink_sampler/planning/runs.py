@@ -29,7 +29,7 @@ import numpy as np
 
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.planning.planner_options import PlannerOptions
-from shrink_sampler.world.generator import World, generate_world
+from shrink_sampler.world import World, WorldOptions, generate_world
 
 if TYPE_CHECKING:
     from shrink_sampler.carving.knowledge import ShrinkingSampling
@@ -45,7 +45,7 @@ _FIELDS_ADDED_LATER = {"planner": "RRTstar", "max_distance": 1.5}
 
 def make_world(world_seed: int, rooms: int, width: float, length: float) -> World:
     """The world of a seed: the one place runs and the CLI call the world generator."""
-    return generate_world(world_seed, rooms=rooms, width=width, length=length)
+    return generate_world(world_seed, WorldOptions(rooms=rooms, width=width, length=length))
 
 
 @dataclass(frozen=True)
