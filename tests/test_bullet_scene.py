@@ -6,6 +6,7 @@ import itertools
 import math
 
 import numpy as np
+import pybullet
 import pytest
 
 from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
@@ -24,15 +25,17 @@ def _upright_at(x: float, y: float) -> np.ndarray:
 def _independent_collision(scene: BulletScene, q: np.ndarray) -> bool:
     """Fresh closest-point queries for every pair the collision rule counts."""
     scene.set_configuration(q)
-    client = scene.client
+    client = scene.client_id
     for link in scene.geometry_links:
         for body in scene.box_body_ids:
-            if any(p[8] < 0 for p in client.getClosestPoints(scene.robot, body, 0.0, link, -1)):
+            if any(p[8] < 0 for p in pybullet.getClosestPoints(scene.robot, body, 0.0, link, -1,
+                                                               physicsClientId=client)):
                 return True
     for a, b in itertools.combinations(scene.geometry_links, 2):
         if (a, b) in scene.neighbour_pairs:
             continue
-        if any(p[8] < 0 for p in client.getClosestPoints(scene.robot, scene.robot, 0.0, a, b)):
+        if any(p[8] < 0 for p in pybullet.getClosestPoints(scene.robot, scene.robot, 0.0, a, b,
+                                                           physicsClientId=client)):
             return True
     return False
 
@@ -140,3 +143,43 @@ def test_validity_checker_counts_and_reports(world41):
         assert len(seen) == 2 and all(r.is_base_collision for r in seen[0] if r.robot_link == "base_link")
     finally:
         planner.close()
+
+
+def test_robot_copy_is_drawn_but_never_collides(world41, scene41):
+    rng = np.random.default_rng(12)
+    configurations = random_configurations(rng, 150, world41.bounds)
+    wall = next(b for b in world41.boxes if b.kind == "wall" and b.size[0] > 0.5)
+    room = _upright_at(*world41.room_points[0])
+    with BulletScene(world41, BulletSceneOptions(visual_floor=True)) as scene:
+        plain = scene.render(160, 120)
+        # One copy exactly where the scene's robot stands and one inside a wall: a copy that
+        # collided would be hit at `room` and by every configuration reaching into that wall.
+        copies = [scene.add_robot_copy(room), scene.add_robot_copy(_upright_at(*wall.center[:2]))]
+        assert scene.robot_copies == copies and scene.robot not in copies
+        assert scene.collisions(room) == []
+        assert [bool(scene.collisions(q)) for q in configurations] == [
+            bool(scene41.collisions(q)) for q in configurations]
+        drawn = scene.render(160, 120)
+    assert (drawn != plain).any(axis=-1).sum() > 50  # the copies are in the picture
+
+
+@pytest.mark.parametrize("q", [np.zeros(6), np.full(7, np.nan), [[0.0] * 7]])
+def test_robot_copy_needs_seven_finite_numbers(world41, q):
+    with BulletScene(world41) as scene:
+        with pytest.raises(ValueError, match="7 finite numbers"):
+            scene.add_robot_copy(q)
+        assert scene.robot_copies == []
+
+
+def test_close_disconnects_the_client_once(world41):
+    scene = BulletScene(world41)
+    client = scene.client_id
+    assert pybullet.isConnected(physicsClientId=client)
+    scene.close()
+    assert not pybullet.isConnected(physicsClientId=client)
+    scene.close()  # idempotent
+    # A scene dropped without close() disconnects when collected.
+    dropped = BulletScene(world41)
+    client = dropped.client_id
+    del dropped
+    assert not pybullet.isConnected(physicsClientId=client)

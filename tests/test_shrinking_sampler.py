@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pybullet
 import pytest
+from pybullet_utils import bullet_client
 from scipy import stats
 
-from shrink_sampler.collision.bullet_scene import connect_direct
 from shrink_sampler.planning.missions import mission_configurations
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
@@ -26,7 +26,7 @@ class BaseOnlyChecker:
     """
 
     def __init__(self, world):
-        self.client = connect_direct()
+        self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.world = world
         shape = self.client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=BASE_RADIUS, height=BASE_HEIGHT)
         self.cylinder = self.client.createMultiBody(1.0, shape, basePosition=[0, 0, BASE_HEIGHT / 2])

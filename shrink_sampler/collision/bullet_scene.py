@@ -18,13 +18,13 @@ import contextlib
 import math
 import os
 import sys
-from collections.abc import Iterator
+import weakref
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pybullet
-from pybullet_utils import bullet_client
 
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.model import JOINT_NAMES, check_urdf, urdf_path
@@ -76,10 +76,27 @@ def _c_stdout_silenced() -> Iterator[None]:
         os.close(devnull)
 
 
-def connect_direct() -> bullet_client.BulletClient:
-    """A private pybullet DIRECT client (never the global one), connected quietly."""
+def connect_direct() -> int:
+    """Connect a private pybullet DIRECT client (never the global one) quietly; its client id.
+
+    The id is what every pybullet function takes as ``physicsClientId``. The scene owns it
+    rather than wrapping it in ``pybullet_utils.bullet_client.BulletClient``: that wrapper
+    keeps the id only in a private attribute (``_client``), and its per-call
+    ``functools.partial`` costs a few microseconds, which the collision check, called tens of
+    thousands of times a mission, does not pay.
+    """
     with _c_stdout_silenced():
-        return bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        client_id = pybullet.connect(pybullet.DIRECT)
+    if client_id < 0:
+        raise RuntimeError("pybullet could not start a DIRECT physics client")
+    return client_id
+
+
+def _disconnect(client_id: int) -> None:
+    try:
+        pybullet.disconnect(physicsClientId=client_id)
+    except pybullet.error:  # already gone
+        pass
 
 
 class BulletScene:
@@ -98,9 +115,10 @@ class BulletScene:
         urdf = Path(self.options.urdf) if self.options.urdf is not None else urdf_path()
         check_urdf(urdf)
         self.urdf = urdf  # pybullet's own message for a broken file is "Cannot load URDF file."
-        self.client = connect_direct()
-        self._client_id = self.client._client
-        self._closed = False
+        self._client_id = connect_direct()
+        # Disconnects on close(), or when the scene is collected (also half-built, after an
+        # error below), or at interpreter exit, whichever comes first.
+        self._disconnect = weakref.finalize(self, _disconnect, self._client_id)
         self.box_body_ids: list[int] = []
         self._body_to_box: dict[int, int] = {}
         self._footprints: dict[int, ObstacleFootprint] = {}
@@ -113,30 +131,39 @@ class BulletScene:
 
         flags = pybullet.URDF_USE_SELF_COLLISION if self.options.self_collisions else 0
         try:
-            self.robot = self.client.loadURDF(str(urdf), useFixedBase=True, flags=flags)
+            self.robot = pybullet.loadURDF(str(urdf), useFixedBase=True, flags=flags,
+                                           physicsClientId=self._client_id)
         except pybullet.error as error:
             raise ValueError(f"pybullet could not load the robot URDF {urdf}: {error}") from None
         self._map_robot_joints()
         self._filter_neighbour_links()
+        self.robot_copies: list[int] = []
+
+    @property
+    def client_id(self) -> int:
+        """The scene's pybullet client: pass it as ``physicsClientId`` to query the scene directly."""
+        return self._client_id
 
     # -- construction -------------------------------------------------------------------------
 
     def _add_box(self, box) -> int:
+        client_id = self._client_id
         half = [0.5 * float(s) for s in box.size]
-        orientation = self.client.getQuaternionFromEuler((0.0, 0.0, float(box.yaw)))
-        collision = self.client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
-        visual = self.client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half,
-                                               rgbaColor=_WALL_RGBA.get(box.kind, (0.7, 0.7, 0.7, 1)))
-        body = self.client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision,
-                                           baseVisualShapeIndex=visual,
-                                           basePosition=[float(c) for c in box.center],
-                                           baseOrientation=orientation)
+        orientation = pybullet.getQuaternionFromEuler((0.0, 0.0, float(box.yaw)))
+        collision = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half, physicsClientId=client_id)
+        visual = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=half,
+                                            rgbaColor=_WALL_RGBA.get(box.kind, (0.7, 0.7, 0.7, 1)),
+                                            physicsClientId=client_id)
+        body = pybullet.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision,
+                                        baseVisualShapeIndex=visual,
+                                        basePosition=[float(c) for c in box.center],
+                                        baseOrientation=orientation, physicsClientId=client_id)
         # The footprint comes from pybullet's own shape data, so carving sees exactly the
         # geometry that collision checking sees.
-        shape = self.client.getCollisionShapeData(body, -1)[0]
+        shape = pybullet.getCollisionShapeData(body, -1, physicsClientId=client_id)[0]
         dims = shape[3]
-        position, orientation = self.client.getBasePositionAndOrientation(body)
-        roll, pitch, yaw = self.client.getEulerFromQuaternion(orientation)
+        position, orientation = pybullet.getBasePositionAndOrientation(body, physicsClientId=client_id)
+        roll, pitch, yaw = pybullet.getEulerFromQuaternion(orientation)
         if abs(roll) > 1e-9 or abs(pitch) > 1e-9:
             return body  # a tilted box has no rectangular footprint to carve
         self._footprints[body] = ObstacleFootprint(
@@ -150,17 +177,19 @@ class BulletScene:
     def _add_visual_floor(self) -> None:
         xmin, xmax, ymin, ymax = self.world.bounds
         half = [0.5 * (xmax - xmin) + 0.5, 0.5 * (ymax - ymin) + 0.5, 0.005]
-        visual = self.client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half,
-                                               rgbaColor=(0.93, 0.93, 0.9, 1.0))
-        self.client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=visual,
-                                    basePosition=[0.5 * (xmin + xmax), 0.5 * (ymin + ymax), -0.005])
+        visual = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=(0.93, 0.93, 0.9, 1.0),
+                                            physicsClientId=self._client_id)
+        pybullet.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=visual,
+                                 basePosition=[0.5 * (xmin + xmax), 0.5 * (ymin + ymax), -0.005],
+                                 physicsClientId=self._client_id)
 
     def _map_robot_joints(self) -> None:
+        client_id = self._client_id
         by_name: dict[str, int] = {}
-        self.link_names: dict[int, str] = {-1: self.client.getBodyInfo(self.robot)[0].decode()}
+        self.link_names: dict[int, str] = {-1: pybullet.getBodyInfo(self.robot, physicsClientId=client_id)[0].decode()}
         self._parent_of: dict[int, int] = {}
-        for j in range(self.client.getNumJoints(self.robot)):
-            info = self.client.getJointInfo(self.robot, j)
+        for j in range(pybullet.getNumJoints(self.robot, physicsClientId=client_id)):
+            info = pybullet.getJointInfo(self.robot, j, physicsClientId=client_id)
             by_name[info[1].decode()] = j
             self.link_names[j] = info[12].decode()
             self._parent_of[j] = info[16]
@@ -170,7 +199,7 @@ class BulletScene:
         self.joint_indices = [by_name[name] for name in JOINT_NAMES]
 
     def _has_geometry(self, link: int) -> bool:
-        return len(self.client.getCollisionShapeData(self.robot, link)) > 0
+        return len(pybullet.getCollisionShapeData(self.robot, link, physicsClientId=self._client_id)) > 0
 
     def _filter_neighbour_links(self) -> None:
         """Switch off self-collision between links that are neighbours through dummy links."""
@@ -183,7 +212,7 @@ class BulletScene:
             if parent in self.geometry_links or (parent == -1 and self._has_geometry(-1)):
                 self.neighbour_pairs.add((min(link, parent), max(link, parent)))
         for a, b in self.neighbour_pairs:
-            self.client.setCollisionFilterPair(self.robot, self.robot, a, b, 0)
+            pybullet.setCollisionFilterPair(self.robot, self.robot, a, b, 0, physicsClientId=self._client_id)
 
     # -- queries ------------------------------------------------------------------------------
 
@@ -193,13 +222,36 @@ class BulletScene:
                                           targetValues=[[float(v)] for v in q],
                                           physicsClientId=self._client_id)
 
+    def add_robot_copy(self, q: Sequence[float] | np.ndarray) -> int:
+        """Add one more robot standing at configuration q, for pictures; returns its body id.
+
+        The copy is only drawn: its collision filter is off, so :meth:`collisions` and
+        :meth:`in_collision` answer exactly as without it. Its id is kept in ``robot_copies``.
+
+        Raises
+        ------
+        ValueError
+            When q is not 7 finite numbers in ``JOINT_NAMES`` order.
+        """
+        values = np.asarray(q, dtype=float)
+        if values.shape != (len(JOINT_NAMES),) or not np.isfinite(values).all():
+            raise ValueError(f"a robot copy needs a configuration of {len(JOINT_NAMES)} finite numbers "
+                             f"({', '.join(JOINT_NAMES)}), got {np.asarray(q).tolist()}")
+        client_id = self._client_id
+        body = pybullet.loadURDF(str(self.urdf), useFixedBase=True, physicsClientId=client_id)
+        for link in range(-1, pybullet.getNumJoints(body, physicsClientId=client_id)):
+            pybullet.setCollisionFilterGroupMask(body, link, 0, 0, physicsClientId=client_id)
+        # Same URDF as the scene's robot, so the same joint indices.
+        pybullet.resetJointStatesMultiDof(body, self.joint_indices, targetValues=[[float(v)] for v in values],
+                                          physicsClientId=client_id)
+        self.robot_copies.append(body)
+        return body
+
     def collisions(self, q) -> list[CollisionReport]:
         """Every penetrating (robot link, obstacle) pair at configuration q (7 numbers).
 
         Returns an empty list for a collision-free configuration.
         """
-        # Module-level pybullet calls with an explicit client id: the bullet_client wrapper
-        # costs a few microseconds per call, and this runs tens of thousands of times a mission.
         client_id = self._client_id
         robot = self.robot
         self.set_configuration(q)
@@ -253,20 +305,15 @@ class BulletScene:
             target = (0.5 * (xmin + xmax), 0.5 * (ymin + ymax), 0.0)
         if distance is None:
             distance = 0.9 * math.hypot(xmax - xmin, ymax - ymin)
-        view = self.client.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0.0, 2)
-        projection = self.client.computeProjectionMatrixFOV(45.0, width / height, 0.05, 100.0)
-        _, _, rgba, _, _ = self.client.getCameraImage(width, height, view, projection,
-                                                      renderer=pybullet.ER_TINY_RENDERER)
+        view = pybullet.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0.0, 2)
+        projection = pybullet.computeProjectionMatrixFOV(45.0, width / height, 0.05, 100.0)
+        _, _, rgba, _, _ = pybullet.getCameraImage(width, height, view, projection,
+                                                   renderer=pybullet.ER_TINY_RENDERER, physicsClientId=self._client_id)
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
 
     def close(self) -> None:
         """Disconnect the pybullet client (idempotent)."""
-        if not self._closed:
-            self._closed = True
-            try:
-                self.client.disconnect()
-            except pybullet.error:
-                pass
+        self._disconnect()
 
     def __enter__(self) -> "BulletScene":
         return self

@@ -32,12 +32,10 @@ def render_world(world: World, configurations: Sequence[np.ndarray], *, width: i
     if width < 16 or height < 16:
         raise ValueError(f"render size must be at least 16 x 16 pixels, got {width} x {height}")
     with BulletScene(world, BulletSceneOptions(self_collisions=False, visual_floor=True)) as scene:
-        robots = [scene.robot]
-        for _ in configurations[1:]:
-            robots.append(scene.client.loadURDF(str(scene.urdf), useFixedBase=True))
-        for robot, q in zip(robots, configurations):
-            scene.client.resetJointStatesMultiDof(robot, scene.joint_indices,
-                                                  targetValues=[[float(v)] for v in np.asarray(q, float)])
+        if len(configurations):
+            scene.set_configuration(np.asarray(configurations[0], dtype=float))
+        for q in configurations[1:]:
+            scene.add_robot_copy(q)
         return scene.render(width, height)
 
 
