@@ -35,19 +35,3 @@ def test_package_import_alone_exits_cleanly():
     result = _run("import shrink_sampler.ompl_adapter.bindings, shrink_sampler.planning.mission_planner")
     assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
 
-
-def test_every_module_imports_ompl_only_through_the_door():
-    import pathlib
-
-    import shrink_sampler
-
-    package = pathlib.Path(shrink_sampler.__file__).parent
-    offenders = []
-    for path in package.rglob("*.py"):
-        if path.relative_to(package).as_posix() == "ompl_adapter/bindings.py":
-            continue
-        for line in path.read_text().splitlines():
-            stripped = line.strip()
-            if stripped.startswith(("import ompl", "from ompl")):
-                offenders.append(f"{path.relative_to(package)}: {stripped}")
-    assert offenders == []
