@@ -140,7 +140,9 @@ def test_validity_checker_counts_and_reports(world41):
         assert planner.space_information.isValid(inside()) is False
         counts = planner.checker.counters
         assert counts.checks == 3 and counts.collisions == 2 and counts.base_collisions == 2
-        assert len(seen) == 2 and all(r.is_base_collision for r in seen[0] if r.robot_link == "base_link")
+        assert len(seen) == 2
+        base = [r for r in seen[0] if r.robot_link == "base_link"]
+        assert base and all(r.is_base_collision for r in base)
     finally:
         planner.close()
 

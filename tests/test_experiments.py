@@ -210,7 +210,8 @@ def test_cli_report_only_writes_tables_plots_and_logs(tiny_runs, tmp_path):
 
     with sqlite3.connect(out / "logs" / "results.db") as connection:
         assert connection.execute("SELECT count(*) FROM runs").fetchone() == (2 * 3 * (2 + 1),)
-    # Every log parses and holds the very numbers of the run files.
+    # Every log parses and holds the very numbers of the run files, for every mission.
+    checked = 0
     for task in tiny_runs["suite"].tasks:
         log = read_benchmark_log(out / "logs" / f"{task.id}.log")
         for planner in log.planners:
@@ -222,6 +223,8 @@ def test_cli_report_only_writes_tables_plots_and_logs(tiny_runs, tmp_path):
                 assert run["time REAL"] == mission["planning_time_s"]
                 assert run["solution length REAL"] == mission["path_length"]
                 assert run["collision checks INTEGER"] == mission["collision_checks"]
+                checked += 1
+    assert checked == 2 * 3 * (2 + 1)
 
 
 def test_cli_bad_suite_exits_2(tmp_path, capsys):

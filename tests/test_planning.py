@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
+from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.ompl_adapter.state_space import state_to_array
 from shrink_sampler.planning.missions import mission_configurations
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions, mission_seed
 from shrink_sampler.robot.model import ARM_JOINT_LIMITS
@@ -40,23 +44,101 @@ def test_mission_configurations_follow_the_rules(world41, planner, configuration
     np.testing.assert_array_equal(again, configurations)
 
 
-def test_metrics_are_consistent(planner, configurations):
+class RecordingScene:
+    """Hands every collision query to a real scene and keeps each answer, in order."""
+
+    def __init__(self, scene) -> None:
+        self.scene = scene
+        self.answers: list[list] = []
+
+    def collisions(self, q):
+        reports = self.scene.collisions(q)
+        self.answers.append(reports)
+        return reports
+
+
+def _ompl_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """OMPL's metric on SE2 x R^3 x SO2, written out: SE2 = R^2 + 0.5 * SO2, subspace weights 1."""
+    def angle(u: float, v: float) -> float:
+        return abs((u - v + math.pi) % (2 * math.pi) - math.pi)
+
+    return (math.hypot(a[0] - b[0], a[1] - b[1]) + 0.5 * angle(a[2], b[2])
+            + float(np.linalg.norm(a[3:6] - b[3:6])) + angle(a[6], b[6]))
+
+
+def _deterministic(result) -> dict:
+    """A mission's fields without the clock's and the mission index."""
+    return {k: v for k, v in result.to_dict().items() if not k.endswith("_s") and k != "mission"}
+
+
+@pytest.fixture(scope="module")
+def next_door(world41, configurations):
+    """A mission RRT* solves within 300 iterations (seed 2): from the start's room (3) to the
+    room next door (5), arm leaning forward below every lintel."""
+    start = configurations[0]
+    points = np.asarray(world41.room_points)
+    assert int(np.argmin(np.linalg.norm(points - start[:2], axis=1))) == 3 and (3, 5) in world41.adjacency
+    goal = np.zeros(7)
+    goal[:2] = points[5]
+    goal[3] = 1.2
+    return start, goal
+
+
+def test_metrics_of_a_solved_mission_match_what_happened(world41, scene41, next_door, monkeypatch):
+    start, goal = next_door
+    recording = RecordingScene(scene41)
+    planner = MissionPlanner(world41, PlannerOptions(iterations=300), scene=recording)
+    made = []  # the OMPL planner of the mission, to read its tree afterwards
+    make_planner = planner._make_planner
+
+    def keep_planner():
+        made.append(make_planner())
+        return made[-1]
+
+    monkeypatch.setattr(planner, "_make_planner", keep_planner)
+    try:
+        result = planner.plan(start, goal, seed=2)
+        data = ob.PlannerData(planner.space_information)
+        made[0].getPlannerData(data)
+        vertices = [state_to_array(data.getVertex(i).getState()) for i in range(data.numVertices())]
+    finally:
+        planner.close()
+
+    assert result.solved
+    assert result.iterations == 300  # RRT* keeps improving until the budget is spent
+    assert 1 <= result.first_solution_iteration <= result.iterations
+    path = result.path_array()
+    assert len(path) >= 3
+    np.testing.assert_allclose(path[0], start, atol=1e-9)
+    np.testing.assert_allclose(path[-1], goal, atol=1e-9)
+    assert result.path_length == pytest.approx(sum(_ompl_distance(a, b) for a, b in zip(path, path[1:])),
+                                               rel=1e-9)
+    assert all(scene41.collisions(q) == [] for q in path)
+
+    # The counters against every answer the scene gave (the first two: start and goal).
+    during = recording.answers[2:]
+    assert recording.answers[:2] == [[], []]
+    assert result.collision_checks == len(during)
+    assert result.collisions == sum(1 for reports in during if reports)
+    on_boxes = [[r for r in reports if r.obstacle.startswith("box:")] for reports in during]
+    assert result.base_collisions == sum(any(r.robot_link == "base_link" for r in hits) for hits in on_boxes)
+    assert result.arm_collisions == sum(any(r.robot_link != "base_link" for r in hits) for hits in on_boxes)
+    assert result.self_collisions == sum(any(r.obstacle.startswith("self:") for r in reports) for reports in during)
+    assert result.base_collisions > 0 and result.collisions < result.collision_checks
+
+    # Rejected nodes against RRT*'s own tree: every iteration that did not add a vertex.
+    assert len(vertices) > 1 and all(scene41.collisions(q) == [] for q in vertices)
+    assert result.rejected_nodes == result.iterations - (len(vertices) - 1)
+    assert 0 < result.rejected_nodes <= result.collisions
+
+
+def test_unsolved_mission_has_no_path_metrics(planner, configurations):
+    # Across the map in 300 iterations: not solved with this seed.
     result = planner.plan(configurations[0], configurations[1], seed=1)
-    assert result.iterations == 300
-    assert 0 <= result.rejected_nodes <= result.iterations
-    # Every rejected iteration failed at least one collision check.
-    assert result.rejected_nodes <= result.collisions <= result.collision_checks
-    assert result.collisions >= result.base_collisions
-    assert result.planning_time_s > 0
-    if result.solved:
-        path = result.path_array()
-        np.testing.assert_allclose(path[0], configurations[0], atol=1e-9)
-        np.testing.assert_allclose(path[-1], configurations[1], atol=1e-9)
-        assert 1 <= result.first_solution_iteration <= result.iterations
-        steps = np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum()
-        assert result.path_length >= steps - 1e-9  # the metric adds yaw and arm terms
-    else:
-        assert result.first_solution_iteration is None and result.path_length is None
+    assert not result.solved
+    assert result.first_solution_iteration is None and result.path_length is None
+    assert result.path_array().shape == (0, 7)
+    assert result.iterations == 300 and 0 < result.rejected_nodes <= result.collisions
 
 
 def test_same_seed_same_mission(world41, configurations):
@@ -73,11 +155,20 @@ def test_same_seed_same_mission(world41, configurations):
     assert results[0] == results[1]
 
 
-def test_sequence_chains_goals_and_seeds_per_mission(planner, configurations):
+def test_sequence_chains_goals_and_seeds_per_mission(world41, planner, configurations):
+    first = planner.missions_planned
     results = planner.plan_sequence(configurations, seed=3)
-    assert [r.mission for r in results][-2:] == [results[-2].mission, results[-2].mission + 1]
-    np.testing.assert_allclose(results[0].goal, configurations[1])
-    np.testing.assert_allclose(results[1].start, configurations[1])
+    assert [r.mission for r in results] == [first, first + 1]
+    for k, result in enumerate(results):
+        np.testing.assert_allclose(result.start, configurations[k])
+        np.testing.assert_allclose(result.goal, configurations[k + 1])
+    # Mission 1 alone, in a fresh planner seeded with mission_seed(3, 1), is the same mission.
+    fresh = MissionPlanner(world41, PlannerOptions(iterations=300))
+    try:
+        alone = fresh.plan(configurations[1], configurations[2], seed=mission_seed(3, 1))
+    finally:
+        fresh.close()
+    assert _deterministic(alone) == _deterministic(results[1])
     assert mission_seed(3, 0) != mission_seed(3, 1)
 
 

@@ -4,6 +4,8 @@ contains(box) must imply every point of the box is inside; not intersects(box) m
 point of the box is inside.  Both are also checked not to be vacuous.
 """
 
+import math
+
 import numpy as np
 import pytest
 
@@ -22,6 +24,31 @@ def box_points(lo, hi, rng, per_axis=7):
     ticks = [np.linspace(lo[a], hi[a], per_axis) for a in range(d)]
     grid = np.stack(np.meshgrid(*ticks, indexing="ij"), axis=-1).reshape(-1, d)
     return np.concatenate([grid, lo + rng.random((200, d)) * (hi - lo)])
+
+
+def inside_disc(center, radius, axes):
+    """Closed disc membership of points (m, d), written here rather than taken from the region."""
+    (cx, cy), (a, b) = center, axes
+    return lambda p: (p[:, a] - cx) ** 2 + (p[:, b] - cy) ** 2 <= radius**2
+
+
+def inside_rounded_rectangle(center, half_extents, yaw, radius, axes):
+    """Closed membership of a rectangle grown by ``radius``: the union of the rectangle grown
+    along each of its axes and a disc at each corner (not the module's distance function)."""
+    (cx, cy), (hx, hy), (a, b) = center, half_extents, axes
+    c, s = math.cos(yaw), math.sin(yaw)
+    corners = [(cx + c * x - s * y, cy + s * x + c * y) for x in (-hx, hx) for y in (-hy, hy)]
+
+    def inside(p):
+        u = c * (p[:, a] - cx) + s * (p[:, b] - cy)  # coordinates along the rectangle's sides
+        v = -s * (p[:, a] - cx) + c * (p[:, b] - cy)
+        result = (np.abs(u) <= hx + radius) & (np.abs(v) <= hy)
+        result |= (np.abs(u) <= hx) & (np.abs(v) <= hy + radius)
+        for corner in corners:
+            result |= inside_disc(corner, radius, axes)(p)
+        return result
+
+    return inside
 
 
 def check_region(region, inside_points, d, seed, n=600, scale=1.0):
@@ -55,7 +82,7 @@ def check_region(region, inside_points, d, seed, n=600, scale=1.0):
 @pytest.mark.parametrize("d,axes", [(2, (0, 1)), (3, (0, 1)), (3, (2, 0)), (4, (1, 3))])
 def test_disc_region_brute_force(d, axes):
     disc = DiscRegion(center=(0.3, -0.2), radius=1.1, axes=axes)
-    contained, all_inside = check_region(disc, disc.contains_points, d, seed=d)
+    contained, all_inside = check_region(disc, inside_disc((0.3, -0.2), 1.1, axes), d, seed=d)
     # Exactness for convex regions: all corners inside (brute force) <=> contains.
     assert (contained == all_inside).mean() > 0.97
 
@@ -65,7 +92,8 @@ def test_disc_region_brute_force(d, axes):
 def test_rounded_rectangle_brute_force(yaw, radius):
     region = RoundedRectangleRegion(center=(0.1, 0.2), half_extents=(1.2, 0.5), yaw=yaw,
                                     radius=radius, axes=(0, 1))
-    contained, all_inside = check_region(region, region.contains_points, 3, seed=abs(int(10 * yaw)) + 7 + int(10 * radius))
+    inside = inside_rounded_rectangle((0.1, 0.2), (1.2, 0.5), yaw, radius, (0, 1))
+    contained, all_inside = check_region(region, inside, 3, seed=abs(int(10 * yaw)) + 7 + int(10 * radius))
     assert (contained == all_inside).mean() > 0.97
 
 

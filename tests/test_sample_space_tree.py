@@ -8,7 +8,7 @@ from shrink_sampler import SampleSpaceTree
 from shrink_sampler.tree.regions import BoxRegion, DiscRegion, RoundedRectangleRegion
 from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError
 
-from test_tree_model import DenseModel
+from dense_tree_model import DenseModel
 
 DEPTHS = {1: 5, 2: 4, 3: 3, 4: 2}
 

@@ -119,7 +119,19 @@ def test_allocator_plugs_into_planners_and_shares_one_tree(world41, planner_name
     _plan(world41, knowledge, planner_name=planner_name, goals=2, iterations=150)
     assert knowledge.samplers_allocated >= 2  # at least one per mission
     assert knowledge.samples_drawn >= 100
-    assert knowledge.tree is tree and tree.free_fraction < 1.0
+    # Every mission carved into the tree held before planning, and a sampler allocated now
+    # draws from it: a sampler with a tree of its own would land in the carved part.
+    assert tree.free_fraction < 0.99
+    from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, make_state_space
+
+    space = make_state_space(StateSpaceOptions(bounds=world41.bounds))
+    sampler = knowledge.allocate(space)
+    state = ob.State(space)
+    drawn = np.empty((2000, 7))
+    for i in range(len(drawn)):
+        sampler.sampleUniform(state())
+        drawn[i] = state_to_array(state)
+    assert tree.is_free(drawn[:, knowledge.tracked_dimensions]).all()
 
 
 def test_sampler_is_uniform_over_the_free_part(world41):
