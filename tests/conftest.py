@@ -44,12 +44,13 @@ class BaseOnlyChecker:
 
     def __init__(self, world):
         import pybullet
+        from pybullet_utils import bullet_client
 
-        from shrink_sampler.collision.bullet_scene import connect_direct
         from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
 
         self.base_radius, self.base_height = BASE_RADIUS, BASE_HEIGHT
-        self.client = connect_direct()
+        # A client of its own, not the product's scene code: the reference stays independent.
+        self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.world = world
         shape = self.client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=BASE_RADIUS, height=BASE_HEIGHT)
         self.cylinder = self.client.createMultiBody(1.0, shape, basePosition=[0, 0, BASE_HEIGHT / 2])
