@@ -13,10 +13,14 @@ from shrink_sampler.planning.missions import mission_configurations
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions, mission_seed
 from shrink_sampler.robot.model import ARM_JOINT_LIMITS
 
+#: The missions below (one solved in 300 iterations through several states, one unsolved) were
+#: picked at this range; at OMPL's default range the first is one straight motion.
+RANGE = 1.5
+
 
 @pytest.fixture(scope="module")
 def planner(world41):
-    planner = MissionPlanner(world41, PlannerOptions(iterations=300))
+    planner = MissionPlanner(world41, PlannerOptions(iterations=300, max_distance=RANGE))
     yield planner
     planner.close()
 
@@ -87,7 +91,7 @@ def next_door(world41, configurations):
 def test_metrics_of_a_solved_mission_match_what_happened(world41, scene41, next_door, monkeypatch):
     start, goal = next_door
     recording = RecordingScene(scene41)
-    planner = MissionPlanner(world41, PlannerOptions(iterations=300), scene=recording)
+    planner = MissionPlanner(world41, PlannerOptions(iterations=300, max_distance=RANGE), scene=recording)
     made = []  # the OMPL planner of the mission, to read its tree afterwards
     make_planner = planner._make_planner
 
@@ -144,7 +148,7 @@ def test_unsolved_mission_has_no_path_metrics(planner, configurations):
 def test_same_seed_same_mission(world41, configurations):
     results = []
     for _ in range(2):
-        planner = MissionPlanner(world41, PlannerOptions(iterations=150))
+        planner = MissionPlanner(world41, PlannerOptions(iterations=150, max_distance=RANGE))
         try:
             results.append(planner.plan(configurations[0], configurations[1], seed=7).to_dict())
         finally:
@@ -163,7 +167,7 @@ def test_sequence_chains_goals_and_seeds_per_mission(world41, planner, configura
         np.testing.assert_allclose(result.start, configurations[k])
         np.testing.assert_allclose(result.goal, configurations[k + 1])
     # Mission 1 alone, in a fresh planner seeded with mission_seed(3, 1), is the same mission.
-    fresh = MissionPlanner(world41, PlannerOptions(iterations=300))
+    fresh = MissionPlanner(world41, PlannerOptions(iterations=300, max_distance=RANGE))
     try:
         alone = fresh.plan(configurations[1], configurations[2], seed=mission_seed(3, 1))
     finally:
