@@ -1,10 +1,36 @@
-"""Vectorised Morton encoder/decoder against the naive bit-by-bit reference."""
+"""Vectorised Morton encoder/decoder against naive bit-by-bit references written here."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
 from shrink_sampler.tree import morton
+
+
+def encode_naive(keys: np.ndarray, bits: int) -> np.ndarray:
+    """Bit i of axis a goes to bit i * d + a of the code, one bit at a time."""
+    keys = np.asarray(keys)
+    n, d = keys.shape
+    out = np.zeros(n, dtype=np.uint64)
+    for row in range(n):
+        code = 0
+        for i in range(bits):
+            for a in range(d):
+                code |= ((int(keys[row, a]) >> i) & 1) << (i * d + a)
+        out[row] = code
+    return out
+
+
+def decode_naive(codes: np.ndarray, d: int, bits: int) -> np.ndarray:
+    """Bit i * d + a of the code goes back to bit i of axis a, one bit at a time."""
+    codes = np.asarray(codes)
+    out = np.zeros((codes.size, d), dtype=np.int64)
+    for row in range(codes.size):
+        code = int(codes[row])
+        for i in range(bits):
+            for a in range(d):
+                out[row, a] |= ((code >> (i * d + a)) & 1) << i
+    return out
 
 
 @pytest.mark.parametrize("d,bits", [(1, 1), (1, 20), (1, 64), (2, 8), (2, 31), (3, 8), (3, 21),
@@ -16,14 +42,14 @@ def test_encode_decode_match_naive(d, bits):
     keys[0] = 0
     keys[1] = top  # extremes
     codes = morton._encode_unchecked(keys, bits)
-    assert np.array_equal(codes, morton.encode_naive(keys, bits))
+    assert np.array_equal(codes, encode_naive(keys, bits))
     back = morton._decode_unchecked(codes, d, bits)
     assert np.array_equal(back, keys)
     if bits < 64:  # int64 round trip through the public API
         k64 = keys.astype(np.int64)
         assert np.array_equal(morton.encode(k64, bits), codes)
         assert np.array_equal(morton.decode(codes, d, bits), k64)
-        assert np.array_equal(morton.decode_naive(codes, d, bits), k64)
+        assert np.array_equal(decode_naive(codes, d, bits), k64)
 
 
 @settings(max_examples=60, deadline=None)
@@ -37,7 +63,7 @@ def test_round_trip_property(args):
     d, bits, rows = args
     keys = np.array(rows, dtype=np.int64).reshape(-1, d)
     codes = morton.encode(keys, bits)
-    assert np.array_equal(codes, morton.encode_naive(keys, bits))
+    assert np.array_equal(codes, encode_naive(keys, bits))
     assert np.array_equal(morton.decode(codes, d, bits), keys)
 
 

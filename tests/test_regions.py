@@ -44,20 +44,69 @@ def check_region(region, inside_points, d, seed, n=600, scale=1.0):
     assert not (~touching & any_inside).any(), "intersects() said no for a box with a point inside"
     # Not vacuous: the sample has both kinds and contains() catches nearly all inside boxes.
     assert contained.sum() >= 10 and (~touching).sum() >= 10
-    if hasattr(region, "classify"):
-        status = region.classify(lo, hi)
-        assert status.dtype == np.int8
-        assert np.array_equal(status == 2, contained)
-        assert np.array_equal(status >= 1, touching)
+    status = region.classify(lo, hi)  # DiscRegion's own; Region's default for the others
+    assert status.dtype == np.int8
+    assert np.array_equal(status == 2, contained)
+    assert np.array_equal(status >= 1, touching)
     return contained, all_inside
+
+
+def disc_reference(center, radius, axes):
+    """Closed disc membership of points (m, d), squared distances written out here."""
+    a, b = axes
+
+    def inside(points):
+        return (points[:, a] - center[0]) ** 2 + (points[:, b] - center[1]) ** 2 <= radius ** 2
+
+    return inside
+
+
+def rounded_rectangle_reference(center, half_extents, yaw, radius, axes):
+    """Membership of points (m, d) in a rotated rectangle grown by ``radius``.
+
+    Explicit geometry, independent of the region's own distance function: the rectangle is
+    its four corners; a point belongs when it lies on the inner side of all four edges, or
+    within ``radius`` of one of the edge segments.
+    """
+    center = np.asarray(center, dtype=float)
+    along = np.array([np.cos(yaw), np.sin(yaw)])  # the rectangle's first side
+    across = np.array([-along[1], along[0]])
+    hx, hy = half_extents
+    corners = [center + sx * hx * along + sy * hy * across for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+    edges = list(zip(corners, corners[1:] + corners[:1]))  # counter-clockwise
+
+    def inside(points):
+        p = points[:, list(axes)]
+        in_rectangle = np.ones(len(p), dtype=bool)
+        near_an_edge = np.zeros(len(p), dtype=bool)
+        for start, end in edges:
+            edge, rel = end - start, p - start
+            in_rectangle &= edge[0] * rel[:, 1] - edge[1] * rel[:, 0] >= 0
+            t = np.clip(rel @ edge / (edge @ edge), 0.0, 1.0)  # nearest point of the segment
+            gap = rel - t[:, None] * edge
+            near_an_edge |= (gap ** 2).sum(axis=1) <= radius ** 2
+        return in_rectangle | near_an_edge
+
+    return inside
+
+
+def check_contains_points(region, inside_points, d, seed):
+    """The region's own point membership agrees with the reference."""
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-3, 3, size=(4000, d))
+    flags = inside_points(points)
+    assert 0.05 < flags.mean() < 0.95
+    assert np.array_equal(region.contains_points(points), flags)
 
 
 @pytest.mark.parametrize("d,axes", [(2, (0, 1)), (3, (0, 1)), (3, (2, 0)), (4, (1, 3))])
 def test_disc_region_brute_force(d, axes):
     disc = DiscRegion(center=(0.3, -0.2), radius=1.1, axes=axes)
-    contained, all_inside = check_region(disc, disc.contains_points, d, seed=d)
+    inside = disc_reference((0.3, -0.2), 1.1, axes)
+    contained, all_inside = check_region(disc, inside, d, seed=d)
     # Exactness for convex regions: all corners inside (brute force) <=> contains.
     assert (contained == all_inside).mean() > 0.97
+    check_contains_points(disc, inside, d, seed=d)
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.4, np.pi / 2, -2.5])
@@ -65,8 +114,21 @@ def test_disc_region_brute_force(d, axes):
 def test_rounded_rectangle_brute_force(yaw, radius):
     region = RoundedRectangleRegion(center=(0.1, 0.2), half_extents=(1.2, 0.5), yaw=yaw,
                                     radius=radius, axes=(0, 1))
-    contained, all_inside = check_region(region, region.contains_points, 3, seed=abs(int(10 * yaw)) + 7 + int(10 * radius))
+    inside = rounded_rectangle_reference((0.1, 0.2), (1.2, 0.5), yaw, radius, (0, 1))
+    seed = abs(int(10 * yaw)) + 7 + int(10 * radius)
+    contained, all_inside = check_region(region, inside, 3, seed=seed)
     assert (contained == all_inside).mean() > 0.97
+    check_contains_points(region, inside, 3, seed=seed)
+
+
+def test_rounded_rectangle_reference_is_a_rounded_rectangle():
+    """The reference itself, on points placed by hand around an unrotated rectangle."""
+    inside = rounded_rectangle_reference((0.0, 0.0), (2.0, 1.0), 0.0, 0.5, (0, 1))
+    points = np.array([[0.0, 0.0], [1.9, 0.9], [2.4, 0.0], [2.6, 0.0], [0.0, 1.4], [0.0, 1.6],
+                       [2.3, 1.3], [2.4, 1.4]])  # corner: sqrt(0.18) < 0.5 < sqrt(0.32)
+    assert inside(points).tolist() == [True, True, True, False, True, False, True, False]
+    turned = rounded_rectangle_reference((0.0, 0.0), (2.0, 1.0), np.pi / 2, 0.5, (0, 1))
+    assert turned(np.array([[0.0, 2.4], [2.4, 0.0]])).tolist() == [True, False]
 
 
 def test_box_region_brute_force():

@@ -5,10 +5,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from shrink_sampler import SampleSpaceTree
-from shrink_sampler.tree.regions import BoxRegion, DiscRegion, RoundedRectangleRegion
+from shrink_sampler.tree.regions import BoxRegion, DiscRegion, Region, RoundedRectangleRegion
 from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError
 
-from test_tree_model import DenseModel
+from dense_tree_model import DenseModel
 
 DEPTHS = {1: 5, 2: 4, 3: 3, 4: 2}
 
@@ -108,25 +108,60 @@ def test_memory_grows_with_boundary_not_volume():
 
 
 def test_region_protocol_forms_agree():
-    """Object with contains/intersects, object with contains only, and a plain callable."""
+    """A region with every optional member, one with the defaults, one implementing all five
+    itself without inheriting, and one whose intersects() is always (conservatively) True."""
     disc = DiscRegion((1.0, 1.0), 0.7)
 
-    class ContainsOnly:
+    class Defaults(Region):  # no axes, bounds or classify: the descent tests every box
         def contains(self, lo, hi):
             return disc.contains(lo, hi)
 
+        def intersects(self, lo, hi):
+            return disc.intersects(lo, hi)
+
+    class AlwaysIntersects(Defaults):
+        def intersects(self, lo, hi):
+            return np.ones(lo.shape[0], dtype=bool)
+
+    class Structural:  # satisfies the protocol without inheriting from it
+        axes = (0, 1)
+
+        def contains(self, lo, hi):
+            return disc.contains(lo, hi)
+
+        def intersects(self, lo, hi):
+            return disc.intersects(lo, hi)
+
+        def bounds(self):
+            return disc.bounds()
+
+        def classify(self, lo, hi):
+            return disc.classify(lo, hi)
+
     trees = []
-    for region in (disc, ContainsOnly(), disc.contains):
+    for region in (disc, Defaults(), AlwaysIntersects(), Structural()):
         tree = SampleSpaceTree([0, 0, 0], [2, 2, 1], 4)
         tree.carve_region(region)
         tree.check_invariants()
         trees.append(tree)
-    assert trees[0] == trees[1] == trees[2]
+    assert trees[0] == trees[1] == trees[2] == trees[3]
     assert trees[0].removed_voxels > 0
+    # The defaults: all axes, no bounds, classify() from contains() and intersects().
+    assert Defaults().axes is None and Defaults().bounds() is None
+    lo, hi = np.array([[0.9, 0.9, 0.0], [0.0, 0.0, 0.0], [1.9, 1.9, 0.0]]), np.array([[1.1, 1.1, 1.0], [1.0, 1.0, 1.0], [2.0, 2.0, 1.0]])
+    assert Defaults().classify(lo, hi).tolist() == disc.classify(lo, hi).tolist() == [2, 1, 0]
     with pytest.raises(TypeError):
-        trees[0].carve_region(42)
-    with pytest.raises(ValueError, match="bool"):
-        trees[0].carve_region(lambda lo, hi: np.ones(3))
+        Region()  # contains and intersects are required
+    # Plain callables are not regions.
+    with pytest.raises(AttributeError):
+        trees[0].carve_region(disc.contains)
+
+    class FloatAnswers(Defaults):
+        def contains(self, lo, hi):
+            return np.ones(lo.shape[0])
+
+    with pytest.raises(ValueError, match="region.contains must return a .* bool array"):
+        trees[0].carve_region(FloatAnswers())
     with pytest.raises(ValueError, match="axes"):
         trees[0].carve_region(DiscRegion((0, 0), 1, axes=(0, 5)))
 
@@ -262,9 +297,13 @@ def test_d4_depth7_works():
 def test_bounds_shortcut_agrees_with_full_descent():
     """Regions with bounds() walk straight down to their cell; the result must not change."""
 
-    class NoBounds:
+    class NoBounds(Region):
         def __init__(self, region):
-            self.region, self.axes = region, region.axes
+            self.region = region
+
+        @property
+        def axes(self):
+            return self.region.axes
 
         def contains(self, lo, hi):
             return self.region.contains(lo, hi)

@@ -7,7 +7,7 @@ import pytest
 
 from shrink_sampler import SampleSpaceTree
 
-from test_tree_model import DenseModel
+from dense_tree_model import DenseModel
 
 
 def naive_component(removed, start, periodic):

@@ -8,7 +8,7 @@ from shrink_sampler import SampleSpaceTree
 from shrink_sampler.tree.regions import DiscRegion, RoundedRectangleRegion
 from shrink_sampler.tree.sample_space_tree import BufferedSampler, NoFreeSpaceError
 
-from test_tree_model import DenseModel
+from dense_tree_model import DenseModel
 
 P_MIN = 0.001
 

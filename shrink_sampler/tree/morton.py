@@ -7,8 +7,8 @@ root of a tree of depth ``D``) are ``(code >> (d * (D - 1 - l))) & (2**d - 1)``,
 slot of the voxel in its level-``l`` node.  Bit ``a`` of a child slot is the offset of the
 child along axis ``a``.
 
-The vectorised encoder and decoder work on whole arrays with small lookup tables; the naive
-bit-by-bit versions exist as an independent reference for the tests.
+The encoder and decoder work on whole arrays with small lookup tables (the tests check them
+against bit-by-bit references of their own).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["encode", "decode", "encode_naive", "decode_naive", "MAX_CODE_BITS"]
+__all__ = ["encode", "decode", "MAX_CODE_BITS"]
 
 #: Codes are uint64, so ``d * bits`` must not exceed this.
 MAX_CODE_BITS = 64
@@ -148,31 +148,3 @@ def _decode_unchecked(codes: np.ndarray, d: int, bits: int) -> np.ndarray:
         # The last chunk may have read bits beyond `bits` only if codes had them; mask off.
         keys &= np.uint64((1 << bits) - 1) if bits < 64 else np.uint64(0xFFFFFFFFFFFFFFFF)
     return keys
-
-
-def encode_naive(keys: np.ndarray, bits: int) -> np.ndarray:
-    """Bit-by-bit reference encoder (slow; for tests)."""
-    keys = np.asarray(keys)
-    n, d = keys.shape
-    _validate(d, bits)
-    out = np.zeros(n, dtype=np.uint64)
-    for row in range(n):
-        code = 0
-        for i in range(bits):
-            for a in range(d):
-                code |= ((int(keys[row, a]) >> i) & 1) << (i * d + a)
-        out[row] = code
-    return out
-
-
-def decode_naive(codes: np.ndarray, d: int, bits: int) -> np.ndarray:
-    """Bit-by-bit reference decoder (slow; for tests)."""
-    _validate(d, bits)
-    codes = np.asarray(codes)
-    out = np.zeros((codes.size, d), dtype=np.int64)
-    for row in range(codes.size):
-        code = int(codes[row])
-        for i in range(bits):
-            for a in range(d):
-                out[row, a] |= ((code >> (i * d + a)) & 1) << i
-    return out

@@ -1,22 +1,30 @@
 """Regions that can be carved out of (or restored into) a :class:`SampleSpaceTree`.
 
-A region is any object with two vectorised box tests, in tree coordinates:
+A region is a :class:`Region`: an object with two vectorised box tests, in tree coordinates,
+and three optional members that let the tree skip work.
 
-``contains(lo, hi) -> (n,) bool``
+``contains(lo, hi) -> (n,) bool`` (required)
     The closed box ``[lo[i], hi[i]]`` lies entirely inside the region.  It must never be
     True wrongly: the sampler deletes such boxes for good, so a wrong True would hide free
     space from the planner.  It may be False wrongly (that only costs a finer split).
-``intersects(lo, hi) -> (n,) bool``
+``intersects(lo, hi) -> (n,) bool`` (required)
     Conservative: may be True wrongly, never False for a box whose interior meets the region
     (a box that merely touches the region with its boundary may answer False: it cannot hold
     a voxel lying inside the region).  The tree only splits boxes for which this is True, so
     a wrong False would leave contained voxels uncarved, while a wrong True only costs time.
-``axes`` (optional attribute)
+``axes`` (optional; default None, all axes)
     The axes the answers depend on.  Boxes that differ only on other axes get the same
     answers, so the tree evaluates each distinct projection once.
-``classify(lo, hi) -> (n,) int8`` (optional)
+``bounds() -> (lo, hi) | None`` (optional; default None, unknown)
+    The region's bounding box over ``axes`` (in that order); the tree then starts its
+    descent at the deepest node that holds the whole box.  Ignored when ``axes`` is None.
+``classify(lo, hi) -> (n,) int8`` (optional; default from ``contains`` and ``intersects``)
     0 = disjoint, 1 = ``intersects`` but not ``contains``, 2 = ``contains``, computed in one
-    pass; the tree prefers it when present.
+    pass.  The tree asks only this.
+
+A class that inherits from :class:`Region` gets the defaults of the optional members; one
+that does not must provide all five (the protocol is structural, as for any
+``typing.Protocol``).
 
 ``lo`` and ``hi`` have shape ``(n, d)``.  The planar regions here depend on two axes
 (``axes``) and are extruded over every other axis.  Being convex in those axes, a box lies
@@ -26,24 +34,68 @@ to a safety margin of about 1e-9 (relative), always on the conservative side.
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
-__all__ = ["BoxRegion", "DiscRegion", "RoundedRectangleRegion", "Region"]
+__all__ = ["BoxRegion", "DiscRegion", "RoundedRectangleRegion", "Region", "checked_answer"]
 
 # Relative safety margin that keeps float rounding on the conservative side.
 _MARGIN = 1e-9
 
 
-class Region:
-    """Protocol of a carvable region (documentation base class; duck typing is enough)."""
+class Region(Protocol):
+    """A carvable region: ``contains`` and ``intersects``, and the optional members' defaults.
 
-    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
+    See the module documentation for what each member must answer.
+    """
 
-    def intersects(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(n,) bool: box ``i`` lies entirely inside the region (never wrongly True)."""
+
+    @abstractmethod
+    def intersects(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(n,) bool: box ``i`` may share volume with the region (never wrongly False)."""
+
+    @property
+    def axes(self) -> tuple[int, ...] | None:
+        """The axes the answers depend on; None: all of them."""
+        return None
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Bounding box over ``axes``, (lo, hi); None: unknown."""
+        return None
+
+    def classify(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """0: box disjoint from the region, 1: may touch it, 2: entirely inside; (n,) int8.
+
+        This default asks ``contains`` and ``intersects``.  For single voxels, which cannot
+        be split, only the 0 / 2 distinction matters.
+        """
+        n = lo.shape[0]
+        inside = checked_answer(self.contains(lo, hi), n, "contains")
+        status = inside.view(np.int8) * np.int8(2)
+        status += checked_answer(self.intersects(lo, hi), n, "intersects") & ~inside
+        return status
+
+
+def checked_answer(answer: np.ndarray, n: int, what: str, dtype: type = np.bool_) -> np.ndarray:
+    """A region test's answer, verified to be an (n,) array of ``dtype``.
+
+    Raises
+    ------
+    ValueError
+        Naming the test (``what``) and what it returned instead.
+    """
+    answer = np.asarray(answer)
+    if answer.shape != (n,) or answer.dtype != dtype:
+        raise ValueError(
+            f"region.{what} must return a ({n},) {np.dtype(dtype)} array, got {answer.dtype} {answer.shape}"
+        )
+    return answer
 
 
 def _as_axes(axes: tuple[int, int]) -> tuple[int, int]:

@@ -1,0 +1,208 @@
+"""The box a sample-space tree covers, cut into voxels: float points to integer voxel keys.
+
+Voxels are half-open, ``[low + k * size, low + (k + 1) * size)`` on each axis, except that a
+coordinate exactly equal to ``high`` belongs to the last voxel.  On periodic axes (angles)
+coordinates outside ``[low, high]`` are wrapped by the period ``high - low`` first.  Integer
+voxel keys ``(n, d)`` are kept apart from float coordinates, as in OctoMap.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from shrink_sampler.tree import morton
+from shrink_sampler.tree.node_pool import MAX_DIMENSIONS, MAX_TOTAL_BITS
+
+__all__ = ["VoxelGrid"]
+
+
+class VoxelGrid:
+    """``2**depth`` voxels per axis over the box ``[low, high]`` in ``d`` dimensions.
+
+    Parameters
+    ----------
+    low, high : (d,) array of float
+        Corners of the box; ``low < high`` on every axis, all finite; ``1 <= d <= 6``.
+    depth : int
+        ``depth >= 1`` and ``d * depth <= 62``.
+    periodic : (d,) array of bool, optional
+        Axes that wrap around.  Default: none.
+
+    Attributes
+    ----------
+    d, depth : int
+    low, high : (d,) float ndarray (read-only)
+    periodic : (d,) bool ndarray (read-only)
+    voxel_size : (d,) float ndarray (read-only)
+    cells : int
+        Voxels per axis, ``2**depth``.
+    period : (d,) float ndarray
+        ``high - low``.
+    voxel_volume : float
+    low_list, high_list, size_list : list of float
+        ``low``, ``high`` and ``voxel_size`` as plain floats, for per-carve scalar code
+        where numpy scalars cost more.
+    """
+
+    def __init__(
+        self,
+        low: Sequence[float] | np.ndarray,
+        high: Sequence[float] | np.ndarray,
+        depth: int,
+        periodic: Sequence[bool] | np.ndarray | None = None,
+    ) -> None:
+        low_arr = np.array(low, dtype=float).reshape(-1)
+        high_arr = np.array(high, dtype=float).reshape(-1)
+        if low_arr.shape != high_arr.shape or low_arr.size == 0:
+            raise ValueError(
+                f"low {low_arr.shape} and high {high_arr.shape} must be non-empty and of equal shape"
+            )
+        if not (np.isfinite(low_arr).all() and np.isfinite(high_arr).all()):
+            raise ValueError(f"low and high must be finite, got {low_arr} and {high_arr}")
+        if not (low_arr < high_arr).all():
+            bad = int(np.nonzero(~(low_arr < high_arr))[0][0])
+            raise ValueError(
+                f"low must be < high on every axis; axis {bad} has low={low_arr[bad]} high={high_arr[bad]}"
+            )
+        d = low_arr.size
+        if d > MAX_DIMENSIONS:
+            raise ValueError(
+                f"d = {d} > {MAX_DIMENSIONS}: voxel children of a last-level node are bits of one uint64"
+            )
+        if isinstance(depth, bool) or not isinstance(depth, (int, np.integer)):
+            raise ValueError(f"depth must be an integer, got {depth!r}")
+        depth = int(depth)
+        if depth < 1:
+            raise ValueError(f"depth must be >= 1 (one tree level at least), got {depth}")
+        if d * depth > MAX_TOTAL_BITS:
+            raise ValueError(
+                f"d * depth = {d}*{depth} = {d * depth} exceeds {MAX_TOTAL_BITS} bits "
+                "(Morton codes are uint64 and voxel counts int64)"
+            )
+        if periodic is None:
+            periodic_arr = np.zeros(d, dtype=bool)
+        else:
+            periodic_arr = np.asarray(periodic)
+            if periodic_arr.shape != (d,) or periodic_arr.dtype != np.bool_:
+                raise ValueError(f"periodic must be {d} booleans, got {periodic!r}")
+            periodic_arr = periodic_arr.copy()
+
+        self.d = d
+        self.depth = depth
+        self.low = low_arr
+        self.high = high_arr
+        self.periodic = periodic_arr
+        for arr in (self.low, self.high, self.periodic):
+            arr.setflags(write=False)
+        self.cells = 1 << depth
+        self.voxel_size = (high_arr - low_arr) / self.cells
+        self.voxel_size.setflags(write=False)
+        self.period = high_arr - low_arr
+        self.voxel_volume = float(np.prod(self.voxel_size))
+        self.low_list = low_arr.tolist()
+        self.high_list = high_arr.tolist()
+        self.size_list = self.voxel_size.tolist()
+
+    def keys_of(self, points: np.ndarray, name: str = "points") -> np.ndarray:
+        """Validated voxel keys (n, d) int64 of float points (n, d)."""
+        points = np.asarray(points, dtype=float)
+        if points.ndim != 2 or points.shape[1] != self.d:
+            raise ValueError(f"{name} must have shape (n, {self.d}), got {points.shape}")
+        finite = np.isfinite(points).all(axis=1)
+        if not finite.all():
+            row = int(np.nonzero(~finite)[0][0])
+            raise ValueError(f"row {row} of {name} is not finite: {points[row].tolist()}")
+        if self.periodic.any():
+            # Only wrap values outside [low, high] so that `high` stays in the last voxel.
+            outside = (points < self.low) | (points > self.high)
+            wrap = outside & self.periodic
+            if wrap.any():
+                points = np.where(wrap, self.low + np.mod(points - self.low, self.period), points)
+        outside = ((points < self.low) | (points > self.high)).any(axis=1)
+        if outside.any():
+            row = int(np.nonzero(outside)[0][0])
+            raise ValueError(
+                f"row {row} of {name}, {points[row].tolist()}, lies outside the box "
+                f"[{self.low.tolist()}, {self.high.tolist()}]"
+            )
+        return self.keys_unchecked(points)
+
+    def keys_unchecked(self, points: np.ndarray) -> np.ndarray:
+        """keys_of() without validation, for points already inside the box."""
+        keys = np.floor((points - self.low) / self.voxel_size).astype(np.int64)
+        np.clip(keys, 0, self.cells - 1, out=keys)
+        return keys
+
+    def codes_of_keys(self, keys: np.ndarray, name: str = "keys") -> np.ndarray:
+        """Morton codes (n,) uint64 of validated integer voxel keys (n, d)."""
+        keys = np.asarray(keys)
+        if keys.ndim != 2 or keys.shape[1] != self.d:
+            raise ValueError(f"{name} must have shape (n, {self.d}), got {keys.shape}")
+        if keys.size and not np.issubdtype(keys.dtype, np.integer):
+            raise ValueError(f"{name} must be integer voxel coordinates, got dtype {keys.dtype}")
+        bad = ((keys < 0) | (keys >= self.cells)).any(axis=1)
+        if bad.any():
+            row = int(np.nonzero(bad)[0][0])
+            raise ValueError(
+                f"row {row} of {name}, {keys[row].tolist()}, is outside [0, {self.cells})"
+            )
+        return morton._encode_unchecked(keys.astype(np.uint64), self.depth)
+
+    def voxel_bounds(self, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Float corners ``lo, hi`` (each (n, d)) of the voxels with integer coordinates ``keys``."""
+        keys = np.asarray(keys, dtype=np.int64)
+        return self.low + keys * self.voxel_size, self.low + (keys + 1) * self.voxel_size
+
+    def check_box(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``lo, hi`` as validated (d,) float arrays (not NaN; infinite allowed)."""
+        lo = np.asarray(lo, dtype=float).reshape(-1)
+        hi = np.asarray(hi, dtype=float).reshape(-1)
+        if lo.shape != (self.d,) or hi.shape != (self.d,):
+            raise ValueError(f"lo and hi must have shape ({self.d},), got {lo.shape} and {hi.shape}")
+        if np.isnan(lo).any() or np.isnan(hi).any():
+            raise ValueError(f"box bounds must not be NaN: lo={lo.tolist()} hi={hi.tolist()}")
+        return lo, hi
+
+    def wrapped_boxes(self, lo: np.ndarray, hi: np.ndarray, clip: bool) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Split a box into non-wrapping boxes inside the tree (periodic axes wrap).
+
+        On a periodic axis ``lo > hi`` means the interval wraps through ``high``; an interval
+        longer than the period covers the whole axis.  Non-periodic axes are clipped to the
+        box when ``clip``.  Returns a (possibly empty) list of (lo, hi) pairs.
+        """
+        per_axis: list[list[tuple[float, float]]] = []
+        for a in range(self.d):
+            a_lo, a_hi = float(lo[a]), float(hi[a])
+            low, high, period = float(self.low[a]), float(self.high[a]), float(self.period[a])
+            if self.periodic[a]:
+                if a_hi < a_lo:
+                    a_hi += period * np.ceil((a_lo - a_hi) / period)
+                if a_hi - a_lo >= period:
+                    per_axis.append([(low, high)])
+                    continue
+                start = low + float(np.mod(a_lo - low, period))
+                end = start + (a_hi - a_lo)
+                if end <= high:
+                    per_axis.append([(start, end)])
+                else:
+                    per_axis.append([(start, high), (low, end - period)])
+            else:
+                if a_hi < a_lo:
+                    raise ValueError(
+                        f"box lo > hi on non-periodic axis {a}: {a_lo} > {a_hi}"
+                    )
+                if clip:
+                    a_lo, a_hi = max(a_lo, low), min(a_hi, high)
+                    if a_hi < a_lo:
+                        return []
+                per_axis.append([(a_lo, a_hi)])
+        boxes = [(np.empty(0), np.empty(0))]
+        for intervals in per_axis:
+            boxes = [
+                (np.append(b_lo, i_lo), np.append(b_hi, i_hi))
+                for b_lo, b_hi in boxes
+                for i_lo, i_hi in intervals
+            ]
+        return boxes
