@@ -138,6 +138,7 @@ class RegionDescent:
     def __init__(self, grid: VoxelGrid, pool: NodePool) -> None:
         self._grid = grid
         self._pool = pool
+        # The grid's, as plain attributes: the descent reads them in every loop.
         self.d = grid.d
         self.depth = grid.depth
         # Per region axes, constants of the descent (see _region_plan).
