@@ -15,8 +15,8 @@ from conftest import BaseOnlyChecker, removed_configurations
 from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
 from shrink_sampler.collision.reports import BASE_LINK, CollisionReport
 from shrink_sampler.robot.model import BASE_RADIUS
-from shrink_sampler.tree.regions import DiscRegion
-from shrink_sampler.world import WorldOptions, generate_world
+from shrink_sampler.carving.base_regions import DiscRegion
+from shrink_sampler.world import generate_world
 
 
 def _wrapped_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -4,12 +4,11 @@ contains(box) must imply every point of the box is inside; not intersects(box) m
 point of the box is inside.  Both are also checked not to be vacuous.
 """
 
-import math
-
 import numpy as np
 import pytest
 
-from shrink_sampler.tree.regions import BoxRegion, DiscRegion, RoundedRectangleRegion
+from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
+from shrink_sampler.tree.regions import BoxRegion
 
 
 def random_boxes(rng, n, d, scale):
@@ -24,31 +23,6 @@ def box_points(lo, hi, rng, per_axis=7):
     ticks = [np.linspace(lo[a], hi[a], per_axis) for a in range(d)]
     grid = np.stack(np.meshgrid(*ticks, indexing="ij"), axis=-1).reshape(-1, d)
     return np.concatenate([grid, lo + rng.random((200, d)) * (hi - lo)])
-
-
-def inside_disc(center, radius, axes):
-    """Closed disc membership of points (m, d), written here rather than taken from the region."""
-    (cx, cy), (a, b) = center, axes
-    return lambda p: (p[:, a] - cx) ** 2 + (p[:, b] - cy) ** 2 <= radius**2
-
-
-def inside_rounded_rectangle(center, half_extents, yaw, radius, axes):
-    """Closed membership of a rectangle grown by ``radius``: the union of the rectangle grown
-    along each of its axes and a disc at each corner (not the module's distance function)."""
-    (cx, cy), (hx, hy), (a, b) = center, half_extents, axes
-    c, s = math.cos(yaw), math.sin(yaw)
-    corners = [(cx + c * x - s * y, cy + s * x + c * y) for x in (-hx, hx) for y in (-hy, hy)]
-
-    def inside(p):
-        u = c * (p[:, a] - cx) + s * (p[:, b] - cy)  # coordinates along the rectangle's sides
-        v = -s * (p[:, a] - cx) + c * (p[:, b] - cy)
-        result = (np.abs(u) <= hx + radius) & (np.abs(v) <= hy)
-        result |= (np.abs(u) <= hx) & (np.abs(v) <= hy + radius)
-        for corner in corners:
-            result |= inside_disc(corner, radius, axes)(p)
-        return result
-
-    return inside
 
 
 def check_region(region, inside_points, d, seed, n=600, scale=1.0):
@@ -71,20 +45,69 @@ def check_region(region, inside_points, d, seed, n=600, scale=1.0):
     assert not (~touching & any_inside).any(), "intersects() said no for a box with a point inside"
     # Not vacuous: the sample has both kinds and contains() catches nearly all inside boxes.
     assert contained.sum() >= 10 and (~touching).sum() >= 10
-    if hasattr(region, "classify"):
-        status = region.classify(lo, hi)
-        assert status.dtype == np.int8
-        assert np.array_equal(status == 2, contained)
-        assert np.array_equal(status >= 1, touching)
+    status = region.classify(lo, hi)  # DiscRegion's own; Region's default for the others
+    assert status.dtype == np.int8
+    assert np.array_equal(status == 2, contained)
+    assert np.array_equal(status >= 1, touching)
     return contained, all_inside
+
+
+def disc_reference(center, radius, axes):
+    """Closed disc membership of points (m, d), squared distances written out here."""
+    a, b = axes
+
+    def inside(points):
+        return (points[:, a] - center[0]) ** 2 + (points[:, b] - center[1]) ** 2 <= radius ** 2
+
+    return inside
+
+
+def rounded_rectangle_reference(center, half_extents, yaw, radius, axes):
+    """Membership of points (m, d) in a rotated rectangle grown by ``radius``.
+
+    Explicit geometry, independent of the region's own distance function: the rectangle is
+    its four corners; a point belongs when it lies on the inner side of all four edges, or
+    within ``radius`` of one of the edge segments.
+    """
+    center = np.asarray(center, dtype=float)
+    along = np.array([np.cos(yaw), np.sin(yaw)])  # the rectangle's first side
+    across = np.array([-along[1], along[0]])
+    hx, hy = half_extents
+    corners = [center + sx * hx * along + sy * hy * across for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+    edges = list(zip(corners, corners[1:] + corners[:1]))  # counter-clockwise
+
+    def inside(points):
+        p = points[:, list(axes)]
+        in_rectangle = np.ones(len(p), dtype=bool)
+        near_an_edge = np.zeros(len(p), dtype=bool)
+        for start, end in edges:
+            edge, rel = end - start, p - start
+            in_rectangle &= edge[0] * rel[:, 1] - edge[1] * rel[:, 0] >= 0
+            t = np.clip(rel @ edge / (edge @ edge), 0.0, 1.0)  # nearest point of the segment
+            gap = rel - t[:, None] * edge
+            near_an_edge |= (gap ** 2).sum(axis=1) <= radius ** 2
+        return in_rectangle | near_an_edge
+
+    return inside
+
+
+def check_contains_points(region, inside_points, d, seed):
+    """The region's own point membership agrees with the reference."""
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-3, 3, size=(4000, d))
+    flags = inside_points(points)
+    assert 0.05 < flags.mean() < 0.95
+    assert np.array_equal(region.contains_points(points), flags)
 
 
 @pytest.mark.parametrize("d,axes", [(2, (0, 1)), (3, (0, 1)), (3, (2, 0)), (4, (1, 3))])
 def test_disc_region_brute_force(d, axes):
     disc = DiscRegion(center=(0.3, -0.2), radius=1.1, axes=axes)
-    contained, all_inside = check_region(disc, inside_disc((0.3, -0.2), 1.1, axes), d, seed=d)
+    inside = disc_reference((0.3, -0.2), 1.1, axes)
+    contained, all_inside = check_region(disc, inside, d, seed=d)
     # Exactness for convex regions: all corners inside (brute force) <=> contains.
     assert (contained == all_inside).mean() > 0.97
+    check_contains_points(disc, inside, d, seed=d)
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.4, np.pi / 2, -2.5])
@@ -92,9 +115,21 @@ def test_disc_region_brute_force(d, axes):
 def test_rounded_rectangle_brute_force(yaw, radius):
     region = RoundedRectangleRegion(center=(0.1, 0.2), half_extents=(1.2, 0.5), yaw=yaw,
                                     radius=radius, axes=(0, 1))
-    inside = inside_rounded_rectangle((0.1, 0.2), (1.2, 0.5), yaw, radius, (0, 1))
-    contained, all_inside = check_region(region, inside, 3, seed=abs(int(10 * yaw)) + 7 + int(10 * radius))
+    inside = rounded_rectangle_reference((0.1, 0.2), (1.2, 0.5), yaw, radius, (0, 1))
+    seed = abs(int(10 * yaw)) + 7 + int(10 * radius)
+    contained, all_inside = check_region(region, inside, 3, seed=seed)
     assert (contained == all_inside).mean() > 0.97
+    check_contains_points(region, inside, 3, seed=seed)
+
+
+def test_rounded_rectangle_reference_is_a_rounded_rectangle():
+    """The reference itself, on points placed by hand around an unrotated rectangle."""
+    inside = rounded_rectangle_reference((0.0, 0.0), (2.0, 1.0), 0.0, 0.5, (0, 1))
+    points = np.array([[0.0, 0.0], [1.9, 0.9], [2.4, 0.0], [2.6, 0.0], [0.0, 1.4], [0.0, 1.6],
+                       [2.3, 1.3], [2.4, 1.4]])  # corner: sqrt(0.18) < 0.5 < sqrt(0.32)
+    assert inside(points).tolist() == [True, True, True, False, True, False, True, False]
+    turned = rounded_rectangle_reference((0.0, 0.0), (2.0, 1.0), np.pi / 2, 0.5, (0, 1))
+    assert turned(np.array([[0.0, 2.4], [2.4, 0.0]])).tolist() == [True, False]
 
 
 def test_box_region_brute_force():

@@ -12,7 +12,7 @@ from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler, sta
 from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, array_to_state, make_state_space, state_to_array
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.planning.missions import mission_configurations
-from shrink_sampler.tree.regions import DiscRegion
+from shrink_sampler.carving.base_regions import DiscRegion
 
 
 def _plan(world, knowledge, planner_name="RRTstar", goals=2, iterations=300, seed=41):

@@ -5,7 +5,7 @@ import pytest
 from scipy import stats
 
 from shrink_sampler import SampleSpaceTree
-from shrink_sampler.tree.regions import DiscRegion, RoundedRectangleRegion
+from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
 from shrink_sampler.tree.sample_space_tree import BufferedSampler, NoFreeSpaceError
 
 from dense_tree_model import DenseModel

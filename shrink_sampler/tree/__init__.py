@@ -3,8 +3,7 @@
 The door is :class:`SampleSpaceTree` with the regions it carves (:mod:`shrink_sampler.tree.regions`).
 """
 
-from shrink_sampler.tree.regions import BoxRegion, DiscRegion, Region, RoundedRectangleRegion
+from shrink_sampler.tree.regions import BoxRegion, Region
 from shrink_sampler.tree.sample_space_tree import BufferedSampler, NoFreeSpaceError, SampleSpaceTree
 
-__all__ = ["BoxRegion", "BufferedSampler", "DiscRegion", "NoFreeSpaceError", "Region", "RoundedRectangleRegion",
-           "SampleSpaceTree"]
+__all__ = ["BoxRegion", "BufferedSampler", "NoFreeSpaceError", "Region", "SampleSpaceTree"]
