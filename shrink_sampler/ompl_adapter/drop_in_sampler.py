@@ -1,0 +1,448 @@
+"""A shrinking sample space for any OMPL state space: the drop-in sampler allocator.
+
+    sampler = ShrinkingSampler(space, tracked=(0, 1), depth=8, rng=np.random.default_rng(0))
+    space.setStateSamplerAllocator(sampler.allocator())
+    sampler.carve_box(low, high)   # in tracked coordinates: every state inside certainly collides
+
+The caller's validity checker decides what certainly collides and carves it; the sampler
+removes every voxel of a :class:`SampleSpaceTree` over the *tracked* reals that lies entirely
+inside, and the samplers OMPL allocates draw from what remains.
+
+Tracked reals are positions in the ``space.copyToReals`` list (see
+:mod:`shrink_sampler.ompl_adapter.real_layout`): RealVector coordinates (SE(2) and SE(3)
+positions included) and SO(2) angles, which wrap in the tree. Every other real is drawn by the
+space's own default sampler, so any OMPL space works:
+
+``sampleUniform``
+    The default sampler fills the state, then the tracked reals are overwritten by a sample
+    of the tree: uniform over (free tracked space) x (the rest), as the default sampler is
+    uniform over (all tracked space) x (the rest).
+``sampleUniformNear(state, near, distance)``
+    The default sampler draws near ``near``; the tracked reals are redrawn uniformly from the
+    free part of the box ``near +- distance * s`` (``s``: the share OMPL's compound sampler
+    gives that subspace, see :attr:`RealCoordinate.near_scale`), which is where the default
+    sampler draws them. When that box holds no free volume the default draw is kept: it lies
+    within the distance, as the contract says, and the validity checker rejects it.
+``sampleGaussian(state, mean, stdDev)``
+    The default sampler's draw is kept when its tracked reals are free; otherwise they are
+    redrawn as ``mean + N(0, (stdDev * s)^2)`` (wrapped on angles, clipped to the bounds like
+    OMPL's ``enforceBounds``) up to ``GAUSSIAN_TRIES`` times, then the default draw is kept.
+    The result is the default Gaussian conditioned on free tracked space whenever that
+    succeeds.
+
+While nothing is carved, all three hand out the default sampler's draw unchanged (same law).
+The tracked reals are written back with ``copyToReals`` / ``copyFromReals``. Writing them
+directly into a RealVector state would save about 0.7 of the 4 us a ``sampleUniform`` costs
+after a carve, against some 200 us per RRT* iteration of the point-2d scenario
+(benchmarks/bench_drop_in.py): not worth a second code path.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from shrink_sampler.ompl_adapter.bindings import ob, ou, require_sampler_allocator
+from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
+from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
+from shrink_sampler.tree import NoFreeSpaceError, SampleSpaceTree
+
+#: Gaussian redraws of the tracked reals before the default draw is kept.
+GAUSSIAN_TRIES = 100
+
+#: Carves reported while OMPL has never allocated a sampler before :class:`SamplerNotUsedWarning`
+#: is given: a planner that uses the sampler allocates it before its first collision check of
+#: a sample, while carving a few known obstacles before planning must not warn.
+WARN_AFTER_CARVES = 50
+
+#: Boxes remembered by :meth:`ShrinkingSampler.carve_box` so that carving one again is free.
+RECENT_BOXES = 256
+
+#: Separates the caller's signature from the tracked indices in a saved tree's signature.
+_TRACKED_TAG = "|tracked="
+
+
+@dataclass(frozen=True)
+class ShrinkingSamplerOptions:
+    """Options of :class:`ShrinkingSampler` (checked here; the space-dependent checks are there).
+
+    Attributes
+    ----------
+    tracked : tuple of int
+        Positions in the space's ``copyToReals`` list drawn from the tree; distinct, at least
+        one (the tree bounds how many: 6, and ``len(tracked) * depth <= 62``).
+    depth : int
+        2**depth voxels per tracked axis.
+    batch_size : int
+        Tree samples drawn at once (numpy is fast per batch, slow per call).
+    """
+
+    tracked: tuple[int, ...] = (0, 1)
+    depth: int = 8
+    batch_size: int = 1024
+
+    def __post_init__(self) -> None:
+        tracked = tuple(self.tracked)
+        if not tracked:
+            raise ValueError("tracked must name at least one real")
+        for index in tracked:
+            if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+                raise ValueError(f"tracked indices must be integers (positions in copyToReals), got {index!r}")
+        tracked = tuple(int(i) for i in tracked)
+        if len(set(tracked)) != len(tracked):
+            raise ValueError(f"tracked indices repeat: {list(tracked)}")
+        object.__setattr__(self, "tracked", tracked)
+        if isinstance(self.depth, bool) or not isinstance(self.depth, (int, np.integer)) or self.depth < 1:
+            raise ValueError(f"depth must be a positive integer, got {self.depth!r}")
+        if isinstance(self.batch_size, bool) or not isinstance(self.batch_size, (int, np.integer)) \
+                or self.batch_size < 1:
+            raise ValueError(f"batch_size must be a positive integer, got {self.batch_size!r}")
+
+
+class ShrinkingSampler:
+    """Certainly-colliding parts of a space's tracked reals, and the OMPL sampler allocator using them.
+
+    Parameters
+    ----------
+    space : ob.StateSpace
+        Any OMPL state space, set up (``space.setup()``), whose tracked reals are bounded.
+    tracked : sequence of int
+        Positions in ``space.copyToReals`` order that the tree tracks (RealVector or SO(2)
+        reals only).
+    depth : int
+        2**depth voxels per tracked axis.
+    rng : numpy.random.Generator
+        The only source of randomness of the tree draws (untracked reals come from OMPL's own
+        RNG through the default sampler).
+    batch_size : int
+
+    Attributes
+    ----------
+    space, options, rng
+    coordinates : tuple of RealCoordinate
+        The tracked reals, in ``tracked`` order (the tree's axes).
+    tree : SampleSpaceTree
+        Replaced by :meth:`load` and :meth:`reset`; never hold on to it across those.
+    samplers_allocated, samples_drawn, carves : int
+        Counted since the sampler was made (:meth:`reset` keeps them).
+
+    Raises
+    ------
+    ValueError
+        Naming the tracked index and the subspace when an index is outside the layout, a
+        quaternion real or another untrackable real, or unbounded.
+    """
+
+    def __init__(self, space: ob.StateSpace, tracked: Sequence[int] = (0, 1), depth: int = 8, *,
+                 rng: np.random.Generator, batch_size: int = 1024) -> None:
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        self.options = ShrinkingSamplerOptions(tuple(tracked), depth, batch_size)
+        self.space = space
+        self.rng = rng
+        layout = real_layout(space)
+        self.coordinates = tuple(_trackable(layout, index, space.getName()) for index in self.options.tracked)
+        self.low = np.array([c.low for c in self.coordinates])
+        self.high = np.array([c.high for c in self.coordinates])
+        self.periodic = np.array([c.periodic for c in self.coordinates])
+        # Per tracked axis, the factor OMPL's default sampler applies to near distances and
+        # Gaussian deviations; inf where it draws that subspace uniformly instead (zero share).
+        scale = np.array([c.near_scale for c in self.coordinates])
+        self._near_scale = np.where(scale > 0, scale, np.inf)
+        try:
+            self._reset_tree()
+        except ValueError as error:  # the tree's own limits on dimensions and depth
+            raise ValueError(f"tracked reals {list(self.tracked)} at depth {depth}: {error}") from None
+        self.samplers_allocated = 0
+        self.samples_drawn = 0
+        self.carves = 0
+        self._at_previous_check = (0, 0)
+        self._warned_unused = False
+        # Every sampler handed to OMPL (and the allocator) is referenced here as well, so none
+        # is freed while OMPL may still call it, whatever order C++ and Python tear down in.
+        self._samplers: list[TreeStateSampler] = []
+        self._allocator: ob.StateSamplerAllocator | None = None
+
+    @property
+    def tracked(self) -> tuple[int, ...]:
+        return self.options.tracked
+
+    # -- the OMPL side -------------------------------------------------------------------------
+
+    def allocator(self) -> ob.StateSamplerAllocator:
+        """The allocator to pass to ``space.setStateSamplerAllocator`` (the same object every call).
+
+        Raises
+        ------
+        RuntimeError
+            When the installed OMPL cannot plug a Python sampler into a space (not the
+            pinned 1.7.0 wheel; the message says what works).
+        """
+        require_sampler_allocator()
+        if self._allocator is None:
+            self._allocator = ob.StateSamplerAllocator(self._allocate)
+        return self._allocator
+
+    def _allocate(self, space: ob.StateSpace) -> "TreeStateSampler":
+        if space.getName() != self.space.getName():
+            raise ValueError(f"this ShrinkingSampler was made for state space {self.space.getName()!r}, but OMPL "
+                             f"asked its allocator for a sampler of {space.getName()!r}; make one ShrinkingSampler "
+                             f"per space")
+        sampler = TreeStateSampler(space, self)
+        self._samplers.append(sampler)
+        self.samplers_allocated += 1
+        return sampler
+
+    def check(self, planner: ob.Planner) -> SamplerCheck:
+        """After a solve: did ``planner`` use this sampler since the previous check, and if not, why?
+
+        Allocation happens inside ``solve``, so ask after it. Counts are those since the
+        previous call (or since the sampler was made).
+        """
+        allocated_before, drawn_before = self._at_previous_check
+        self._at_previous_check = (self.samplers_allocated, self.samples_drawn)
+        return check_planner(planner, self.space.getName(), self.samplers_allocated - allocated_before,
+                             self.samples_drawn - drawn_before)
+
+    # -- carving -------------------------------------------------------------------------------
+
+    def carve_box(self, low: np.ndarray | list[float], high: np.ndarray | list[float]) -> int:
+        """Remove the closed box ``[low, high]`` of tracked coordinates: every state inside collides.
+
+        Only voxels lying entirely inside are removed (partly covered ones stay free). A box
+        reaching past the bounds is clipped (an obstacle may cross the border); one lying
+        entirely outside them is refused, as it is almost surely in other coordinates. On
+        periodic (SO(2)) axes ``low > high`` wraps through +-pi; infinite bounds mean the whole
+        axis.
+
+        Returns
+        -------
+        int
+            Voxels newly removed. A box among the ``RECENT_BOXES`` last carved returns 0 at
+            once, so a validity checker may carve an obstacle on every hit (re-carving one
+            costs about a millisecond, mostly walking its boundary).
+
+        Raises
+        ------
+        ValueError
+            Naming the axis: wrong shape, NaN, ``low > high`` on a non-periodic axis, or a box
+            outside the bounds.
+        """
+        low, high = self._checked_box(low, high)
+        self._note_carve()
+        if self.tree.grow_count != self._recent_boxes_grow_count:  # someone restored voxels of the tree
+            self._recent_boxes.clear()
+            self._recent_boxes_grow_count = self.tree.grow_count
+        key = (low.tobytes(), high.tobytes())
+        if key in self._recent_boxes:  # carved already, and carving never regrows the tree
+            self._recent_boxes.move_to_end(key)
+            return 0
+        removed = self.tree.carve_box(low, high)
+        self._recent_boxes[key] = None
+        if len(self._recent_boxes) > RECENT_BOXES:
+            self._recent_boxes.popitem(last=False)
+        return removed
+
+    def carve_region(self, region: object) -> int:
+        """Remove every voxel lying entirely inside ``region`` (over the tracked coordinates).
+
+        ``region`` follows the protocol of :mod:`shrink_sampler.tree.regions`: vectorised
+        ``contains(lo, hi)`` and ``intersects(lo, hi)`` over boxes of ``len(tracked)``
+        coordinates, optionally ``axes`` and ``classify``. Returns the voxels newly removed.
+        """
+        if not (callable(getattr(region, "contains", None)) or callable(region)):
+            raise ValueError(f"a region needs contains(lo, hi) and intersects(lo, hi) over the {len(self.tracked)} "
+                             f"tracked coordinates (see shrink_sampler.tree.regions), got {type(region).__name__}")
+        axes = getattr(region, "axes", None)
+        if axes is not None and any(not 0 <= int(a) < len(self.tracked) for a in axes):
+            raise ValueError(f"region axes {tuple(axes)} are outside the {len(self.tracked)} tracked coordinates "
+                             f"(tree axis k is tracked index {list(self.tracked)}[k])")
+        removed = self.tree.carve_region(region)
+        self._note_carve()
+        return removed
+
+    @property
+    def free_fraction(self) -> float:
+        """Share of the tracked box not carved."""
+        return float(self.tree.free_fraction)
+
+    def _checked_box(self, low, high) -> tuple[np.ndarray, np.ndarray]:
+        k = len(self.tracked)
+        low = np.asarray(low, dtype=float).reshape(-1)
+        high = np.asarray(high, dtype=float).reshape(-1)
+        if low.shape != (k,) or high.shape != (k,):
+            raise ValueError(f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
+                             f"got {low.size} and {high.size}")
+        for axis, coordinate in enumerate(self.coordinates):
+            name = f"tracked index {coordinate.index} ({coordinate.path})"
+            if math.isnan(low[axis]) or math.isnan(high[axis]):
+                raise ValueError(f"box bound of {name} is NaN: low={low[axis]}, high={high[axis]}")
+            if coordinate.periodic:
+                continue
+            if low[axis] > high[axis]:
+                raise ValueError(f"box of {name} has low {low[axis]:.6g} > high {high[axis]:.6g} "
+                                 "(only SO(2) angles wrap)")
+            if high[axis] < coordinate.low or low[axis] > coordinate.high:
+                raise ValueError(f"box [{low[axis]:.6g}, {high[axis]:.6g}] of {name} lies outside its bounds "
+                                 f"[{coordinate.low:.6g}, {coordinate.high:.6g}]")
+        return low, high
+
+    def _note_carve(self) -> None:
+        self.carves += 1
+        if self.samplers_allocated or self._warned_unused or self.carves < WARN_AFTER_CARVES:
+            return
+        self._warned_unused = True
+        warnings.warn(SamplerNotUsedWarning(
+            f"{self.carves} collisions were carved but OMPL never allocated this ShrinkingSampler, so no sample "
+            f"avoids them. Either the planner draws its samples elsewhere (informed planners: InformedRRTstar, "
+            f"SORRTstar, BIT*, ABIT*, AIT*, EIT*, or RRTstar with setInformedSampling(True)) - {INSTEAD} - or the "
+            f"allocator is not set: call space.setStateSamplerAllocator(sampler.allocator()) before solving. "
+            f"sampler.check(planner) tells after a solve. (Carving known obstacles before planning also counts; "
+            f"ignore this warning then.)"), stacklevel=3)
+
+    # -- persistence ---------------------------------------------------------------------------
+
+    def save(self, path: str | os.PathLike, *, signature: str) -> None:
+        """Write the tree atomically, stamped with ``signature`` (what it is valid for: your world, robot, ...)."""
+        if not isinstance(signature, str):
+            raise ValueError(f"signature must be a string, got {type(signature).__name__}")
+        self.tree.save(path, signature=f"{signature}{_TRACKED_TAG}{','.join(map(str, self.tracked))}")
+
+    def load(self, path: str | os.PathLike, *, signature: str) -> None:
+        """Replace the tree by one saved with the same ``signature`` over the same tracked reals.
+
+        Raises
+        ------
+        ValueError
+            When the file is damaged, was saved with another signature (both are named), for
+            other tracked indices, bounds, periodicity or depth, or has no free space left.
+            The current tree is then left untouched.
+        """
+        if not isinstance(signature, str):
+            raise ValueError(f"signature must be a string, got {type(signature).__name__}")
+        tree = SampleSpaceTree.load(path)
+        saved, tag, saved_tracked = tree.signature.rpartition(_TRACKED_TAG)
+        if not tag:
+            raise ValueError(f"{path} was not written by ShrinkingSampler.save (its signature is {tree.signature!r})")
+        if saved != signature:
+            raise ValueError(f"{path} was saved with signature {saved!r}, not {signature!r}")
+        tracked = ",".join(map(str, self.tracked))
+        if saved_tracked != tracked:
+            raise ValueError(f"{path} tracks reals [{saved_tracked}], this sampler tracks [{tracked}]")
+        if not (np.array_equal(tree.low, self.low) and np.array_equal(tree.high, self.high)
+                and np.array_equal(tree.periodic, self.periodic) and tree.depth == self.options.depth):
+            raise ValueError(f"{path} covers {tree.low.tolist()}..{tree.high.tolist()} (periodic "
+                             f"{tree.periodic.tolist()}) at depth {tree.depth}, this sampler "
+                             f"{self.low.tolist()}..{self.high.tolist()} (periodic {self.periodic.tolist()}) at depth "
+                             f"{self.options.depth}")
+        if tree.free_volume <= 0:
+            raise ValueError(f"{path} has no free space left")
+        self._use_tree(tree)
+
+    def reset(self) -> None:
+        """Forget every carve: the next samples are uniform again (e.g. between benchmark runs)."""
+        self._reset_tree()
+
+    def _reset_tree(self) -> None:
+        self._use_tree(SampleSpaceTree(self.low, self.high, self.options.depth, periodic=self.periodic))
+
+    def _use_tree(self, tree: SampleSpaceTree) -> None:
+        self.tree = tree
+        self._recent_boxes: OrderedDict[tuple[bytes, bytes], None] = OrderedDict()
+        self._recent_boxes_grow_count = tree.grow_count
+        self._draw_tracked = tree.sampler(self.rng, self.options.batch_size).draw
+
+    def __repr__(self) -> str:
+        return (f"ShrinkingSampler(space={self.space.getName()!r}, tracked={list(self.tracked)}, "
+                f"depth={self.options.depth}, free_fraction={self.free_fraction:.4f}, "
+                f"samplers_allocated={self.samplers_allocated})")
+
+
+def _trackable(layout: tuple[RealCoordinate, ...], index: int, space_name: str) -> RealCoordinate:
+    if not 0 <= index < len(layout):
+        listing = ", ".join(f"{c.index}: {c.path} ({c.kind})" for c in layout)
+        raise ValueError(f"tracked index {index} is outside the layout of {space_name!r}: copyToReals lists "
+                         f"{len(layout)} reals ({listing})")
+    coordinate = layout[index]
+    if coordinate.kind == "quaternion":
+        raise ValueError(f"tracked index {index} is a quaternion real of {coordinate.path}: a box of quaternion "
+                         f"components is no box of rotations, so it cannot be tracked; track positions instead")
+    if not coordinate.trackable:
+        raise ValueError(f"tracked index {index} ({coordinate.path}) is neither a RealVector coordinate nor an SO(2) "
+                         f"angle; only those can be tracked (the others are drawn by the space's default sampler)")
+    if not (math.isfinite(coordinate.low) and math.isfinite(coordinate.high)):
+        raise ValueError(f"tracked index {index} ({coordinate.path}) is unbounded: [{coordinate.low}, "
+                         f"{coordinate.high}]; give its RealVectorBounds finite values")
+    return coordinate
+
+
+class TreeStateSampler(ob.StateSampler):
+    """The OMPL sampler :meth:`ShrinkingSampler.allocator` hands out; all of them share one tree.
+
+    See the module docstring for what each method draws.
+    """
+
+    def __init__(self, space: ob.StateSpace, owner: ShrinkingSampler) -> None:
+        super().__init__(space)
+        self._space = space
+        self._owner = owner
+        self._default = space.allocDefaultStateSampler()
+        self._reals = ou.vectorDouble()
+        self._tracked = owner.tracked
+
+    def _tracked_values(self, state) -> np.ndarray:
+        reals = self._reals
+        self._space.copyToReals(reals, state)
+        return np.array([reals[i] for i in self._tracked])
+
+    def _write(self, state, values) -> None:
+        reals = self._reals
+        self._space.copyToReals(reals, state)
+        for index, value in zip(self._tracked, values):
+            reals[index] = value
+        self._space.copyFromReals(state, reals)
+
+    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+        owner = self._owner
+        self._default.sampleUniform(state)
+        owner.samples_drawn += 1
+        if owner.tree.removed_voxels:
+            self._write(state, owner._draw_tracked().tolist())
+
+    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+        owner = self._owner
+        self._default.sampleUniformNear(state, near, distance)
+        owner.samples_drawn += 1
+        if not owner.tree.removed_voxels or not distance > 0:
+            return
+        try:
+            values = owner.tree.sample_near(self._tracked_values(near), distance * owner._near_scale, 1, owner.rng)[0]
+        except NoFreeSpaceError:
+            return  # nothing free within the distance: keep the default draw (the checker rejects it)
+        self._write(state, values.tolist())
+
+    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
+        owner = self._owner
+        self._default.sampleGaussian(state, mean, stdDev)
+        owner.samples_drawn += 1
+        tree = owner.tree
+        if not tree.removed_voxels or tree.is_free(self._tracked_values(state)[None, :])[0]:
+            return
+        center = self._tracked_values(mean)
+        sigma = float(stdDev) * owner._near_scale
+        gaussian = np.isfinite(sigma)
+        shape = (GAUSSIAN_TRIES, center.size)
+        draws = np.where(gaussian, center + owner.rng.standard_normal(shape) * np.where(gaussian, sigma, 0.0),
+                         owner.rng.uniform(owner.low, owner.high, shape))
+        period = owner.high - owner.low
+        draws = np.where(owner.periodic, owner.low + np.mod(draws - owner.low, period),
+                         np.clip(draws, owner.low, owner.high))
+        free = np.flatnonzero(tree.is_free(draws))
+        if free.size:
+            self._write(state, draws[free[0]].tolist())
