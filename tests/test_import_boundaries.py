@@ -88,11 +88,15 @@ ROOMS: dict[str, Room] = {
     "drawing": _room(libraries={"numpy", "matplotlib"},
                      rooms={"tree", "robot", "world", "collision", "atomic_files.py"},
                      never_loads={"ompl"}),
+    # Ready-made problems for the drop-in API (point-2d, arm-shelf): users of the rooms below.
+    "scenarios": _room(libraries={"numpy"}, rooms=_BELOW_THE_CLI, never_loads={"matplotlib"}),
     "experiments": _room(libraries={"numpy", "scipy", "matplotlib"}, rooms=_BELOW_THE_CLI),
-    "cli.py": _room(libraries={"numpy"}, rooms={*_BELOW_THE_CLI, "experiments"}),
+    "cli.py": _room(libraries={"numpy"}, rooms={*_BELOW_THE_CLI, "experiments", "scenarios"}),
     "atomic_files.py": _room(never_loads=HEAVY | {"scipy"}),
     # The package itself: `import shrink_sampler` stays light.
-    "__init__.py": _room(rooms={"tree"}, never_loads=HEAVY | {"scipy"}),
+    # The top-level exports beyond the tree (ShrinkingSampler, load_knowledge) are lazy
+    # (module __getattr__): never_loads checks that importing the package loads none of them.
+    "__init__.py": _room(rooms={"tree", "ompl_adapter", "carving"}, never_loads=HEAVY | {"scipy"}),
 }
 
 #: Libraries that even their own room imports through one module only. OMPL: the 1.7.0
