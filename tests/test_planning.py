@@ -10,7 +10,8 @@ import pytest
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.ompl_adapter.state_space import state_to_array
 from shrink_sampler.planning.missions import mission_configurations
-from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions, mission_seed
+from shrink_sampler.ompl_adapter.seeding import mission_seed
+from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.robot.model import ARM_JOINT_LIMITS
 
 #: The missions below (one solved in 300 iterations through several states, one unsolved) were

@@ -48,7 +48,7 @@ import numpy as np
 
 from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
 from shrink_sampler.collision.reports import CollisionReport
-from shrink_sampler.ompl_adapter.bindings import ob, og, ou
+from shrink_sampler.ompl_adapter.bindings import ob, og
 from shrink_sampler.ompl_adapter.state_sampler import SamplingKnowledge, state_sampler_allocator
 from shrink_sampler.ompl_adapter.state_space import (
     StateSpaceOptions,
@@ -57,6 +57,7 @@ from shrink_sampler.ompl_adapter.state_space import (
     state_to_array,
 )
 from shrink_sampler.ompl_adapter.motion_validator import InstrumentedMotionValidator
+from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.robot.model import STATE_DIMENSION
@@ -130,25 +131,6 @@ class MissionResult:
     def path_array(self) -> np.ndarray:
         """The solution path, shape (m, 7); empty (0, 7) when not solved."""
         return np.asarray(self.path, dtype=float).reshape(-1, STATE_DIMENSION)
-
-
-def seed_ompl(seed: int) -> None:
-    """Seed OMPL's global RNG so that planners made afterwards are deterministic.
-
-    OMPL logs an error when reseeding after its first random number, yet reseeds all the
-    same (checked: equal seeds give equal paths in one process); the message is only noise.
-    """
-    level = ou.getLogLevel()
-    ou.setLogLevel(ou.LogLevel.LOG_NONE)
-    try:
-        ou.RNG.setSeed(int(seed) % (2**31 - 1) + 1)
-    finally:
-        ou.setLogLevel(level)
-
-
-def mission_seed(seed: int, mission: int) -> int:
-    """OMPL seed of mission ``mission`` in a run seeded with ``seed`` (stable across versions)."""
-    return int(np.random.SeedSequence([int(seed), 7919, int(mission)]).generate_state(1)[0])
 
 
 class MissionPlanner:

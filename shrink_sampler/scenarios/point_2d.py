@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.ompl_adapter import ob, og, ou
+from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
+from shrink_sampler.ompl_adapter import ob, og
 from shrink_sampler.ompl_adapter.drop_in_sampler import ShrinkingSampler
 
 NAME = "point-2d"
@@ -171,7 +172,7 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0,
     information.setup()
 
     missions = [{"mission": k, **_plan_mission(information, space, waypoints[k], waypoints[k + 1], options,
-                                               _mission_seed(seed, k), counts, shrinking)}
+                                               mission_seed(seed, k), counts, shrinking)}
                 for k in range(goals)]
     return {
         "scenario": NAME,
@@ -194,7 +195,7 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0,
 def _plan_mission(information: ob.SpaceInformation, space: ob.RealVectorStateSpace, start: np.ndarray,
                   goal: np.ndarray, options: Point2dOptions, seed: int, counts: dict[str, int],
                   shrinking: ShrinkingSampler | None) -> dict[str, Any]:
-    _seed_ompl(seed)
+    seed_ompl(seed)
     start_state, goal_state = ob.State(space), ob.State(space)
     for state, point in ((start_state, start), (goal_state, goal)):
         state[0], state[1] = float(point[0]), float(point[1])
@@ -238,17 +239,3 @@ def _plan_mission(information: ob.SpaceInformation, space: ob.RealVectorStateSpa
         mission["free_fraction"] = shrinking.free_fraction
         mission["sampler_used"] = shrinking.check(planner).used
     return mission
-
-
-def _mission_seed(seed: int, mission: int) -> int:
-    return int(np.random.SeedSequence([int(seed), 7919, int(mission)]).generate_state(1)[0])
-
-
-def _seed_ompl(seed: int) -> None:
-    # OMPL logs an error when reseeded after its first random number, and reseeds all the same.
-    level = ou.getLogLevel()
-    ou.setLogLevel(ou.LogLevel.LOG_NONE)
-    try:
-        ou.RNG.setSeed(int(seed) % (2**31 - 1) + 1)
-    finally:
-        ou.setLogLevel(level)
