@@ -19,7 +19,9 @@ import numpy as np
 from shrink_sampler.atomic_files import atomic_write_text
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.planning.planner_options import PlannerOptions
-from shrink_sampler.planning.runs import SAMPLERS, RunResult, RunSpec, TaskSpec, execute_run, make_world
+from shrink_sampler.planning.runs import (
+    SAMPLERS, TREE_SAMPLERS, RunResult, RunSpec, TaskSpec, execute_run, make_world,
+)
 
 EXIT_USAGE = 2
 
@@ -217,15 +219,17 @@ def _write_pictures(world, document: dict[str, Any], out: Path, stem: str, strat
 
 def command_plan(args) -> int:
     spec = plan_run_spec(args, args.sampler)
-    if args.save_tree is not None and spec.sampler == "uniform":
-        raise UsageError("--save-tree needs --sampler shrink or oracle: the uniform sampler learns no sample space")
+    if args.save_tree is not None and spec.sampler not in TREE_SAMPLERS:
+        raise UsageError(f"--save-tree needs --sampler shrink or oracle: the {spec.sampler} sampler learns no "
+                         f"sample space")
     result = execute_run(spec, tree=args.load_tree, progress=_progress)
     if args.save_tree is not None:
         result.strategy.save_tree(args.save_tree)
     document = plan_document(result)
     pictures = []
     if args.out is not None:
-        pictures = _write_pictures(result.world, document, args.out, args.sampler, result.strategy)
+        carved = result.strategy if spec.sampler in TREE_SAMPLERS else None
+        pictures = _write_pictures(result.world, document, args.out, args.sampler, carved)
         atomic_write_text(args.out / f"{args.sampler}_missions.json", json.dumps(document, indent=1))
     if args.json:
         json.dump(document, sys.stdout)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from shrink_sampler.experiments.suite import BenchSuite
-from shrink_sampler.planning.runs import RunResult, RunSpec
+from shrink_sampler.planning.runs import TREE_SAMPLERS, RunResult, RunSpec
 
 #: Version of the run-file layout; files of another version are redone.
 RUN_SCHEMA = 1
@@ -49,8 +49,8 @@ def run_document(result: RunResult) -> dict[str, Any]:
     """The JSON-ready document of a finished run.
 
     It holds the spec, the world signature, the configurations, every mission's metrics
-    (``MissionResult.to_dict`` without the path) and, for shrink and oracle, the carved base
-    region at the end of the run (see :func:`encode_mask`).
+    (``MissionResult.to_dict`` without the path) and, for shrink and oracle (``TREE_SAMPLERS``),
+    the carved base region at the end of the run (see :func:`encode_mask`).
     """
     spec, strategy = result.spec, result.strategy
     return {
@@ -61,7 +61,7 @@ def run_document(result: RunResult) -> dict[str, Any]:
         "configurations": np.asarray(result.configurations).tolist(),
         "missions": [m.to_dict(include_path=False) for m in result.missions],
         "carved_mask": (encode_mask(strategy.carved_base_mask(CARVED_MASK_RESOLUTION))
-                        if strategy is not None else None),
+                        if spec.sampler in TREE_SAMPLERS else None),
         "wall_time_s": result.wall_time_s,
         "host": platform.node(),
         "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -88,7 +88,7 @@ def load_run(path: str | os.PathLike, spec: RunSpec) -> dict[str, Any] | None:
         missions = document["missions"]
         if len(missions) != spec.task.goals or any(k not in m for m in missions for k in _MISSION_KEYS):
             return None
-        if spec.sampler != "uniform" and not isinstance(document.get("carved_mask"), dict):
+        if spec.sampler in TREE_SAMPLERS and not isinstance(document.get("carved_mask"), dict):
             return None
     except (KeyError, TypeError, ValueError):
         return None

@@ -33,7 +33,9 @@ How each metric is counted (``MissionResult``):
 - ``collision_checks``: configurations the validity checker examined during the mission
   (motion checks included), and the collision counts beside it.
 - ``planning_time_s``: wall time of ``solve``; ``planning_cpu_s`` the process CPU time of the
-  same call, which other load on the machine does not inflate.
+  same call, which other load on the machine does not inflate. A strategy whose own work is
+  not planning (:class:`OffTheClock`: the ceiling samplers' own collision checks) has that
+  work's seconds subtracted from both, and from the first-solution times.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -83,6 +85,22 @@ class SamplingStrategy(SamplingKnowledge, Protocol):
 
     def mission_metrics(self) -> dict[str, Any]:
         """Extra per-mission fields for :class:`MissionResult`."""
+
+
+@runtime_checkable
+class OffTheClock(Protocol):
+    """A strategy part of whose work is no part of planning: the hook that keeps it off the clock.
+
+    The ceiling samplers (:mod:`shrink_sampler.planning.ceiling_samplers`) check their draws in a
+    pybullet scene of their own; that is the measuring stick's cost, not the planner's. The two
+    counters hold the wall and process CPU seconds of that work since ``begin_mission``;
+    :class:`MissionPlanner` subtracts them from ``planning_time_s`` / ``planning_cpu_s`` and from
+    the first-solution times. Such a strategy runs on iteration budgets only: a CPU-time budget
+    would either charge it the checks it is excused from or hand it time for free.
+    """
+
+    excluded_time_s: float
+    excluded_cpu_s: float
 
 
 @dataclass
@@ -162,12 +180,20 @@ class MissionPlanner:
         None plans with OMPL's own uniform sampler.
     scene : BulletScene or None
         Reuse an existing scene (the planner then does not close it).
+
+    Raises
+    ------
+    ValueError
+        For a strategy that is :class:`OffTheClock` with a time budget in ``options``.
     """
 
     def __init__(self, world: World, options: PlannerOptions | None = None,
                  strategy: SamplingStrategy | None = None, scene: BulletScene | None = None) -> None:
         self.world = world
         self.options = options or PlannerOptions()
+        if isinstance(strategy, OffTheClock) and self.options.time_budget_s is not None:
+            raise ValueError(f"the {strategy.name} sampler runs on iteration budgets only (its own checks are "
+                             f"kept off the clock), got time_budget_s={self.options.time_budget_s}")
         self.strategy = strategy
         self._owns_scene = scene is None
         self.scene = scene if scene is not None else BulletScene(world, BulletSceneOptions())
@@ -245,9 +271,19 @@ class MissionPlanner:
         cpu_began = time.process_time()
         next_report = began + 5.0
 
+        off_the_clock = self.strategy if isinstance(self.strategy, OffTheClock) else None
+
+        def excluded() -> tuple[float, float]:
+            """Wall and CPU seconds of the strategy's work this mission that is not planning."""
+            if off_the_clock is None:
+                return 0.0, 0.0
+            return off_the_clock.excluded_time_s, off_the_clock.excluded_cpu_s
+
         def on_solution(_planner, _states, _cost) -> None:
             if not first_solution:
-                first_solution.extend((iteration, time.perf_counter() - began, time.process_time() - cpu_began))
+                excluded_time, excluded_cpu = excluded()
+                first_solution.extend((iteration, time.perf_counter() - began - excluded_time,
+                                       time.process_time() - cpu_began - excluded_cpu))
 
         pdef.setIntermediateSolutionCallback(ob.ReportIntermediateSolutionFn(on_solution))
 
@@ -278,8 +314,9 @@ class MissionPlanner:
             first_solution.extend((0, 0.0, 0.0))
         else:
             planner.solve(ob.PlannerTerminationCondition(ob.PlannerTerminationConditionFn(should_stop)))
-        planning_time = time.perf_counter() - began
-        planning_cpu = time.process_time() - cpu_began
+        excluded_time, excluded_cpu = excluded()
+        planning_time = time.perf_counter() - began - excluded_time
+        planning_cpu = time.process_time() - cpu_began - excluded_cpu
         counts = self.checker.counters.since(counters_before)
 
         data = ob.PlannerData(self.space_information)

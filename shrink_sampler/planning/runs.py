@@ -33,11 +33,18 @@ from shrink_sampler.world import World, WorldOptions, generate_world
 
 if TYPE_CHECKING:
     from shrink_sampler.carving.knowledge import ShrinkingSampling
+    from shrink_sampler.planning.ceiling_samplers import CeilingSampling
     from shrink_sampler.planning.mission_planner import MissionResult
 
 #: ``uniform``: OMPL's own sampler; ``shrink``: learns the base's colliding region from the
-#: collisions it meets; ``oracle``: that region carved from the known geometry up front.
-SAMPLERS = ("uniform", "shrink", "oracle")
+#: collisions it meets; ``oracle``: that region carved from the known geometry up front;
+#: ``arm-oracle`` and ``valid-oracle``: ceilings, measuring sticks rather than planners, that
+#: hand out only states free of base and arm-link collisions with the boxes, or fully valid
+#: (:mod:`shrink_sampler.planning.ceiling_samplers`).
+SAMPLERS = ("uniform", "shrink", "oracle", "arm-oracle", "valid-oracle")
+
+#: The samplers that keep a sample space tree: a carved region to draw, a tree to save and load.
+TREE_SAMPLERS = ("shrink", "oracle")
 
 #: Spec fields that run files written before they existed lack, with the value those runs used.
 _FIELDS_ADDED_LATER = {"planner": "RRTstar", "max_distance": 1.5}
@@ -176,9 +183,9 @@ class RunResult:
         Start, then the successive goals.
     missions : list of MissionResult
         One per goal, paths included.
-    strategy : ShrinkingSampling or None
-        The sampler's knowledge at the end of the run (None for uniform): its carved region,
-        its tree to save.
+    strategy : ShrinkingSampling, CeilingSampling or None
+        The sampler's knowledge at the end of the run (None for uniform): for ``TREE_SAMPLERS``
+        its carved region, its tree to save.
     wall_time_s : float
         From building the world to closing the planner.
     """
@@ -187,14 +194,21 @@ class RunResult:
     world: World
     configurations: np.ndarray
     missions: list[MissionResult]
-    strategy: ShrinkingSampling | None
+    strategy: ShrinkingSampling | CeilingSampling | None
     wall_time_s: float
 
 
-def sampling_strategy(spec: RunSpec, world: World) -> ShrinkingSampling | None:
-    """The sampler of ``spec`` in ``world``; None stands for OMPL's uniform sampler."""
+def sampling_strategy(spec: RunSpec, world: World) -> ShrinkingSampling | CeilingSampling | None:
+    """The sampler of ``spec`` in ``world``; None stands for OMPL's uniform sampler.
+
+    The ceilings carve nothing, so they ignore the carve rule.
+    """
     if spec.sampler == "uniform":
         return None
+    if spec.sampler not in TREE_SAMPLERS:
+        from shrink_sampler.planning.ceiling_samplers import CeilingSampling
+
+        return CeilingSampling(world, spec.sampler, rng=spec.sampler_rng())
     from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
 
     build = ShrinkingSampling if spec.sampler == "shrink" else ShrinkingSampling.oracle
@@ -227,8 +241,8 @@ def execute_run(spec: RunSpec, *, tree: str | PathLike | None = None,
     world = spec.task.build_world()
     strategy = sampling_strategy(spec, world)
     if tree is not None:
-        if strategy is None:
-            raise ValueError("the uniform sampler has no sample space to load a tree into")
+        if spec.sampler not in TREE_SAMPLERS:
+            raise ValueError(f"the {spec.sampler} sampler has no sample space to load a tree into")
         strategy.load_tree(tree)
     planner = MissionPlanner(world, spec.planner_options(), strategy)
     try:
