@@ -14,6 +14,10 @@ import numpy as np
 
 PLANNERS = ("RRTstar", "RRT", "RRTConnect")
 
+#: How a motion is checked: ``discrete`` = OMPL's own, every state at the space's resolution
+#: (issue 11 adds ``certified``).
+MOTION_CHECKS = ("discrete",)
+
 
 @dataclass(frozen=True)
 class PlannerOptions:
@@ -42,6 +46,8 @@ class PlannerOptions:
         One of ``PLANNERS``; RRTstar is the subject, the others check the sampler plugs in.
     longest_valid_segment : float
         Motion-check resolution, see :class:`StateSpaceOptions`.
+    motion_check : str
+        One of ``MOTION_CHECKS``.
     """
 
     iterations: int | None = 1000
@@ -51,6 +57,7 @@ class PlannerOptions:
     planner: str = "RRTstar"
     longest_valid_segment: float = 0.04
     time_budget_s: float | None = None
+    motion_check: str = "discrete"
 
     def __post_init__(self) -> None:
         if self.iterations is not None and (isinstance(self.iterations, bool)
@@ -69,3 +76,5 @@ class PlannerOptions:
             raise ValueError(f"max_distance must be positive or None (OMPL's default), got {self.max_distance}")
         if self.planner not in PLANNERS:
             raise ValueError(f"planner must be one of {PLANNERS}, got {self.planner!r}")
+        if self.motion_check not in MOTION_CHECKS:
+            raise ValueError(f"motion_check must be one of {MOTION_CHECKS}, got {self.motion_check!r}")

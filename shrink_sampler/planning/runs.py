@@ -19,15 +19,18 @@ read without them.
 
 from __future__ import annotations
 
+import math
+import re
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from os import PathLike
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.world import World, WorldOptions, generate_world
 
@@ -36,16 +39,37 @@ if TYPE_CHECKING:
     from shrink_sampler.planning.mission_planner import MissionResult
 
 #: ``uniform``: OMPL's own sampler; ``shrink``: learns the base's colliding region from the
-#: collisions it meets; ``oracle``: that region carved from the known geometry up front.
-SAMPLERS = ("uniform", "shrink", "oracle")
+#: collisions it meets; ``oracle``: that region carved from the known geometry up front;
+#: ``arm-oracle`` and ``valid-oracle``: ceilings, measuring sticks rather than planners (their
+#: module comes with issue 9's ceiling samplers).
+SAMPLERS = ("uniform", "shrink", "oracle", "arm-oracle", "valid-oracle")
 
-#: Spec fields that run files written before they existed lack, with the value those runs used.
-_FIELDS_ADDED_LATER = {"planner": "RRTstar", "max_distance": 1.5}
+#: The samplers that keep a sample space tree: a carved region to draw, a tree to save and load.
+#: Only they use the carve rule.
+TREE_SAMPLERS = ("shrink", "oracle")
+
+#: Samplers that may run on a CPU-time budget. The others are measuring sticks whose own
+#: knowledge costs nothing on the planner's clock (carved up front, or checked in a scene of
+#: their own), so at equal time they would be handed free work: they run on iteration budgets.
+TIME_BUDGET_SAMPLERS = ("uniform", "shrink")
+
+#: Task ids and suite names: they name files.
+ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
 def make_world(world_seed: int, rooms: int, width: float, length: float) -> World:
     """The world of a seed: the one place runs and the CLI call the world generator."""
     return generate_world(world_seed, WorldOptions(rooms=rooms, width=width, length=length))
+
+
+def _check_integer(name: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def _check_positive(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -55,15 +79,20 @@ class TaskSpec:
     Attributes
     ----------
     id : str
-        Letters, digits, ``_`` and ``-`` only (it names files).
+        1-64 letters, digits, ``_`` and ``-`` (it names files).
     rooms : int
         Rooms of the Voronoi world (>= 2).
     goals : int
         Successive goals, i.e. missions per run (>= 1).
     world_seed : int
-        Seed of the world and of the start and goals.
+        Seed of the world and of the start and goals (>= 0).
     width, length : float
         Floor size in metres.
+
+    Raises
+    ------
+    ValueError
+        Naming the field (``rooms must be ...``).
     """
 
     id: str
@@ -73,6 +102,15 @@ class TaskSpec:
     width: float = 10.0
     length: float = 6.0
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.id, str) or not ID_PATTERN.match(self.id):
+            raise ValueError(f"id must be 1-64 letters, digits, '_' or '-', got {self.id!r}")
+        _check_integer("rooms", self.rooms, 2)
+        _check_integer("goals", self.goals, 1)
+        _check_integer("world_seed", self.world_seed, 0)
+        _check_positive("width", self.width)
+        _check_positive("length", self.length)
+
     def build_world(self) -> World:
         return make_world(self.world_seed, self.rooms, self.width, self.length)
 
@@ -81,59 +119,125 @@ class TaskSpec:
         return np.random.default_rng([self.world_seed, 1])
 
 
+def _number(value: float) -> str:
+    """Shortest text of a number that reads back as the same number (``0.5``, ``25``, ``4.36``)."""
+    text = f"{value:g}"
+    return text if float(text) == float(value) else repr(float(value))
+
+
+def _uses_carve(sampler: str) -> bool:
+    """The carve rule is no part of a run whose sampler carves nothing."""
+    return sampler in TREE_SAMPLERS
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run: every mission of ``task`` with one sampler and one seed.
 
-    Every field changes the results; the defaults of ``planner`` and ``max_distance`` are
-    :class:`PlannerOptions`'.
+    The one definition of what makes a run: every field can change the results, two runs are
+    the same run exactly when their specs are equal (:meth:`same_run`), and :attr:`key` names
+    the run's file. Defaults are :class:`PlannerOptions`' (and the shrinking sampler's carve
+    rule).
+
+    Attributes
+    ----------
+    task : TaskSpec
+    seed : int
+        Run seed (>= 0); with the task's world seed it seeds OMPL and the sampler.
+    sampler : str
+        One of ``SAMPLERS``.
+    iterations : int or None
+        Iteration budget per mission; None for none (then ``time_budget_s`` is the budget).
+    time_limit_s : float
+        Wall-time cap per mission, a safety net on top of the budgets.
+    carve : str
+        One of ``CARVE_MODES``; ignored (and left out of the key) outside ``TREE_SAMPLERS``.
+    planner : str
+        One of ``PLANNERS``.
+    max_distance : float or None
+        RRT*'s range; None = OMPL's default (0.2 x the space's maximum extent).
+    time_budget_s : float or None
+        CPU-time budget per mission (``TIME_BUDGET_SAMPLERS`` only); with ``iterations`` too,
+        whichever ends first.
+    motion_check : str
+        One of ``MOTION_CHECKS``.
 
     Raises
     ------
     ValueError
-        For an unknown sampler or carve rule, or planner settings :class:`PlannerOptions` refuses.
+        Naming the field: an unknown sampler, carve rule or motion check, a negative seed, a
+        time budget for a sampler outside ``TIME_BUDGET_SAMPLERS``, or planner settings
+        :class:`PlannerOptions` refuses.
     """
 
     task: TaskSpec
     seed: int
     sampler: str
-    iterations: int
-    time_limit_s: float
-    carve: str
+    iterations: int | None = PlannerOptions.iterations
+    time_limit_s: float = PlannerOptions.time_limit_s
+    carve: str = ShrinkingSamplingOptions.carve
     planner: str = PlannerOptions.planner
-    max_distance: float = PlannerOptions.max_distance
+    max_distance: float | None = PlannerOptions.max_distance
+    time_budget_s: float | None = PlannerOptions.time_budget_s
+    motion_check: str = PlannerOptions.motion_check
 
     def __post_init__(self) -> None:
+        if not isinstance(self.task, TaskSpec):
+            raise ValueError(f"task must be a TaskSpec, got {type(self.task).__name__}")
+        _check_integer("seed", self.seed, 0)
         if self.sampler not in SAMPLERS:
             raise ValueError(f"sampler must be one of {SAMPLERS}, got {self.sampler!r}")
         if self.carve not in CARVE_MODES:
             raise ValueError(f"carve must be one of {CARVE_MODES}, got {self.carve!r}")
+        if self.time_budget_s is not None and self.sampler not in TIME_BUDGET_SAMPLERS:
+            raise ValueError(f"time_budget_s: the {self.sampler} sampler runs on iteration budgets only "
+                             f"(time budgets are for {TIME_BUDGET_SAMPLERS}), got {self.time_budget_s}")
         self.planner_options()
 
     def planner_options(self) -> PlannerOptions:
         return PlannerOptions(iterations=self.iterations, time_limit_s=self.time_limit_s, planner=self.planner,
-                              max_distance=self.max_distance)
+                              max_distance=self.max_distance, time_budget_s=self.time_budget_s,
+                              motion_check=self.motion_check)
 
     @property
-    def key(self) -> str:
-        """File stem of the run, e.g. ``task03_seed2_shrink``.
+    def variant(self) -> str:
+        """The sampler and every setting off its default, e.g. ``shrink-obstacle-range0.5-cpu4``.
 
-        Settings off their default are appended so that runs differing only in them can share
-        one output folder: the carve rule of shrink and oracle (``..._shrink-obstacle``), the
-        planner (``-RRT``) and the range (``-range0.5``).
+        Runs of one task and seed differ in nothing else, so this names a planner configuration
+        (the benchmark logs use it). Settings, in this order: the carve rule (``TREE_SAMPLERS``),
+        the planner, ``range<r>``, ``it<n>`` (``itnone`` for no iteration budget),
+        ``cpu<s>`` (CPU-time budget), ``wall<s>`` (wall-time cap), the motion check.
         """
         parts = [self.sampler]
-        if self.sampler != "uniform" and self.carve != "contact":
+        if _uses_carve(self.sampler) and self.carve != ShrinkingSamplingOptions.carve:
             parts.append(self.carve)
         if self.planner != PlannerOptions.planner:
             parts.append(self.planner)
-        if self.max_distance != PlannerOptions.max_distance:
-            parts.append(f"range{self.max_distance:g}")
-        return f"{self.task.id}_seed{self.seed}_{'-'.join(parts)}"
+        if self.max_distance is not None:
+            parts.append(f"range{_number(self.max_distance)}")
+        if self.iterations != PlannerOptions.iterations:
+            parts.append("itnone" if self.iterations is None else f"it{self.iterations}")
+        if self.time_budget_s is not None:
+            parts.append(f"cpu{_number(self.time_budget_s)}")
+        if self.time_limit_s != PlannerOptions.time_limit_s:
+            parts.append(f"wall{_number(self.time_limit_s)}")
+        if self.motion_check != PlannerOptions.motion_check:
+            parts.append(self.motion_check)
+        return "-".join(parts)
+
+    @property
+    def key(self) -> str:
+        """File stem of the run: ``<task id>_seed<seed>_<variant>``, e.g. ``task03_seed2_shrink``
+        at every default, ``task03_seed2_shrink-obstacle-range0.5`` off them (see :attr:`variant`).
+
+        A function of the spec alone, so adding samplers, ranges or budgets to a suite leaves
+        the keys (and files) of its other runs as they were.
+        """
+        return f"{self.task.id}_seed{self.seed}_{self.variant}"
 
     def same_run(self, other: Mapping[str, Any]) -> bool:
         """True when the spec dict ``other`` describes this run (the carve rule is no part of a
-        uniform run, which carves nothing).
+        run whose sampler carves nothing).
 
         Raises
         ------
@@ -141,7 +245,7 @@ class RunSpec:
             When ``other`` is no spec at all (see :meth:`from_dict`).
         """
         theirs = RunSpec.from_dict(other)
-        if self.sampler == "uniform":
+        if not _uses_carve(self.sampler):
             theirs = replace(theirs, carve=self.carve)
         return theirs == self
 
@@ -150,11 +254,31 @@ class RunSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "RunSpec":
-        """Inverse of :meth:`to_dict`; also reads the specs of older run files (see
-        ``_FIELDS_ADDED_LATER``)."""
-        values = {**_FIELDS_ADDED_LATER, **data}
-        values["task"] = TaskSpec(**values["task"])
-        return cls(**values)
+        """Inverse of :meth:`to_dict`. Every field is required: a spec written before a field
+        existed was made with whatever that field's value was then, which need not be today's
+        default (run files of the range-1.5 era lack ``time_budget_s`` and are redone).
+
+        Raises
+        ------
+        ValueError
+            Naming missing or unknown fields, or a bad value (see the class).
+        """
+        if not isinstance(data, Mapping):
+            raise ValueError(f"a run spec must be a mapping, got {type(data).__name__}")
+        names = [f.name for f in fields(cls)]
+        missing = [n for n in names if n not in data]
+        unknown = sorted(set(data) - set(names))
+        if missing or unknown:
+            problems = ([f"lacks field(s) {missing}"] if missing else []) + \
+                ([f"has unknown field(s) {unknown}"] if unknown else [])
+            raise ValueError(f"run spec {' and '.join(problems)}")
+        task = data["task"]
+        if not isinstance(task, Mapping):
+            raise ValueError(f"task must be a mapping, got {type(task).__name__}")
+        task_names = {f.name for f in fields(TaskSpec)}
+        if set(task) != task_names:
+            raise ValueError(f"task must have the fields {sorted(task_names)}, got {sorted(task)}")
+        return cls(**{**data, "task": TaskSpec(**task)})
 
     @property
     def ompl_seed(self) -> int:
@@ -195,7 +319,9 @@ def sampling_strategy(spec: RunSpec, world: World) -> ShrinkingSampling | None:
     """The sampler of ``spec`` in ``world``; None stands for OMPL's uniform sampler."""
     if spec.sampler == "uniform":
         return None
-    from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
+    if spec.sampler not in TREE_SAMPLERS:
+        raise ValueError(f"the {spec.sampler} sampler comes with the ceiling samplers of issue 9, not in this build")
+    from shrink_sampler.carving.knowledge import ShrinkingSampling
 
     build = ShrinkingSampling if spec.sampler == "shrink" else ShrinkingSampling.oracle
     return build(world, ShrinkingSamplingOptions(carve=spec.carve), rng=spec.sampler_rng())
