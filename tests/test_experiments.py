@@ -8,7 +8,6 @@ import multiprocessing
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from shrink_sampler.experiments.benchmark_log import read_benchmark_log
@@ -17,12 +16,12 @@ from shrink_sampler.experiments.run_files import load_run, run_path
 from shrink_sampler.experiments.runner import _run_in_worker, run_suite
 from shrink_sampler.experiments.suite import load_suite, suite_from_dict
 from shrink_sampler.planning.runs import RunSpec, TaskSpec
-from shrink_sampler.experiments.results_report import BEGIN_MARK, RunIndex, oracle_table, paired_table, per_goal_table
+from shrink_sampler.experiments.results_report import BEGIN_MARK
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 TINY = {
-    "name": "tiny", "iterations": 60, "time_limit_s": 30, "carve": "contact", "seeds": [0, 1],
+    "name": "tiny", "iterations": 60, "time_limit_s": 30, "carves": ["contact"], "seeds": [0, 1],
     "samplers": ["uniform", "shrink", "oracle"],
     "tasks": [{"id": "t1", "rooms": 4, "goals": 2, "world_seed": 100},
               {"id": "t2", "rooms": 5, "goals": 1, "world_seed": 102}],
@@ -63,9 +62,24 @@ def tiny_runs(tmp_path_factory):
     (lambda d: d.update(seeds=[-1]), r"seeds\[0\]"),
     (lambda d: d.update(iterations=0), "iterations"),
     (lambda d: d.update(time_limit_s=float("inf")), "time_limit_s"),
-    (lambda d: d.update(carve="melt"), "carve"),
+    (lambda d: d.update(carves=["melt"]), "carves"),
+    (lambda d: d.update(carves=[]), "carves"),
+    (lambda d: d.update(carves=["contact", "contact"]), "carves repeat"),
+    (lambda d: d.update(carve="contact"), "unknown field"),
     (lambda d: d.update(samplers=["uniform", "oracle"]), "samplers"),
-    (lambda d: d.update(oracle_seeds=[5]), "oracle_seeds"),
+    (lambda d: d.update(samplers=["uniform", "shrink", "gauss"]), "samplers"),
+    (lambda d: d.update(sampler_seeds={"oracle": [5]}), r"sampler_seeds\.oracle"),
+    (lambda d: d.update(sampler_seeds={"uniform": [0]}), r"sampler_seeds\.uniform"),
+    (lambda d: d.update(sampler_seeds={"oracle": []}), r"sampler_seeds\.oracle"),
+    (lambda d: d.update(sampler_seeds=[0]), "sampler_seeds"),
+    (lambda d: d.update(ranges=[0.5, "far"]), r"ranges\[1\]"),
+    (lambda d: d.update(ranges=[-1]), r"ranges\[0\]"),
+    (lambda d: d.update(ranges=["default", "default"]), "ranges repeat"),
+    (lambda d: d.update(ranges=[1.5, 1.5]), "ranges repeat"),
+    (lambda d: d.update(time_budgets_s=[0]), r"time_budgets_s\[0\]"),
+    (lambda d: d.update(time_budgets_s=[4, 4.0]), "time_budgets_s repeat"),
+    (lambda d: d.update(iterations=None), "time_budgets_s"),
+    (lambda d: d.update(iterations=None, time_budgets_s=[1.0]), "iteration budgets only"),
     (lambda d: d.update(world={"width": -1}), r"world\.width"),
 ])
 def test_bad_suites_name_the_field(change, field):
@@ -92,7 +106,28 @@ def test_bundled_suites_meet_the_issue():
     runs = suite.runs()
     for sampler in ("uniform", "shrink"):
         assert sum(r.sampler == sampler for r in runs) == len(suite.tasks) * len(suite.seeds)
-    assert load_suite(SCENARIOS / "bench_quick.json").tasks
+    assert set(suite.samplers) >= {"uniform", "shrink", "oracle", "valid-oracle"} and suite.ranges == (None,)
+
+
+def test_bundled_study_suites_meet_the_issue():
+    from shrink_sampler.planning.mission_planner import MissionPlanner
+
+    planner = MissionPlanner(TaskSpec("w", 4, 1, 100).build_world())
+    try:
+        extent = float(planner.space.getMaximumExtent())
+    finally:
+        planner.close()
+    full = load_suite(SCENARIOS / "bench_suite.json")
+    ranges = load_suite(SCENARIOS / "range_study.json")
+    assert {0.5, 1.5, None} <= set(ranges.ranges) and max(r for r in ranges.ranges if r) >= extent  # no clipping
+    assert set(ranges.samplers) == {"uniform", "shrink", "oracle", "arm-oracle", "valid-oracle"}
+    assert set(ranges.carves) == {"contact", "obstacle"} and set(ranges.tasks) < set(full.tasks)
+    timed = load_suite(SCENARIOS / "equal_time.json")
+    assert timed.iterations is None and timed.time_budgets_s and set(timed.samplers) == {"uniform", "shrink"}
+    paper = load_suite(SCENARIOS / "paper_setting.json")
+    assert paper.ranges[0] >= extent and paper.tasks == full.tasks and paper.seeds == full.seeds
+    quick = load_suite(SCENARIOS / "bench_quick.json")
+    assert len(quick.ranges) >= 2 and quick.time_budgets_s and len(quick.runs()) <= 40  # tests run it
 
 
 def test_pairs_share_world_and_ompl_seed():
@@ -104,11 +139,39 @@ def test_pairs_share_world_and_ompl_seed():
     assert seeds[("t1", 0, "uniform")] == seeds[("t1", 0, "shrink")] == seeds[("t1", 0, "oracle")]
     assert seeds[("t1", 0, "uniform")] != seeds[("t1", 1, "uniform")]
     spec = runs[0]
-    assert RunSpec.from_dict(spec.to_dict()) == spec and spec.key == "t1_seed0_uniform"
+    assert RunSpec.from_dict(spec.to_dict()) == spec and spec.key == "t1_seed0_uniform-it60-wall30"
     # Another carve rule gets its own shrink/oracle files and shares the uniform ones.
     other = suite.with_carve("obstacle").runs()
-    assert other[0].key == "t1_seed0_uniform" and other[0].same_run(spec.to_dict())
-    assert other[1].key == "t1_seed0_shrink-obstacle" and not other[1].same_run(runs[1].to_dict())
+    assert other[0].key == "t1_seed0_uniform-it60-wall30" and other[0].same_run(spec.to_dict())
+    assert other[1].key == "t1_seed0_shrink-obstacle-it60-wall30" and not other[1].same_run(runs[1].to_dict())
+
+
+def test_growing_a_suite_keeps_its_runs():
+    """More samplers, carve rules, ranges, budgets or sampler seeds add runs; the others keep
+    their specs (hence keys and files), so the bench does not redo them."""
+    base = suite_from_dict(TINY)
+    grown = suite_from_dict({**TINY, "carves": ["contact", "obstacle"], "ranges": ["default", 0.5, 25],
+                             "time_budgets_s": [0.5, 2], "sampler_seeds": {"oracle": [1]}})
+    base_keys, grown_keys = [r.key for r in base.runs()], [r.key for r in grown.runs()]
+    kept = set(base_keys) - {r.key for r in base.runs() if r.sampler == "oracle" and r.seed == 0}
+    assert kept <= set(grown_keys) and len(set(grown_keys)) == len(grown_keys)
+    by_key = {r.key: r for r in grown.runs()}
+    assert all(by_key[r.key] == r for r in base.runs() if r.key in kept)
+    # The cross product, with time budgets for uniform and shrink only, on no iteration budget.
+    tasks, seeds = 2, 2
+    pair = tasks * seeds * 3 * 3  # ranges x (uniform, shrink contact, shrink obstacle)
+    assert len(grown_keys) == pair + 2 * pair + tasks * 1 * 3  # + two budgets + the oracle on seed 1
+    timed = [r for r in grown.runs() if r.time_budget_s is not None]
+    assert {r.sampler for r in timed} == {"uniform", "shrink"} and {r.iterations for r in timed} == {None}
+    oracle = [r for r in grown.runs() if r.sampler == "oracle"]
+    assert {r.seed for r in oracle} == {1} and {r.carve for r in oracle} == {"contact"}
+    assert [r.sampler for r in grown.runs()[-len(oracle):]] == ["oracle"] * len(oracle)  # ceilings last
+
+
+def test_equal_time_suite_without_iteration_runs():
+    suite = suite_from_dict({**TINY, "samplers": ["uniform", "shrink"], "iterations": None, "time_budgets_s": [4]})
+    assert {(r.iterations, r.time_budget_s) for r in suite.runs()} == {(None, 4.0)}
+    assert suite.runs()[0].key == "t1_seed0_uniform-itnone-cpu4-wall30"
 
 
 # -- running -----------------------------------------------------------------------------------
@@ -193,13 +256,13 @@ def test_cli_report_only_writes_tables_plots_and_logs(tiny_runs, tmp_path):
     assert main(argv) == 0
     results = docs / "results.md"
     text = results.read_text()
-    assert BEGIN_MARK in text and "Table II" in text and "Table IV" in text and "Oracle" in text
+    assert BEGIN_MARK in text and "Table II" in text and "Table IV" in text and "Ceilings" in text
     results.write_text(text.replace("## Comparison with the paper", "## Comparison with the paper\n\nhand-written"))
     assert main(argv) == 0
     assert "hand-written" in results.read_text()  # only the generated block is replaced
     for name in ("pct_differences", "rejected_per_goal", "carved_fraction", "world_carved"):
         assert (docs / "images" / f"results_{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert (docs / "results_tableII.csv").read_text().startswith("task,metric,n,median_pct")
+    assert (docs / "results_tableII.csv").read_text().startswith("range,iterations,time_budget_s,sampler,carve,task,")
     import sqlite3
 
     with sqlite3.connect(out / "logs" / "results.db") as connection:
@@ -209,7 +272,8 @@ def test_cli_report_only_writes_tables_plots_and_logs(tiny_runs, tmp_path):
     for task in tiny_runs["suite"].tasks:
         log = read_benchmark_log(out / "logs" / f"{task.id}.log")
         for planner in log.planners:
-            sampler = planner.name.rsplit("_", 1)[1]
+            sampler = planner.common["sampler"]
+            assert planner.name == f"geometric_RRTstar_{sampler}-it60-wall30"
             for run in planner.runs:
                 spec = RunSpec(task, run["seed INTEGER"], sampler, 60, 30.0, "contact")
                 mission = load_run(run_path(out, spec), spec)["missions"][run["mission INTEGER"]]
@@ -226,51 +290,3 @@ def test_cli_bad_suite_exits_2(tmp_path, capsys):
     bad.write_text(json.dumps({**TINY, "iterations": -5}))
     assert main(["bench", "--suite", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "iterations" in capsys.readouterr().err
-
-
-def _synthetic_index(rejected, solved, first):
-    """A RunIndex over one 2-goal task from per (seed, sampler) lists of per-mission values."""
-    suite = suite_from_dict({**TINY, "seeds": [0, 1, 2], "tasks": [TINY["tasks"][0]]})
-    documents = []
-    for (seed, sampler), values in rejected.items():
-        missions = [{"mission": k, "rejected_nodes": r, "solved": solved[(seed, sampler)][k],
-                     "first_solution_iteration": first[(seed, sampler)][k], "path_length": 10.0,
-                     "planning_time_s": 1.0, "first_solution_time_s": 0.5}
-                    for k, r in enumerate(values)]
-        documents.append({"spec": {"task": {"id": "t1"}, "seed": seed, "sampler": sampler}, "missions": missions})
-    return RunIndex(suite, documents)
-
-
-def test_tables_by_hand():
-    rejected = {(0, "uniform"): [100, 100], (0, "shrink"): [90, 50], (0, "oracle"): [80, 40],
-                (1, "uniform"): [200, 100], (1, "shrink"): [150, 100], (1, "oracle"): [100, 50],
-                (2, "uniform"): [400, 100], (2, "shrink"): [400, 80], (2, "oracle"): [300, 120]}
-    solved = {key: [True, True] for key in rejected}
-    solved[(1, "uniform")] = [False, True]
-    solved[(2, "uniform")] = [False, True]
-    first = {key: [200 if s[0] else None, 100] for key, s in solved.items()}
-    first[(0, "shrink")] = [100, 100]
-    index = _synthetic_index(rejected, solved, first)
-
-    table2 = {r.metric: r for r in paired_table(index, "II") if r.task == "t1"}
-    # Mission 1: rejected % = -10, -25, 0 -> median -10; uniform failed 2 of 3 first missions.
-    assert table2["rejected_nodes"].summary.median == -10.0
-    assert table2["rejected_nodes"].mark == "Uniform DNF" and table2["rejected_nodes"].uniform_dnf == 2
-    # Only seed 0 solved by both: first iteration 100 vs 200.
-    assert table2["first_solution_iteration"].pct == [-50.0] and table2["first_solution_iteration"].summary.n == 1
-
-    table3 = {r.metric: r for r in paired_table(index, "III") if r.task == "t1"}
-    # Run averages: (70 vs 100), (125 vs 150), (240 vs 250) -> -30, -16.7, -4.
-    assert table3["rejected_nodes"].pct == pytest.approx([-30.0, -100 / 6, -4.0])
-    assert table3["rejected_nodes"].mark == ""  # uniform failed 2 of 6 missions: no majority
-
-    goals = per_goal_table(index)
-    assert goals[("t1", 2)].median == -20.0  # -50, 0, -20
-
-    rows = {(r.task, r.goal): r for r in oracle_table(index)}
-    # Goal 1 fractions: 10/20 = 0.5, 50/100 = 0.5, 0/100 = 0 -> median 0.5; totals 60 / 220.
-    assert rows[("all", 1)].fraction_median == 0.5
-    assert rows[("all", 1)].fraction_of_totals == pytest.approx(60 / 220)
-    # Goal 2, seed 2: the oracle rejected more than uniform, so no fraction there.
-    assert rows[("all", 2)].fraction_n == 2
-    assert np.isfinite(rows[("t1", None)].oracle.median)

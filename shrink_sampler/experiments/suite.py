@@ -1,12 +1,15 @@
 """Benchmark suites: which runs to make, validated from their JSON files.
 
 A *suite* (JSON, see ``scenarios/bench_suite.json`` and :func:`suite_from_dict`) lists tasks
-(a world: rooms, world seed; and a number of successive goals), run seeds, an iteration budget,
-a wall-time cap per mission and the carve rule. The unit of work is one *run*
-(:class:`~shrink_sampler.planning.runs.RunSpec`): (task, seed, sampler) = every mission of the
-task, in order, in one world from one start through the same goals, with one sampler whose
-knowledge carries over between missions. How a run is planned and seeded is
-:mod:`shrink_sampler.planning.runs`; running a suite is :mod:`shrink_sampler.experiments.runner`.
+(a world: rooms, world seed; and a number of successive goals), run seeds, samplers, carve
+rules, RRT* ranges and budgets. The unit of work is one *run*
+(:class:`~shrink_sampler.planning.runs.RunSpec`): every mission of a task, in order, in one
+world from one start through the same goals, with one sampler whose knowledge carries over
+between missions. A suite is the cross product of its lists (:meth:`BenchSuite.runs`); each
+run is a function of its own coordinates only, so adding a sampler, a range or a budget to a
+suite leaves the specs, keys and files of its other runs as they were, and the bench does not
+redo them. How a run is planned and seeded is :mod:`shrink_sampler.planning.runs`; running a
+suite is :mod:`shrink_sampler.experiments.runner`.
 """
 
 from __future__ import annotations
@@ -14,20 +17,26 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from shrink_sampler.carving.base_carving import CARVE_MODES
-from shrink_sampler.planning.runs import SAMPLERS, RunSpec, TaskSpec
+from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
+from shrink_sampler.planning.planner_options import PlannerOptions
+from shrink_sampler.planning.runs import ID_PATTERN, SAMPLERS, TIME_BUDGET_SAMPLERS, RunSpec, TaskSpec
 
-_ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
-_SUITE_KEYS = {"name", "description", "iterations", "time_limit_s", "carve", "seeds", "samplers",
-               "oracle_seeds", "world", "tasks"}
+#: The pair every suite compares: the baseline and the sampler under study.
+PAIR = ("uniform", "shrink")
+
+#: How a suite file spells OMPL's default range (``None`` in a spec).
+DEFAULT_RANGE = "default"
+
+_SUITE_KEYS = {"name", "description", "iterations", "time_limit_s", "carves", "seeds", "samplers",
+               "sampler_seeds", "ranges", "time_budgets_s", "world", "tasks"}
 _TASK_KEYS = {"id", "rooms", "goals", "world_seed"}
 _WORLD_KEYS = {"width", "length"}
 
@@ -38,41 +47,73 @@ class BenchSuite:
 
     Attributes
     ----------
-    oracle_seeds : tuple of int
-        Seeds that also get an oracle run (all seeds by default); the oracle only sets a
-        ceiling, so a suite may spend it on fewer seeds.
+    iterations : int or None
+        Iteration budget per mission of the iteration-budget runs; None makes no such runs
+        (an equal-time suite).
+    time_limit_s : float
+        Wall-time cap per mission of every run (a safety net).
+    carves : tuple of str
+        Carve rules: shrink runs with each; the other carving samplers (the oracles) with the
+        first only (their knowledge is carved from the geometry up front).
+    samplers : tuple of str
+        In ``SAMPLERS`` order; always holds ``PAIR``.
+    ranges : tuple of (float or None)
+        RRT* ranges; None is OMPL's default. Every sampler runs at every range.
+    time_budgets_s : tuple of float
+        CPU-time budgets per mission of the equal-time runs: the samplers of
+        ``TIME_BUDGET_SAMPLERS`` run once more per budget, with no iteration budget.
+    sampler_seeds : dict of str to tuple of int
+        Seeds a sampler (not uniform, the baseline of every comparison) runs on, where fewer
+        than ``seeds``: a ceiling may be spent on fewer seeds.
     """
 
     name: str
     tasks: tuple[TaskSpec, ...]
     seeds: tuple[int, ...]
-    iterations: int = 1000
-    time_limit_s: float = 60.0
-    carve: str = "contact"
-    samplers: tuple[str, ...] = SAMPLERS
-    oracle_seeds: tuple[int, ...] | None = None
+    iterations: int | None = PlannerOptions.iterations
+    time_limit_s: float = PlannerOptions.time_limit_s
+    carves: tuple[str, ...] = (ShrinkingSamplingOptions.carve,)
+    samplers: tuple[str, ...] = PAIR
+    ranges: tuple[float | None, ...] = (PlannerOptions.max_distance,)
+    time_budgets_s: tuple[float, ...] = ()
+    sampler_seeds: Mapping[str, tuple[int, ...]] = field(default_factory=dict)
     description: str = ""
+
+    def seeds_of(self, sampler: str) -> tuple[int, ...]:
+        return self.sampler_seeds.get(sampler, self.seeds)
+
+    def carves_of(self, sampler: str) -> tuple[str, ...]:
+        """The carve rules ``sampler`` runs with (one, ignored, for uniform)."""
+        return self.carves if sampler == "shrink" else self.carves[:1]
 
     def runs(self) -> list[RunSpec]:
         """Every run of the suite, in execution order.
 
-        Uniform and shrink pairs come first, seed by seed (so an interrupted suite has whole
-        seeds of every task), then the oracle runs: the ceiling is the part to lose first.
+        The pair (uniform, shrink with every carve rule) on iteration budgets comes first,
+        seed by seed (so an interrupted suite has whole seeds of every task), then the
+        equal-time pairs, then the other samplers: the ceilings are the part to lose first.
         """
-        def spec(task: TaskSpec, seed: int, sampler: str) -> RunSpec:
-            return RunSpec(task, seed, sampler, self.iterations, self.time_limit_s, self.carve)
+        def specs(samplers: tuple[str, ...], iterations: int | None, budget: float | None) -> list[RunSpec]:
+            return [RunSpec(task, seed, sampler, iterations, self.time_limit_s, carve,
+                            max_distance=max_distance, time_budget_s=budget)
+                    for seed in self.seeds for task in self.tasks for max_distance in self.ranges
+                    for sampler in samplers if seed in self.seeds_of(sampler)
+                    for carve in self.carves_of(sampler)]
 
-        paired = [spec(t, s, k) for s in self.seeds for t in self.tasks for k in self.samplers if k != "oracle"]
-        oracle_seeds = self.seeds if self.oracle_seeds is None else self.oracle_seeds
-        oracle = ([spec(t, s, "oracle") for s in oracle_seeds for t in self.tasks]
-                  if "oracle" in self.samplers else [])
-        return paired + oracle
+        ceilings = tuple(s for s in self.samplers if s not in PAIR)
+        timed = tuple(s for s in self.samplers if s in TIME_BUDGET_SAMPLERS)
+        runs = specs(PAIR, self.iterations, None) if self.iterations is not None else []
+        for budget in self.time_budgets_s:
+            runs += specs(timed, None, budget)
+        if self.iterations is not None:
+            runs += [spec for sampler in ceilings for spec in specs((sampler,), self.iterations, None)]
+        return runs
 
     def with_carve(self, carve: str) -> "BenchSuite":
+        """The same suite with one carve rule for every run (``bench --carve``)."""
         if carve not in CARVE_MODES:
             raise ValueError(f"carve must be one of {CARVE_MODES}, got {carve!r}")
-        return BenchSuite(self.name, self.tasks, self.seeds, self.iterations, self.time_limit_s, carve,
-                          self.samplers, self.oracle_seeds, self.description)
+        return replace(self, carves=(carve,))
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -103,14 +144,47 @@ def _check_keys(data: Mapping[str, Any], allowed: set[str], required: set[str], 
         raise ValueError(f"{where} lacks required field(s) {missing}")
 
 
+def _distinct_list(data: Mapping[str, Any], key: str, default: list[Any], where: str) -> list[Any]:
+    """``data[key]`` (or ``default``): a non-empty list without repeats."""
+    values = data.get(key, default)
+    if not isinstance(values, list) or (not values and default):
+        raise ValueError(f"{where}.{key} must be a non-empty list, got {values!r}")
+    if len({json.dumps(v) for v in values}) != len(values):
+        raise ValueError(f"{where}.{key} repeat: {values!r}")
+    return values
+
+
+def _seed_list(values: Any, where: str) -> tuple[int, ...]:
+    if not isinstance(values, list) or not values:
+        raise ValueError(f"{where} must be a non-empty list of integers, got {values!r}")
+    seeds = tuple(_int_field(s, f"{where}[{i}]", 0) for i, s in enumerate(values))
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"{where} repeat: {list(seeds)}")
+    return seeds
+
+
 def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite:
     """Validate a suite document and build the :class:`BenchSuite`.
 
-    Required fields: ``tasks`` (list of ``{"id", "rooms", "goals", "world_seed"}``) and ``seeds``
-    (list of distinct non-negative integers). Optional: ``name``, ``description``,
-    ``iterations`` (default 1000), ``time_limit_s`` (per mission, default 60), ``carve``
-    ("contact" or "obstacle"), ``samplers`` (subset of uniform/shrink/oracle holding uniform
-    and shrink), ``oracle_seeds`` (subset of seeds), ``world`` (``{"width", "length"}``).
+    Fields (only ``tasks`` and ``seeds`` are required):
+
+    - ``tasks``: list of ``{"id", "rooms", "goals", "world_seed"}``; ``world``:
+      ``{"width", "length"}`` of every task's floor (default 10 x 6 m).
+    - ``seeds``: distinct non-negative integers.
+    - ``samplers``: distinct names from ``SAMPLERS``, holding uniform and shrink (default just
+      those two); ``sampler_seeds``: ``{sampler: [seeds]}``, subsets of ``seeds`` for samplers
+      other than uniform.
+    - ``carves``: distinct carve rules (default ``["contact"]``); shrink runs with each.
+    - ``ranges``: distinct RRT* ranges, positive numbers or ``"default"`` (OMPL's default,
+      0.2 x the space's maximum extent), default ``["default"]``.
+    - ``iterations``: iteration budget per mission (default 1000), or null for no
+      iteration-budget runs (then ``time_budgets_s`` must be given and ``samplers`` be
+      uniform and shrink only).
+    - ``time_budgets_s``: distinct CPU-time budgets per mission; uniform and shrink run once
+      per budget with no iteration budget (the oracles never do: they run on iteration budgets
+      only).
+    - ``time_limit_s``: wall-time cap per mission (default 120 s).
+    - ``name`` (1-64 letters, digits, ``_``, ``-``), ``description``.
 
     Raises
     ------
@@ -130,57 +204,80 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     for i, entry in enumerate(tasks_data):
         at = f"{where}.tasks[{i}]"
         _check_keys(entry, _TASK_KEYS, _TASK_KEYS, at)
-        task_id = entry["id"]
-        if not isinstance(task_id, str) or not _ID_PATTERN.match(task_id):
-            raise ValueError(f"{at}.id must be 1-64 letters, digits, '_' or '-', got {task_id!r}")
-        tasks.append(TaskSpec(task_id, _int_field(entry["rooms"], f"{at}.rooms", 2),
-                              _int_field(entry["goals"], f"{at}.goals", 1),
-                              _int_field(entry["world_seed"], f"{at}.world_seed", 0), width, length))
+        try:
+            tasks.append(TaskSpec(entry["id"], entry["rooms"], entry["goals"], entry["world_seed"], width, length))
+        except ValueError as error:
+            raise ValueError(f"{at}.{error}") from None
     ids = [t.id for t in tasks]
     repeated = sorted({i for i in ids if ids.count(i) > 1})
     if repeated:
         raise ValueError(f"{where}.tasks ids repeat: {repeated}")
 
-    seeds_data = data["seeds"]
-    if not isinstance(seeds_data, list) or not seeds_data:
-        raise ValueError(f"{where}.seeds must be a non-empty list of integers, got {seeds_data!r}")
-    seeds = tuple(_int_field(s, f"{where}.seeds[{i}]", 0) for i, s in enumerate(seeds_data))
-    if len(set(seeds)) != len(seeds):
-        raise ValueError(f"{where}.seeds repeat: {list(seeds)}")
+    seeds = _seed_list(data["seeds"], f"{where}.seeds")
 
-    samplers_data = data.get("samplers", list(SAMPLERS))
-    if (not isinstance(samplers_data, list) or any(s not in SAMPLERS for s in samplers_data)
-            or len(set(samplers_data)) != len(samplers_data)):
-        raise ValueError(f"{where}.samplers must be distinct names from {SAMPLERS}, got {samplers_data!r}")
-    if "uniform" not in samplers_data or "shrink" not in samplers_data:
-        raise ValueError(f"{where}.samplers must include 'uniform' and 'shrink' (they are the pair), "
+    samplers_data = _distinct_list(data, "samplers", list(PAIR), where)
+    if any(s not in SAMPLERS for s in samplers_data) or not set(PAIR) <= set(samplers_data):
+        raise ValueError(f"{where}.samplers must be names from {SAMPLERS} including {list(PAIR)} (the pair), "
                          f"got {samplers_data!r}")
     samplers = tuple(s for s in SAMPLERS if s in samplers_data)
 
-    oracle_seeds = None
-    if "oracle_seeds" in data:
-        raw = data["oracle_seeds"]
-        if not isinstance(raw, list):
-            raise ValueError(f"{where}.oracle_seeds must be a list of seeds, got {raw!r}")
-        oracle_seeds = tuple(_int_field(s, f"{where}.oracle_seeds[{i}]", 0) for i, s in enumerate(raw))
-        stray = [s for s in oracle_seeds if s not in seeds]
+    sampler_seeds: dict[str, tuple[int, ...]] = {}
+    raw = data.get("sampler_seeds", {})
+    if not isinstance(raw, Mapping):
+        raise ValueError(f"{where}.sampler_seeds must be an object {{sampler: [seeds]}}, got {raw!r}")
+    for sampler, values in raw.items():
+        at = f"{where}.sampler_seeds.{sampler}"
+        if sampler not in samplers or sampler == "uniform":
+            raise ValueError(f"{at}: only samplers of {where}.samplers other than uniform (the baseline of "
+                             f"every comparison, on every seed) take a seed subset, got {sampler!r}")
+        subset = _seed_list(values, at)
+        stray = [s for s in subset if s not in seeds]
         if stray:
-            raise ValueError(f"{where}.oracle_seeds {stray} are not in {where}.seeds {list(seeds)}")
+            raise ValueError(f"{at} {stray} are not in {where}.seeds {list(seeds)}")
+        sampler_seeds[sampler] = subset
 
-    carve = data.get("carve", "contact")
-    if carve not in CARVE_MODES:
-        raise ValueError(f"{where}.carve must be one of {CARVE_MODES}, got {carve!r}")
+    carves = tuple(_distinct_list(data, "carves", [ShrinkingSamplingOptions.carve], where))
+    bad = [c for c in carves if c not in CARVE_MODES]
+    if bad:
+        raise ValueError(f"{where}.carves must be rules from {CARVE_MODES}, got {bad!r}")
+
+    ranges: list[float | None] = []
+    for i, value in enumerate(_distinct_list(data, "ranges", [DEFAULT_RANGE], where)):
+        at = f"{where}.ranges[{i}]"
+        ranges.append(None if value == DEFAULT_RANGE else _positive_number(value, at + f" (or {DEFAULT_RANGE!r})"))
+    if len(set(ranges)) != len(ranges):
+        raise ValueError(f"{where}.ranges repeat: {ranges}")
+
+    time_budgets = tuple(_positive_number(v, f"{where}.time_budgets_s[{i}]")
+                         for i, v in enumerate(_distinct_list(data, "time_budgets_s", [], where)))
+    if len(set(time_budgets)) != len(time_budgets):
+        raise ValueError(f"{where}.time_budgets_s repeat: {list(time_budgets)}")
+
+    iterations = data.get("iterations", PlannerOptions.iterations)
+    if iterations is not None:
+        iterations = _int_field(iterations, f"{where}.iterations", 1)
+    else:
+        if not time_budgets:
+            raise ValueError(f"{where}.iterations is null (no iteration-budget runs), so "
+                             f"{where}.time_budgets_s must list at least one budget")
+        untimed = [s for s in samplers if s not in TIME_BUDGET_SAMPLERS]
+        if untimed:
+            raise ValueError(f"{where}.samplers {untimed} run on iteration budgets only, but {where}.iterations "
+                             f"is null")
+
     name = data.get("name", "suite")
-    if not isinstance(name, str) or not _ID_PATTERN.match(name):
+    if not isinstance(name, str) or not ID_PATTERN.match(name):
         raise ValueError(f"{where}.name must be 1-64 letters, digits, '_' or '-', got {name!r}")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ValueError(f"{where}.description must be a string, got {description!r}")
-    return BenchSuite(
-        name=name, tasks=tuple(tasks), seeds=seeds,
-        iterations=_int_field(data.get("iterations", 1000), f"{where}.iterations", 1),
-        time_limit_s=_positive_number(data.get("time_limit_s", 60.0), f"{where}.time_limit_s"),
-        carve=carve, samplers=samplers, oracle_seeds=oracle_seeds, description=description)
+    suite = BenchSuite(
+        name=name, tasks=tuple(tasks), seeds=seeds, iterations=iterations,
+        time_limit_s=_positive_number(data.get("time_limit_s", PlannerOptions.time_limit_s), f"{where}.time_limit_s"),
+        carves=carves, samplers=samplers, ranges=tuple(ranges), time_budgets_s=time_budgets,
+        sampler_seeds=sampler_seeds, description=description)
+    suite.runs()  # every combination is a valid run (RunSpec raises naming the field otherwise)
+    return suite
 
 
 def load_suite(path: str | os.PathLike) -> BenchSuite:
