@@ -23,6 +23,9 @@ from shrink_sampler.planning.runs import SAMPLERS, RunResult, RunSpec, TaskSpec,
 
 EXIT_USAGE = 2
 
+#: What OMPL's default range is, for ``--help`` (a test checks the number against OMPL).
+OMPL_DEFAULT_RANGE_HELP = "0.2 x the state space's maximum extent, 4.36 on the default 10 x 6 m floor"
+
 #: Run seed of ``plan`` and ``demo``: ``plan --seed S`` is the bench's run (world seed S, run seed 0).
 PLAN_RUN_SEED = 0
 
@@ -34,6 +37,7 @@ TABLE_COLUMNS = (
     ("rejected", "rejected_nodes", "{}"),
     ("length", "path_length", "{:.3f}"),
     ("iters", "iterations", "{:d}"),
+    ("rewires", "rewires", "{:d}"),
     ("checks", "collision_checks", "{:d}"),
     ("base/arm hits", None, None),
     ("carved", "carved_fraction", "{:.3f}"),
@@ -104,13 +108,17 @@ def _add_world_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) -> None:
     parser.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
-    parser.add_argument("--iterations", type=_positive_int, default=1000,
-                        help="RRT* iterations per mission (default 1000)")
+    parser.add_argument("--iterations", type=_positive_int, default=None,
+                        help=f"RRT* iterations per mission (default {PlannerOptions.iterations}; none when only "
+                             "--time-budget is given)")
+    parser.add_argument("--time-budget", type=_positive_float, default=None, dest="time_budget", metavar="S",
+                        help="CPU seconds per mission (process time of the planner); with --iterations too, "
+                             "whichever ends first. Not with the oracle samplers: they run on iteration budgets only")
     parser.add_argument("--time-limit", type=_positive_float, default=120.0,
                         help="wall-time cap per mission in s (default 120)")
     parser.add_argument("--planner", choices=("RRTstar", "RRT"), default="RRTstar")
     parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
-                        help=f"RRT* range in OMPL's metric (default {PlannerOptions.max_distance})")
+                        help=f"RRT* range in OMPL's metric (default OMPL's own: {OMPL_DEFAULT_RANGE_HELP})")
     parser.add_argument("--carve", choices=CARVE_MODES, default="contact",
                         help="what a base collision removes (default contact, the paper's)")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
@@ -175,8 +183,16 @@ def command_world(args) -> int:
 def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
     """The run ``plan`` and ``demo`` make: the bench's run (world seed ``--seed``, run seed 0)."""
     task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
-    return RunSpec(task, PLAN_RUN_SEED, sampler, args.iterations, args.time_limit, args.carve,
-                   planner=args.planner, max_distance=args.max_distance)
+    return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, args.carve,
+                   planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget)
+
+
+def plan_iterations(args: argparse.Namespace) -> int | None:
+    """``--iterations``, else 1000, except that ``--time-budget`` alone means no iteration budget
+    (an equal-time run is ended by its clock only)."""
+    if args.iterations is not None:
+        return args.iterations
+    return None if args.time_budget is not None else PlannerOptions.iterations
 
 
 def plan_document(result: RunResult) -> dict[str, Any]:
@@ -240,7 +256,8 @@ def command_plan(args) -> int:
 def command_demo(args) -> int:
     began = time.perf_counter()
     _progress(f"demo: world seed {args.seed} (run seed {PLAN_RUN_SEED}), {args.rooms} rooms, {args.goals} goals, "
-              f"{args.iterations} iterations per mission, samplers uniform and shrink ({args.carve})")
+              f"{_budget_text(plan_iterations(args), args.time_budget)} per mission, samplers uniform and shrink "
+              f"({args.carve})")
     # Both runs of one task and seed: same world, start, goals and OMPL seed, a paired sample.
     uniform_run = execute_run(plan_run_spec(args, "uniform"), progress=_progress)
     shrink_run = execute_run(plan_run_spec(args, "shrink"), progress=_progress)
@@ -256,6 +273,12 @@ def command_demo(args) -> int:
     print(f"pictures and demo.json in {out.resolve()}: " + ", ".join(p.name for p in pictures))
     print(f"demo took {time.perf_counter() - began:.0f} s")
     return 0
+
+
+def _budget_text(iterations: int | None, time_budget_s: float | None) -> str:
+    budgets = ([f"{iterations} iterations"] if iterations is not None else []) + \
+        ([f"{time_budget_s:g} CPU s"] if time_budget_s is not None else [])
+    return " or ".join(budgets)
 
 
 def _demo_summary(uniform: list[dict], shrink: list[dict]) -> str:
