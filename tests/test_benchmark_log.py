@@ -120,28 +120,61 @@ def test_written_log_round_trips(tmp_path):
     assert back.planners[0].properties == sorted(runs[0])
 
 
+def _spec(task: dict, seed: int, sampler: str, **settings) -> dict:
+    from shrink_sampler.planning.runs import RunSpec, TaskSpec
+
+    return RunSpec(TaskSpec(**task), seed, sampler, **settings).to_dict()
+
+
 def test_task_log_holds_every_mission():
     def mission(k, solved, rejected):
         return {"mission": k, "solved": solved, "rejected_nodes": rejected, "path_length": 3.5 if solved else None,
-                "iterations": 1000, "planning_time_s": 4.25, "collision_checks": 12345,
+                "iterations": 1000, "planning_time_s": 4.25, "planning_cpu_s": 4.0, "collision_checks": 12345,
                 "first_solution_iteration": 321 if solved else None, "first_solution_time_s": 1.5 if solved else None,
-                "carved_fraction": 0.125, "range": 4.36}
+                "first_solution_cpu_s": 1.25 if solved else None, "carved_fraction": 0.125, "range": 4.36,
+                "rewires": 7 + k}
 
     task = {"id": "t1", "rooms": 4, "goals": 2, "world_seed": 7, "width": 10.0, "length": 6.0}
-    spec = {"task": task, "iterations": 1000, "time_limit_s": 60.0, "carve": "contact"}
-    documents = [{"spec": {**spec, "seed": seed, "sampler": sampler}, "wall_time_s": 9.0,
+    documents = [{"spec": _spec(task, seed, sampler, time_limit_s=60.0), "wall_time_s": 9.0,
                   "missions": [mission(0, True, 400 + seed), mission(1, False, 500)]}
                  for seed in (0, 1) for sampler in ("uniform", "shrink")]
     log = parse_benchmark_log(format_benchmark_log(task_log(task, documents, host="h", date="d")))
-    assert [p.name for p in log.planners] == ["geometric_RRTstar_uniform", "geometric_RRTstar_shrink"]
+    assert [p.name for p in log.planners] == ["geometric_RRTstar_uniform-wall60", "geometric_RRTstar_shrink-wall60"]
     runs = log.planners[1].runs
     assert set(runs[0]) == set(RUN_PROPERTIES)
-    assert [(r["seed INTEGER"], r["mission INTEGER"], r["rejected nodes INTEGER"]) for r in runs] == \
-        [(0, 0, 400), (0, 1, 500), (1, 0, 401), (1, 1, 500)]
+    assert [(r["seed INTEGER"], r["mission INTEGER"], r["rejected nodes INTEGER"], r["rewires INTEGER"])
+            for r in runs] == [(0, 0, 400, 7), (0, 1, 500, 8), (1, 0, 401, 7), (1, 1, 500, 8)]
     assert runs[1]["solved BOOLEAN"] is False and runs[1]["solution length REAL"] is None
     assert runs[0]["status ENUM"] == PLANNER_STATUS.index("Exact solution")
     assert runs[1]["status ENUM"] == PLANNER_STATUS.index("Timeout")
     assert runs[0]["graph states INTEGER"] == 1000 - 400 + 1
+    assert runs[0]["cpu time REAL"] == 4.0 and runs[0]["first solution cpu time REAL"] == 1.25
+    assert runs[1]["first solution cpu time REAL"] is None
+
+
+def test_one_planner_per_variant_with_its_settings():
+    """Runs of one task that differ in carve rule, range or budget are separate planners."""
+    task = {"id": "t", "rooms": 4, "goals": 1, "world_seed": 1, "width": 10.0, "length": 6.0}
+    variants = [("uniform", {}, 4.36), ("shrink", {}, 4.36), ("shrink", {"carve": "obstacle"}, 4.36),
+                ("shrink", {"max_distance": 0.5}, 0.5), ("uniform", {"iterations": None, "time_budget_s": 4.0}, 4.36)]
+    documents = []
+    for sampler, settings, used in variants:
+        mission = {"mission": 0, "solved": False, "rejected_nodes": 3, "path_length": None, "iterations": 10,
+                   "planning_time_s": 0.1, "planning_cpu_s": 0.1, "collision_checks": 5,
+                   "first_solution_iteration": None, "range": used, "rewires": 0}
+        documents.append({"spec": _spec(task, 0, sampler, **settings), "wall_time_s": 1.0, "missions": [mission]})
+    log = task_log(task, documents, host="h", date="d")
+    planners = {p.name: p.common for p in log.planners}
+    assert list(planners) == ["geometric_RRTstar_uniform", "geometric_RRTstar_uniform-itnone-cpu4",
+                              "geometric_RRTstar_shrink", "geometric_RRTstar_shrink-obstacle",
+                              "geometric_RRTstar_shrink-range0.5"]
+    assert planners["geometric_RRTstar_shrink-obstacle"]["carve"] == "obstacle"
+    assert planners["geometric_RRTstar_uniform"]["carve"] == "none"
+    assert planners["geometric_RRTstar_shrink-range0.5"]["range"] == "0.5"
+    timed = planners["geometric_RRTstar_uniform-itnone-cpu4"]
+    assert (timed["iteration_budget"], timed["time_budget_s"]) == ("none", "4.0")
+    assert (planners["geometric_RRTstar_shrink"]["iteration_budget"],
+            planners["geometric_RRTstar_shrink"]["time_budget_s"]) == ("1000", "none")
 
 
 @pytest.mark.parametrize("broken, message", [
@@ -188,9 +221,10 @@ def test_logged_planner_settings_are_what_the_missions_used():
     from shrink_sampler.planning.mission_planner import PlannerOptions
 
     task = {"id": "t", "rooms": 4, "goals": 1, "world_seed": 1, "width": 10.0, "length": 6.0}
-    spec = {"task": task, "seed": 0, "sampler": "uniform", "iterations": 10, "time_limit_s": 1.0, "carve": "contact"}
+    spec = _spec(task, 0, "uniform", iterations=10, time_limit_s=1.0)
     mission = {"mission": 0, "solved": False, "rejected_nodes": 3, "path_length": None, "iterations": 10,
-               "planning_time_s": 0.1, "collision_checks": 5, "first_solution_iteration": None, "range": 4.25}
+               "planning_time_s": 0.1, "planning_cpu_s": 0.1, "collision_checks": 5, "first_solution_iteration": None,
+               "range": 4.25, "rewires": 0}
     log = task_log(task, [{"spec": spec, "wall_time_s": 1.0, "missions": [mission]}], host="h", date="d")
     defaults = PlannerOptions()
     assert float(log.planners[0].common["range"]) == 4.25

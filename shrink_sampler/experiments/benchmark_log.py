@@ -24,8 +24,11 @@ section "The benchmark logfile format"). In short::
                  optionally "<k> progress properties for each run" ... , then "."
 
 How shrink-sampler maps onto it (:func:`suite_logs`): one log per task (experiment = task), one
-"planner" per sampler (``geometric_RRTstar_uniform``, ``..._shrink``, ``..._oracle``) and one log
-run per mission of every seed (run properties ``seed`` and ``mission`` say which).
+"planner" per run variant (:attr:`RunSpec.variant`: the sampler with every setting off its
+default, e.g. ``geometric_RRTstar_uniform``, ``geometric_RRTstar_shrink-obstacle-range0.5``,
+``geometric_RRTstar_uniform-itnone-cpu4``; its common properties state sampler, carve rule,
+range, budgets and motion check) and one log run per mission of every seed (run properties
+``seed`` and ``mission`` say which).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from shrink_sampler.atomic_files import atomic_write_text
-from shrink_sampler.planning.runs import SAMPLERS, RunSpec
+from shrink_sampler.planning.runs import SAMPLERS, TREE_SAMPLERS, RunSpec
 
 #: ``ompl::base::PlannerStatus::asString`` for StatusType 0 .. TYPE_COUNT - 1, exactly as OMPL 1.7.0
 #: writes them into the enum line (its asString has no case for ABORT and INFEASIBLE, so those
@@ -348,7 +351,7 @@ RUN_PROPERTIES = (
     "time REAL", "solved BOOLEAN", "status ENUM", "approximate solution BOOLEAN", "solution length REAL",
     "iterations INTEGER", "graph states INTEGER", "collision checks INTEGER", "rejected nodes INTEGER",
     "first solution iteration INTEGER", "first solution time REAL", "carved fraction REAL",
-    "seed INTEGER", "mission INTEGER",
+    "seed INTEGER", "mission INTEGER", "rewires INTEGER", "cpu time REAL", "first solution cpu time REAL",
 )
 
 
@@ -372,6 +375,9 @@ def mission_run(seed: int, mission: Mapping[str, Any]) -> dict[str, Any]:
         "carved fraction REAL": mission.get("carved_fraction"),
         "seed INTEGER": int(seed),
         "mission INTEGER": int(mission["mission"]),
+        "rewires INTEGER": int(mission["rewires"]),
+        "cpu time REAL": float(mission["planning_cpu_s"]),
+        "first solution cpu time REAL": mission.get("first_solution_cpu_s"),
     }
 
 
@@ -383,9 +389,13 @@ def _shared_setting(documents: Sequence[Mapping[str, Any]], key: str) -> str:
     return format_value(values.pop())
 
 
+def _budget(value: float | int | None) -> str:
+    return "none" if value is None else format_value(value)
+
+
 def task_log(task: Mapping[str, Any], documents: Sequence[Mapping[str, Any]], *, host: str, date: str,
              cpuinfo: str | None = None, seed: int = 0) -> BenchmarkLog:
-    """The benchmark log of one task from its run documents (all samplers, all seeds).
+    """The benchmark log of one task from its run documents (all variants, all seeds).
 
     Parameters
     ----------
@@ -396,34 +406,37 @@ def task_log(task: Mapping[str, Any], documents: Sequence[Mapping[str, Any]], *,
     """
     if not documents:
         raise ValueError(f"task {task['id']} has no finished runs to log")
-    spec = documents[0]["spec"]
-    options = RunSpec.from_dict(spec).planner_options()
-    by_sampler: dict[str, list[Mapping[str, Any]]] = {}
-    for document in sorted(documents, key=lambda d: (d["spec"]["sampler"], d["spec"]["seed"])):
-        by_sampler.setdefault(document["spec"]["sampler"], []).append(document)
+    by_variant: dict[str, tuple[RunSpec, list[Mapping[str, Any]]]] = {}
+    for document in documents:
+        spec = RunSpec.from_dict(document["spec"])
+        by_variant.setdefault(spec.variant, (spec, []))[1].append(document)
     planners = []
-    for sampler in SAMPLERS:
-        if sampler not in by_sampler:
-            continue
-        planner = PlannerLog(name=f"geometric_{options.planner}_{sampler}", properties=list(RUN_PROPERTIES),
-                             common={"range": _shared_setting(by_sampler[sampler], "range"),
-                                     "goal_bias": f"{options.goal_bias:g}", "sampler": sampler,
-                                     "iteration_budget": str(spec["iterations"]),
-                                     "carve": spec["carve"] if sampler != "uniform" else "none"})
-        for document in by_sampler[sampler]:
+    for variant in sorted(by_variant, key=lambda v: (SAMPLERS.index(by_variant[v][0].sampler), v)):
+        spec, variant_documents = by_variant[variant]
+        options = spec.planner_options()
+        planner = PlannerLog(name=f"geometric_{options.planner}_{variant}", properties=list(RUN_PROPERTIES),
+                             common={"range": _shared_setting(variant_documents, "range"),
+                                     "goal_bias": f"{options.goal_bias:g}", "sampler": spec.sampler,
+                                     "iteration_budget": _budget(spec.iterations),
+                                     "time_budget_s": _budget(spec.time_budget_s),
+                                     "time_limit_s": format_value(float(spec.time_limit_s)),
+                                     "motion_check": spec.motion_check,
+                                     "carve": spec.carve if spec.sampler in TREE_SAMPLERS else "none"})
+        for document in sorted(variant_documents, key=lambda d: d["spec"]["seed"]):
             planner.runs += [mission_run(document["spec"]["seed"], m) for m in document["missions"]]
         planners.append(planner)
     setup = (f"shrink-sampler benchmark task {task['id']}: Voronoi world seed {task['world_seed']}, "
              f"{task['rooms']} rooms, floor {task['width']} x {task['length']} m\n"
              f"{task['goals']} successive goals per run; one log run = one mission of one seed\n"
-             f"state space SE2 x R^3 x SO2 (7 DOF), RRT* with {spec['iterations']} iterations per mission")
+             f"state space SE2 x R^3 x SO2 (7 DOF); one planner per run variant, its budgets and range "
+             f"in its common properties")
     return BenchmarkLog(
         experiment=str(task["id"]), host=host, date=date, setup=setup, cpuinfo=cpuinfo, seed=seed,
-        time_limit_s=float(spec["time_limit_s"]), memory_limit_mb=4096.0,
+        time_limit_s=max(float(d["spec"]["time_limit_s"]) for d in documents), memory_limit_mb=4096.0,
         total_time_s=float(sum(d["wall_time_s"] for d in documents)),
         runs_per_planner=max(len(p.runs) for p in planners), planners=planners,
         parameters={"rooms INTEGER": int(task["rooms"]), "goals INTEGER": int(task["goals"]),
-                    "world_seed INTEGER": int(task["world_seed"]), "iterations INTEGER": int(spec["iterations"])})
+                    "world_seed INTEGER": int(task["world_seed"])})
 
 
 def suite_logs(documents: Iterable[Mapping[str, Any]], *, host: str, date: str,
