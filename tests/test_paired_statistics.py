@@ -10,6 +10,7 @@ import pytest
 from shrink_sampler.experiments.paired_statistics import (
     PairedSummary,
     bootstrap_median_ci,
+    discordant_pairs_p,
     format_p,
     percent_differences,
     summarize_pairs,
@@ -81,3 +82,14 @@ def test_summaries_and_cells():
     # +100 % and -50 % are the same factor both ways: their log ratios cancel, no signal.
     assert summarize_percentages([100.0, -50.0] * 4).p == pytest.approx(1.0)
     assert format_p(0.0004) == "<0.001" and format_p(0.0625) == "0.062"
+
+
+def test_discordant_pairs_p_by_hand():
+    # n = 6 discordant pairs, 1 for the first side: P(X <= 1) + P(X >= 5) = (1 + 6 + 6 + 1) / 64.
+    assert discordant_pairs_p(1, 5) == pytest.approx(14 / 64)
+    assert discordant_pairs_p(5, 1) == pytest.approx(14 / 64)
+    assert discordant_pairs_p(0, 2) == pytest.approx(0.5)  # 2 * 0.5**2
+    assert discordant_pairs_p(3, 3) == pytest.approx(1.0)
+    assert discordant_pairs_p(0, 0) is None
+    with pytest.raises(ValueError, match="only_first"):
+        discordant_pairs_p(-1, 2)

@@ -163,3 +163,20 @@ def summarize_percentages(values: Sequence[float]) -> PairedSummary:
     log_ratio = np.log(np.maximum(1.0 + x / 100.0, 1e-9))
     return PairedSummary(n=int(len(x)), median=median, ci=bootstrap_median_ci(x),
                          p=wilcoxon_p(log_ratio, np.zeros_like(log_ratio)))
+
+
+def discordant_pairs_p(only_first: int, only_second: int) -> float | None:
+    """Two-sided exact sign test (McNemar's exact test) of paired successes, or None.
+
+    ``only_first``: pairs where only the first sampler succeeded; ``only_second``: only the
+    second. Pairs where both or neither succeeded carry no information about which is better
+    and are not counted. Under the null each discordant pair is a fair coin. None without any
+    discordant pair.
+    """
+    for name, value in (("only_first", only_first), ("only_second", only_second)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+    n = int(only_first) + int(only_second)
+    if n == 0:
+        return None
+    return float(stats.binomtest(int(only_first), n, 0.5, alternative="two-sided").pvalue)

@@ -1,17 +1,27 @@
 """Tables (Markdown and CSV), plots and OMPL logs of a benchmark suite, built from its run files.
 
-Tables (see ``docs/results.md`` for a full run):
+A suite's runs fall into *conditions* (:class:`Condition`): what the compared runs share
+besides task and seed, i.e. RRT*'s range and the budget (the iteration budget at each range;
+each CPU-time budget at each range). Within a condition each *arm* (:class:`Arm`: a sampler
+with its carve rule) is paired with uniform on the same task, seed and mission (same world,
+start, goals and OMPL seed, see :mod:`shrink_sampler.planning.runs`).
 
-- **II, one mission**: mission 1 of every run (the sampler starts knowing nothing, so it is a
-  single mission); per task the median over seeds of the pair's % difference.
-- **III, successive missions**: per run pair the metric averaged over the run's missions,
-  then the % difference of those averages; median over seeds.
-- **IV, per goal**: % difference in rejected nodes of mission k, per task and pooled.
-- wall time to the first solution and success rates; the oracle ceiling.
+Sections (see ``docs/results.md`` for a full run):
+
+- **range study** (suites with several ranges): per range and arm, the rejected-node
+  reduction vs uniform (paired per mission, pooled), solved % and rewires; plotted against the
+  range.
+- **equal time** (per CPU budget and range): solved %, CPU time to the first solution and the
+  best cost at the end, shrink vs uniform, paired.
+- **attribution**: rejected iterations by cause (invalid new state / failed motion) and by the
+  link groups of the colliding new states, per arm.
+- per iteration-budget condition: **Table II** (mission 1), **Table III** (missions
+  averaged), **Table IV** (per goal), all shrink (the suite's first carve rule) vs uniform;
+  **ceilings** (shrink's share of each oracle's reduction); success rates, times and rewires.
 
 Rules (also printed under the tables):
 
-- % difference = ``100 * (shrink - uniform) / uniform``; negative = shrinking better.
+- % difference = ``100 * (arm - uniform) / uniform``; negative = the arm better.
 - DNF = a mission not solved within the budget. First-solution iteration and path length only
   use missions both samplers solved (a DNF pair has no value to compare); rejected nodes are
   defined for every mission and use all of them. A task is marked "Uniform DNF" / "Shrink DNF"
@@ -19,12 +29,22 @@ Rules (also printed under the tables):
   (Table II: the first missions of all seeds; Table III: every mission of every seed); the
   marked columns then show the mark instead of a number, as the paper did.
 - Per task: median, 95 % percentile bootstrap CI, Wilcoxon signed-rank p of the paired values
-  (:mod:`shrink_sampler.experiments.paired_statistics`). Pooled rows: the same over every pair of every task,
-  with a one-sample Wilcoxon test of the log ratios log(shrink / uniform) against 0 (scale-free
-  across tasks, and symmetric where the % difference is not).
-- Oracle fraction of a mission = (R_uniform - R_shrink) / (R_uniform - R_oracle), the share of
-  the oracle's reduction in rejected nodes that the shrinking sampler reaches; defined only where
-  the oracle rejected fewer nodes than uniform.
+  (:mod:`shrink_sampler.experiments.paired_statistics`). Pooled rows: the same over every pair
+  of every task, with a one-sample Wilcoxon test of the log ratios log(arm / uniform) against 0
+  (scale-free across tasks, and symmetric where the % difference is not). The missions of one
+  run are pooled as if independent pairs.
+- Ceiling share of a mission = (R_uniform - R_shrink) / (R_uniform - R_ceiling), the share of
+  the ceiling's reduction in rejected nodes that the shrinking sampler reaches; defined only
+  where the ceiling rejected fewer nodes than uniform. Pooled: the ratio of the summed
+  reductions.
+- Equal time: an unsolved mission's CPU time to the first solution counts as the CPU time it
+  ran (the budget, or a little more): a lower bound of its true time, so a side that failed is
+  never credited with being fast, and the paired rank statistics stay defined; the best cost
+  at the end compares missions both sides solved (how often each failed is the solved
+  column, tested by the exact sign test of the discordant pairs).
+- ``first_solution_iteration`` can only change on a goal-bias iteration (an exact solution
+  needs the goal state itself in the tree), and the goal-bias coin uses OMPL's RNG, which the
+  samplers of one task and seed share: paired differences of it are often exactly 0.
 """
 
 from __future__ import annotations
@@ -34,8 +54,8 @@ import io
 import math
 import os
 import platform
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -44,17 +64,19 @@ import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write, atomic_write_text
 from shrink_sampler.experiments.benchmark_log import suite_logs, write_benchmark_database, write_benchmark_log
-from shrink_sampler.experiments.run_files import decode_mask, load_suite_results
-from shrink_sampler.experiments.suite import BenchSuite
 from shrink_sampler.experiments.paired_statistics import (
     BOOTSTRAP_RESAMPLES,
     PairedSummary,
     bootstrap_median_ci,
+    discordant_pairs_p,
+    format_p,
     percent_differences,
     summarize_pairs,
     summarize_percentages,
 )
-from shrink_sampler.planning.runs import TaskSpec
+from shrink_sampler.experiments.run_files import decode_mask, load_suite_results
+from shrink_sampler.experiments.suite import PAIR, BenchSuite
+from shrink_sampler.planning.runs import TIME_BUDGET_SAMPLERS, TREE_SAMPLERS, RunSpec, TaskSpec
 
 BEGIN_MARK = "<!-- BEGIN GENERATED by `shrink-sampler bench`: do not edit by hand -->"
 END_MARK = "<!-- END GENERATED -->"
@@ -68,6 +90,15 @@ PAPER_TABLE_IV = (-14.3, -18.3, -24.4, -21.9, -19.6)
 
 #: Upper limit of the % axes of the per-task plot; longer error bars run off the top.
 PCT_AXIS_CLIP = 300.0
+
+#: Link groups of a colliding state, in the order the tables show them.
+LINK_GROUPS = ("base", "arm", "hand")
+
+FIRST_ITERATION_CAVEAT = (
+    "First-solution iteration: an exact solution needs the goal state itself in the tree, so the first "
+    "solution can only come on a goal-bias iteration, and the goal-bias coin uses OMPL's RNG, which the "
+    "samplers of one task and seed share: paired differences of this metric are often exactly 0 (they "
+    "drop out of the Wilcoxon test) and its median % difference is then 0 whatever the sampler.")
 
 
 @dataclass(frozen=True)
@@ -87,23 +118,131 @@ class ReportOptions:
     command: str = "`shrink-sampler bench`"
 
 
+# ---------------------------------------------------------------------------------------------
+# Conditions, arms and the index of run documents
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Condition:
+    """What the runs compared in one table share besides task and seed.
+
+    Attributes
+    ----------
+    max_distance : float or None
+        RRT*'s range (None: OMPL's default).
+    iterations : int or None
+        Iteration budget per mission (None in an equal-time condition).
+    time_budget_s : float or None
+        CPU-time budget per mission (equal-time conditions only).
+    """
+
+    max_distance: float | None
+    iterations: int | None
+    time_budget_s: float | None = None
+
+    @property
+    def equal_time(self) -> bool:
+        return self.time_budget_s is not None
+
+    @property
+    def range_text(self) -> str:
+        return "OMPL's default range" if self.max_distance is None else f"range {self.max_distance:g}"
+
+    @property
+    def label(self) -> str:
+        budget = (f"{self.time_budget_s:g} CPU s per mission" if self.equal_time
+                  else f"{self.iterations} iterations per mission")
+        return f"{self.range_text}, {budget}"
+
+    @property
+    def range_cell(self) -> str:
+        return "default" if self.max_distance is None else f"{self.max_distance:g}"
+
+
+@dataclass(frozen=True)
+class Arm:
+    """A sampler with the carve rule it ran with (the carve rule means nothing for uniform)."""
+
+    sampler: str
+    carve: str
+
+    def label(self, suite: BenchSuite) -> str:
+        if self.sampler == "shrink" and len(suite.carves) > 1:
+            return f"shrink ({self.carve})"
+        return self.sampler
+
+
+def suite_conditions(suite: BenchSuite) -> list[Condition]:
+    """Iteration-budget conditions (one per range) first, then the equal-time ones."""
+    conditions = [Condition(r, suite.iterations) for r in suite.ranges] if suite.iterations is not None else []
+    return conditions + [Condition(r, None, b) for b in suite.time_budgets_s for r in suite.ranges]
+
+
+def primary_condition(suite: BenchSuite) -> Condition | None:
+    """The iteration-budget condition of the plots: OMPL's default range if the suite has it."""
+    conditions = [c for c in suite_conditions(suite) if not c.equal_time]
+    return next((c for c in conditions if c.max_distance is None), conditions[0] if conditions else None)
+
+
+def suite_arms(suite: BenchSuite, condition: Condition) -> list[Arm]:
+    """Uniform, shrink with every carve rule, then the ceilings (iteration budgets only)."""
+    samplers = [s for s in suite.samplers if not condition.equal_time or s in TIME_BUDGET_SAMPLERS]
+    return [Arm(s, c) for s in samplers for c in suite.carves_of(s)]
+
+
 class RunIndex:
-    """Run documents keyed by (task id, seed, sampler)."""
+    """Run documents of one suite, looked up by condition, arm, task and seed."""
 
     def __init__(self, suite: BenchSuite, documents: Sequence[Mapping[str, Any]]) -> None:
         self.suite = suite
-        self.documents = {(d["spec"]["task"]["id"], d["spec"]["seed"], d["spec"]["sampler"]): d for d in documents}
+        self.documents = {RunSpec.from_dict(d["spec"]).key: d for d in documents}
+        self.uniform = Arm("uniform", suite.carves[0])
 
-    def missions(self, task: TaskSpec, seed: int, sampler: str) -> list[dict[str, Any]] | None:
-        document = self.documents.get((task.id, seed, sampler))
+    def spec(self, condition: Condition, arm: Arm, task: TaskSpec, seed: int) -> RunSpec:
+        return RunSpec(task, seed, arm.sampler, condition.iterations, self.suite.time_limit_s, arm.carve,
+                       max_distance=condition.max_distance, time_budget_s=condition.time_budget_s)
+
+    def document(self, condition: Condition, arm: Arm, task: TaskSpec, seed: int) -> Mapping[str, Any] | None:
+        return self.documents.get(self.spec(condition, arm, task, seed).key)
+
+    def missions(self, condition: Condition, arm: Arm, task: TaskSpec, seed: int) -> list[dict[str, Any]] | None:
+        document = self.document(condition, arm, task, seed)
         return None if document is None else document["missions"]
 
-    def pairs(self, task: TaskSpec, other: str = "uniform", sampler: str = "shrink"):
-        """(seed, sampler missions, other missions) for every seed where both runs exist."""
+    def arm_missions(self, condition: Condition, arm: Arm, task: TaskSpec | None = None) -> list[dict[str, Any]]:
+        """Every mission of ``arm`` in ``condition`` (of one task, or of all)."""
+        tasks = self.suite.tasks if task is None else (task,)
+        return [m for t in tasks for seed in self.suite.seeds for m in (self.missions(condition, arm, t, seed) or [])]
+
+    def pairs(self, condition: Condition, task: TaskSpec, arm: Arm,
+              base: Arm | None = None) -> Iterator[tuple[int, list[dict[str, Any]], list[dict[str, Any]]]]:
+        """(seed, arm's missions, base's missions) for every seed where both runs exist."""
+        base = base or self.uniform
         for seed in self.suite.seeds:
-            s, o = self.missions(task, seed, sampler), self.missions(task, seed, other)
-            if s is not None and o is not None:
-                yield seed, s, o
+            a, b = self.missions(condition, arm, task, seed), self.missions(condition, base, task, seed)
+            if a is not None and b is not None:
+                yield seed, a, b
+
+    def mission_pairs(self, condition: Condition, arm: Arm, task: TaskSpec | None = None,
+                      base: Arm | None = None) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+        """(arm's mission, base's mission) of every paired mission (of one task, or of all)."""
+        tasks = self.suite.tasks if task is None else (task,)
+        return [(a, b) for t in tasks for _seed, ma, mb in self.pairs(condition, t, arm, base) for a, b in zip(ma, mb)]
+
+
+def _median(values: Sequence[float]) -> float | None:
+    return float(np.median(values)) if len(values) else None
+
+
+def _pooled_percent(arm: Sequence[float], base: Sequence[float]) -> PairedSummary:
+    """Summary of per-pair % differences pooled over tasks (see the module's rules)."""
+    return summarize_percentages([v for v in percent_differences(arm, base) if math.isfinite(v)])
+
+
+# ---------------------------------------------------------------------------------------------
+# Tables II-IV
+# ---------------------------------------------------------------------------------------------
 
 
 @dataclass
@@ -126,18 +265,14 @@ def _mark(uniform_dnf: int, shrink_dnf: int, counted: int) -> str:
     return "Both DNF" if u and s else "Uniform DNF" if u else "Shrink DNF" if s else ""
 
 
-def _mean(values: Sequence[float]) -> float:
-    return float(np.mean(values))
-
-
-def paired_table(index: RunIndex, table: str) -> list[MetricRow]:
+def paired_table(index: RunIndex, condition: Condition, arm: Arm, table: str) -> list[MetricRow]:
     """Rows of Table II (``table="II"``, mission 1) or III (``"III"``, missions averaged)."""
     rows: list[MetricRow] = []
     pooled: dict[str, list[float]] = {m: [] for m, _, _ in METRICS}
     for task in index.suite.tasks:
         values = {m: ([], []) for m, _, _ in METRICS}
         uniform_dnf = shrink_dnf = counted = 0
-        for _seed, shrink, uniform in index.pairs(task):
+        for _seed, shrink, uniform in index.pairs(condition, task, arm):
             missions = [0] if table == "II" else list(range(len(uniform)))
             counted += len(missions)
             uniform_dnf += sum(not uniform[k]["solved"] for k in missions)
@@ -147,8 +282,8 @@ def paired_table(index: RunIndex, table: str) -> list[MetricRow]:
                 used = both if needs_solution else missions
                 if not used:
                     continue
-                values[metric][0].append(_mean([shrink[k][metric] for k in used]))
-                values[metric][1].append(_mean([uniform[k][metric] for k in used]))
+                values[metric][0].append(float(np.mean([shrink[k][metric] for k in used])))
+                values[metric][1].append(float(np.mean([uniform[k][metric] for k in used])))
         mark = _mark(uniform_dnf, shrink_dnf, counted)
         for metric, _, _ in METRICS:
             s, u = values[metric]
@@ -164,14 +299,14 @@ def paired_table(index: RunIndex, table: str) -> list[MetricRow]:
     return rows
 
 
-def per_goal_table(index: RunIndex, sampler: str = "shrink") -> dict[tuple[str, int], PairedSummary]:
+def per_goal_table(index: RunIndex, condition: Condition, arm: Arm) -> dict[tuple[str, int], PairedSummary]:
     """Table IV: (task id or "all", goal k 1-based) -> summary of rejected-node % differences."""
     out: dict[tuple[str, int], PairedSummary] = {}
     pooled: dict[int, list[float]] = {}
     for task in index.suite.tasks:
         for k in range(task.goals):
             s, u = [], []
-            for _seed, shrink, uniform in index.pairs(task, sampler=sampler):
+            for _seed, shrink, uniform in index.pairs(condition, task, arm):
                 s.append(shrink[k]["rejected_nodes"])
                 u.append(uniform[k]["rejected_nodes"])
             if s:
@@ -182,87 +317,246 @@ def per_goal_table(index: RunIndex, sampler: str = "shrink") -> dict[tuple[str, 
     return out
 
 
+# ---------------------------------------------------------------------------------------------
+# Ceilings: shrink's share of each oracle's reduction
+# ---------------------------------------------------------------------------------------------
+
+
 @dataclass
-class OracleRow:
+class CeilingRow:
+    """Shrink against one ceiling over the missions all three (uniform, shrink, ceiling) ran."""
+
+    ceiling: Arm
+    shrink: Arm
     task: str
-    goal: int | None
-    shrink: PairedSummary
-    oracle: PairedSummary
-    fraction_median: float | None
-    fraction_ci: tuple[float, float] | None
-    fraction_n: int
-    fraction_of_totals: float | None
+    shrink_summary: PairedSummary
+    ceiling_summary: PairedSummary
+    share_median: float | None
+    share_ci: tuple[float, float] | None
+    share_n: int
+    share_of_totals: float | None
 
 
-def oracle_table(index: RunIndex) -> list[OracleRow]:
-    """Per task (goal None) and per goal index (task "all"): how close shrink gets to the oracle."""
+def ceiling_rows(index: RunIndex, condition: Condition, ceiling: Arm, shrink: Arm) -> list[CeilingRow]:
+    """Per task and pooled ("all"): rejected-node reductions of shrink and of the ceiling, and
+    the share of the ceiling's reduction that shrink reaches, per mission and of the totals."""
     rows = []
-    by_goal: dict[int, list[tuple[float, float, float]]] = {}
     everything: list[tuple[float, float, float]] = []
     for task in index.suite.tasks:
         triples = []
         for seed in index.suite.seeds:
-            u, s, o = (index.missions(task, seed, k) for k in ("uniform", "shrink", "oracle"))
-            if u is None or s is None or o is None:
+            u, s, c = (index.missions(condition, arm, task, seed) for arm in (index.uniform, shrink, ceiling))
+            if u is None or s is None or c is None:
                 continue
-            for k in range(len(u)):
-                triple = (float(u[k]["rejected_nodes"]), float(s[k]["rejected_nodes"]), float(o[k]["rejected_nodes"]))
-                triples.append(triple)
-                by_goal.setdefault(k + 1, []).append(triple)
+            triples += [(float(mu["rejected_nodes"]), float(ms["rejected_nodes"]), float(mc["rejected_nodes"]))
+                        for mu, ms, mc in zip(u, s, c)]
         if triples:
-            rows.append(_oracle_row(task.id, None, triples))
+            rows.append(_ceiling_row(ceiling, shrink, task.id, triples, pooled=False))
             everything += triples
-    for goal, triples in sorted(by_goal.items()):
-        rows.append(_oracle_row("all", goal, triples))
     if everything:
-        rows.append(_oracle_row("all", None, everything))
+        rows.append(_ceiling_row(ceiling, shrink, "all", everything, pooled=True))
     return rows
 
 
-def _oracle_row(task: str, goal: int | None, triples: Sequence[tuple[float, float, float]]) -> OracleRow:
-    u, s, o = (np.array(column) for column in zip(*triples))
-    reduction = u - o
+def _ceiling_row(ceiling: Arm, shrink: Arm, task: str, triples: Sequence[tuple[float, float, float]],
+                 pooled: bool) -> CeilingRow:
+    u, s, c = (np.array(column) for column in zip(*triples))
+    reduction = u - c
     defined = reduction > 0
-    fractions = (u[defined] - s[defined]) / reduction[defined]
+    shares = (u[defined] - s[defined]) / reduction[defined]
     total = float(reduction.sum())
-    return OracleRow(task, goal, summarize_pairs(s, u), summarize_pairs(o, u),
-                     float(np.median(fractions)) if len(fractions) else None,
-                     bootstrap_median_ci(fractions), int(len(fractions)),
-                     float((u - s).sum() / total) if total > 0 else None)
+    summarize = _pooled_percent if pooled else summarize_pairs
+    return CeilingRow(ceiling, shrink, task, summarize(s, u), summarize(c, u), _median(shares),
+                      bootstrap_median_ci(shares), int(len(shares)),
+                      float((u - s).sum() / total) if total > 0 else None)
+
+
+# ---------------------------------------------------------------------------------------------
+# Range study, equal time, attribution, success rates
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class RangeRow:
+    """One arm at one range, over the missions it and uniform both ran.
+
+    ``reduction`` summarises the per-mission rejected-node % differences vs uniform (None for
+    uniform itself); ``ratio_of_totals_pct`` = 100 (sum R_arm / sum R_uniform - 1);
+    ``solved`` and ``uniform_solved`` count solved missions of those pairs; ``range_used`` is
+    the range the missions recorded (OMPL's default resolved to its value).
+    """
+
+    condition: Condition
+    arm: Arm
+    range_used: float | None
+    missions: int
+    reduction: PairedSummary | None
+    ratio_of_totals_pct: float | None
+    solved: int
+    uniform_solved: int
+    rewires_median: float | None
+
+
+def range_rows(index: RunIndex) -> list[RangeRow]:
+    """Every arm at every iteration-budget range (uniform over all its missions)."""
+    rows = []
+    for condition in suite_conditions(index.suite):
+        if condition.equal_time:
+            continue
+        for arm in suite_arms(index.suite, condition):
+            if arm.sampler == "uniform":
+                missions = index.arm_missions(condition, arm)
+                pairs = [(m, m) for m in missions]
+            else:
+                pairs = index.mission_pairs(condition, arm)
+            if not pairs:
+                continue
+            a = [float(m["rejected_nodes"]) for m, _ in pairs]
+            b = [float(m["rejected_nodes"]) for _, m in pairs]
+            is_uniform = arm.sampler == "uniform"
+            rows.append(RangeRow(
+                condition, arm, _median([m["range"] for m, _ in pairs if m.get("range") is not None]), len(pairs),
+                None if is_uniform else _pooled_percent(a, b),
+                None if is_uniform or sum(b) == 0 else 100.0 * (sum(a) / sum(b) - 1.0),
+                sum(bool(m["solved"]) for m, _ in pairs), sum(bool(m["solved"]) for _, m in pairs),
+                _median([m["rewires"] for m, _ in pairs])))
+    return rows
+
+
+def first_solution_cpu(mission: Mapping[str, Any]) -> float:
+    """CPU s to the first solution; for an unsolved mission the CPU time it ran (a lower bound)."""
+    if mission["solved"] and mission.get("first_solution_cpu_s") is not None:
+        return float(mission["first_solution_cpu_s"])
+    return float(mission["planning_cpu_s"])
+
+
+@dataclass
+class EqualTimeRow:
+    """Shrink (one carve rule) vs uniform at one CPU budget and range, one task or pooled."""
+
+    condition: Condition
+    arm: Arm
+    task: str
+    pairs: int
+    solved_uniform: int
+    solved_arm: int
+    only_uniform: int
+    only_arm: int
+    solved_p: float | None
+    first_cpu_uniform: float | None
+    first_cpu_arm: float | None
+    first_cpu_censored: tuple[bool, bool]
+    first_cpu: PairedSummary
+    cost: PairedSummary
+    iterations_uniform: float | None
+    iterations_arm: float | None
+    rewires_uniform: float | None
+    rewires_arm: float | None
+
+
+def equal_time_rows(index: RunIndex, condition: Condition, arm: Arm) -> list[EqualTimeRow]:
+    """Per task and pooled ("all"), see the module's rules for unsolved missions."""
+    rows = []
+    for task in [*index.suite.tasks, None]:
+        pairs = index.mission_pairs(condition, arm, task)
+        if not pairs:
+            continue
+        pooled = task is None
+        summarize = _pooled_percent if pooled else summarize_pairs
+        solved_a = np.array([bool(a["solved"]) for a, _ in pairs])
+        solved_u = np.array([bool(u["solved"]) for _, u in pairs])
+        time_a = [first_solution_cpu(a) for a, _ in pairs]
+        time_u = [first_solution_cpu(u) for _, u in pairs]
+        both = [(a, u) for a, u in pairs if a["solved"] and u["solved"]]
+        only_u, only_a = int(np.sum(solved_u & ~solved_a)), int(np.sum(solved_a & ~solved_u))
+        rows.append(EqualTimeRow(
+            condition, arm, "all" if pooled else task.id, len(pairs), int(solved_u.sum()), int(solved_a.sum()),
+            only_u, only_a, discordant_pairs_p(only_u, only_a), _median(time_u), _median(time_a),
+            (2 * int((~solved_u).sum()) > len(pairs), 2 * int((~solved_a).sum()) > len(pairs)),
+            summarize(time_a, time_u),
+            summarize([a["path_length"] for a, _ in both], [u["path_length"] for _, u in both]),
+            _median([u["iterations"] for _, u in pairs]), _median([a["iterations"] for a, _ in pairs]),
+            _median([u["rewires"] for _, u in pairs]), _median([a["rewires"] for a, _ in pairs])))
+    return rows
+
+
+@dataclass
+class AttributionRow:
+    """Why one arm's iterations were rejected, summed over its missions in one condition.
+
+    ``groups``: link groups in contact of the colliding new states (``"base+arm"``...).
+    """
+
+    condition: Condition
+    arm: Arm
+    missions: int
+    iterations: int
+    rejected: int
+    invalid_state: int
+    failed_motion: int
+    groups: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def base_involved(self) -> int:
+        return sum(n for g, n in self.groups.items() if "base" in g.split("+"))
+
+
+def attribution_rows(index: RunIndex, condition: Condition) -> list[AttributionRow]:
+    rows = []
+    for arm in suite_arms(index.suite, condition):
+        missions = index.arm_missions(condition, arm)
+        if not missions:
+            continue
+        groups: dict[str, int] = {}
+        for m in missions:
+            for group, count in m["rejected_state_groups"].items():
+                groups[group] = groups.get(group, 0) + int(count)
+        rows.append(AttributionRow(condition, arm, len(missions), sum(int(m["iterations"]) for m in missions),
+                                   sum(int(m["rejected_nodes"] or 0) for m in missions),
+                                   sum(int(m["rejected_invalid_state"]) for m in missions),
+                                   sum(int(m["rejected_failed_motion"]) for m in missions), groups))
+    return rows
+
+
+def _group_order(group: str) -> tuple[int, tuple[int, ...]]:
+    parts = group.split("+")
+    return len(parts), tuple(LINK_GROUPS.index(p) if p in LINK_GROUPS else len(LINK_GROUPS) for p in parts)
 
 
 @dataclass
 class TimingRow:
     task: str
-    success: dict[str, tuple[int, int]]
-    first_time: dict[str, float | None]
+    success: dict[Arm, tuple[int, int]]
+    first_time: dict[Arm, float | None]
     first_time_pct: PairedSummary
-    planning_time: dict[str, float | None]
+    planning_time: dict[Arm, float | None]
+    rewires: dict[Arm, float | None]
 
 
-def timing_table(index: RunIndex) -> list[TimingRow]:
-    """Success rates, median wall time to the first solution and per mission, per task."""
+def timing_table(index: RunIndex, condition: Condition, shrink: Arm) -> list[TimingRow]:
+    """Per task: success rates, median wall time to the first solution and per mission, median
+    rewires per mission, for every arm; first-solution time paired (shrink vs uniform, both solved)."""
     rows = []
+    arms = suite_arms(index.suite, condition)
     for task in index.suite.tasks:
-        success, first_time, planning = {}, {}, {}
-        for sampler in index.suite.samplers:
-            missions = [m for seed in index.suite.seeds for m in (index.missions(task, seed, sampler) or [])]
-            success[sampler] = (sum(bool(m["solved"]) for m in missions), len(missions))
-            times = [m["first_solution_time_s"] for m in missions if m["solved"] and m.get("first_solution_time_s")]
-            first_time[sampler] = float(np.median(times)) if times else None
-            planning[sampler] = float(np.median([m["planning_time_s"] for m in missions])) if missions else None
-        s, u = [], []
-        for _seed, shrink, uniform in index.pairs(task):
-            for ms, mu in zip(shrink, uniform):
-                if ms["solved"] and mu["solved"]:
-                    s.append(ms["first_solution_time_s"])
-                    u.append(mu["first_solution_time_s"])
-        rows.append(TimingRow(task.id, success, first_time, summarize_pairs(s, u), planning))
+        success, first_time, planning, rewires = {}, {}, {}, {}
+        for arm in arms:
+            missions = index.arm_missions(condition, arm, task)
+            success[arm] = (sum(bool(m["solved"]) for m in missions), len(missions))
+            first_time[arm] = _median([m["first_solution_time_s"] for m in missions
+                                       if m["solved"] and m.get("first_solution_time_s") is not None])
+            planning[arm] = _median([m["planning_time_s"] for m in missions])
+            rewires[arm] = _median([m["rewires"] for m in missions])
+        both = [(s, u) for s, u in index.mission_pairs(condition, shrink, task) if s["solved"] and u["solved"]]
+        rows.append(TimingRow(task.id, success, first_time,
+                              summarize_pairs([s["first_solution_time_s"] for s, _ in both],
+                                              [u["first_solution_time_s"] for _, u in both]),
+                              planning, rewires))
     return rows
 
 
 # ---------------------------------------------------------------------------------------------
-# Markdown and CSV
+# Markdown
 # ---------------------------------------------------------------------------------------------
 
 
@@ -277,6 +571,14 @@ def _task_label(suite: BenchSuite, task_id: str) -> str:
         return "**all (pooled)**"
     task = next(t for t in suite.tasks if t.id == task_id)
     return f"{task.id} ({task.rooms} r, {task.goals} g)"
+
+
+def _number(value: float | None, digits: int = 1) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def _percent(part: int, whole: int) -> str:
+    return f"{100.0 * part / whole:.0f} %" if whole else "-"
 
 
 def paired_markdown(suite: BenchSuite, rows: list[MetricRow]) -> str:
@@ -318,43 +620,93 @@ def per_goal_markdown(suite: BenchSuite, table: Mapping[tuple[str, int], PairedS
     return _markdown_table(header, body)
 
 
-def oracle_markdown(suite: BenchSuite, rows: list[OracleRow]) -> str:
-    header = ["task", "goal", "missions", "shrink vs uniform, rejected %", "oracle vs uniform, rejected %", "p (oracle)",
-              "fraction of oracle's reduction: median [CI] (n defined)", "ratio of totals"]
-    body = []
-    for row in rows:
-        fraction = "n/a" if row.fraction_median is None else f"{row.fraction_median:.2f}"
-        if row.fraction_ci is not None:
-            fraction += f" [{row.fraction_ci[0]:.2f}, {row.fraction_ci[1]:.2f}]"
-        body.append([_task_label(suite, row.task), "all" if row.goal is None else str(row.goal),
-                     str(row.oracle.n), row.shrink.cell(), row.oracle.cell(), row.oracle.p_cell(),
-                     f"{fraction} ({row.fraction_n})",
-                     "n/a" if row.fraction_of_totals is None else f"{row.fraction_of_totals:.2f}"])
+def _share_cell(median: float | None, ci: tuple[float, float] | None, n: int) -> str:
+    text = "n/a" if median is None else f"{median:.2f}"
+    if ci is not None:
+        text += f" [{ci[0]:.2f}, {ci[1]:.2f}]"
+    return f"{text} ({n})"
+
+
+def ceiling_markdown(suite: BenchSuite, rows: list[CeilingRow]) -> str:
+    header = ["ceiling", "shrink", "task", "missions", "shrink vs uniform, rejected %", "p",
+              "ceiling vs uniform, rejected %", "p",
+              "share of the ceiling's reduction per mission: median [CI] (n defined)", "share of the totals"]
+    body = [[r.ceiling.label(suite), r.shrink.label(suite), _task_label(suite, r.task), str(r.ceiling_summary.n),
+             r.shrink_summary.cell(), r.shrink_summary.p_cell(), r.ceiling_summary.cell(), r.ceiling_summary.p_cell(),
+             _share_cell(r.share_median, r.share_ci, r.share_n),
+             "n/a" if r.share_of_totals is None else f"{r.share_of_totals:.2f}"] for r in rows]
+    return _markdown_table(header, body)
+
+
+def range_markdown(suite: BenchSuite, rows: list[RangeRow]) -> str:
+    header = ["range", "used", "sampler", "missions", "rejected nodes vs uniform, % per mission: median [CI]", "p",
+              "ratio of totals %", "solved", "uniform solved (same missions)", "rewires per mission (median)"]
+    body = [[r.condition.range_cell, _number(r.range_used, 2), r.arm.label(suite), str(r.missions),
+             "-" if r.reduction is None else r.reduction.cell(), "-" if r.reduction is None else r.reduction.p_cell(),
+             "-" if r.ratio_of_totals_pct is None else f"{r.ratio_of_totals_pct:+.1f}",
+             f"{r.solved}/{r.missions} ({_percent(r.solved, r.missions)})",
+             "-" if r.arm.sampler == "uniform" else f"{r.uniform_solved}/{r.missions}", _number(r.rewires_median, 0)]
+            for r in rows]
+    return _markdown_table(header, body)
+
+
+def equal_time_markdown(suite: BenchSuite, rows: list[EqualTimeRow]) -> str:
+    header = ["sampler", "task", "missions", "solved uniform / shrink", "solved only by uniform / shrink", "p",
+              "first-solution CPU s, median uniform / shrink", "first-solution CPU time % (paired)", "p",
+              "best cost % (both solved)", "p", "iterations, median uniform / shrink",
+              "rewires, median uniform / shrink"]
+
+    def seconds(value: float | None, censored: bool) -> str:
+        return "-" if value is None else (">" if censored else "") + f"{value:.2f}"
+
+    body = [[r.arm.label(suite), _task_label(suite, r.task), str(r.pairs), f"{r.solved_uniform} / {r.solved_arm}",
+             f"{r.only_uniform} / {r.only_arm}", format_p(r.solved_p),
+             f"{seconds(r.first_cpu_uniform, r.first_cpu_censored[0])} / "
+             f"{seconds(r.first_cpu_arm, r.first_cpu_censored[1])}",
+             r.first_cpu.cell(), r.first_cpu.p_cell(), f"{r.cost.cell()} (n={r.cost.n})", r.cost.p_cell(),
+             f"{_number(r.iterations_uniform, 0)} / {_number(r.iterations_arm, 0)}",
+             f"{_number(r.rewires_uniform, 0)} / {_number(r.rewires_arm, 0)}"] for r in rows]
+    return _markdown_table(header, body)
+
+
+def attribution_markdown(suite: BenchSuite, rows: list[AttributionRow]) -> str:
+    groups = sorted({g for r in rows for g in r.groups}, key=_group_order)
+    header = (["range", "sampler", "missions", "rejected / iterations", "invalid new state", "failed motion"]
+              + [f"{g} only" if "+" not in g else g for g in groups] + ["base involved"])
+    body = [[r.condition.range_cell, r.arm.label(suite), str(r.missions),
+             f"{r.rejected}/{r.iterations} ({_percent(r.rejected, r.iterations)})",
+             _percent(r.invalid_state, r.rejected), _percent(r.failed_motion, r.rejected)]
+            + [_percent(r.groups.get(g, 0), r.invalid_state) for g in groups]
+            + [_percent(r.base_involved, r.invalid_state)] for r in rows]
     return _markdown_table(header, body)
 
 
 def timing_markdown(suite: BenchSuite, rows: list[TimingRow]) -> str:
-    samplers = list(suite.samplers)
-    header = (["task"] + [f"solved {s}" for s in samplers] + [f"first solution s, {s}" for s in samplers]
-              + ["first-solution time % (pairs)", "p"] + [f"s per mission, {s}" for s in samplers])
-
-    def seconds(v: float | None) -> str:
-        return "-" if v is None else f"{v:.1f}"
-
+    arms = list(rows[0].success) if rows else []
+    labels = [a.label(suite) for a in arms]
+    header = (["task"] + [f"solved {s}" for s in labels] + [f"first solution s, {s}" for s in labels]
+              + ["first-solution time % (pairs)", "p"] + [f"s per mission, {s}" for s in labels]
+              + [f"rewires, {s}" for s in labels])
     body = []
     for row in rows:
         body.append([_task_label(suite, row.task)]
-                    + [f"{row.success[s][0]}/{row.success[s][1]}" for s in samplers]
-                    + [seconds(row.first_time[s]) for s in samplers]
+                    + [f"{row.success[a][0]}/{row.success[a][1]}" for a in arms]
+                    + [_number(row.first_time[a]) for a in arms]
                     + [row.first_time_pct.cell(), row.first_time_pct.p_cell()]
-                    + [seconds(row.planning_time[s]) for s in samplers])
+                    + [_number(row.planning_time[a]) for a in arms]
+                    + [_number(row.rewires[a], 0) for a in arms])
     totals = ["**all**"]
-    for s in samplers:
-        solved = sum(r.success[s][0] for r in rows)
-        total = sum(r.success[s][1] for r in rows)
-        totals.append(f"{solved}/{total} ({100.0 * solved / total:.0f} %)" if total else "-")
+    for a in arms:
+        solved = sum(r.success[a][0] for r in rows)
+        total = sum(r.success[a][1] for r in rows)
+        totals.append(f"{solved}/{total} ({_percent(solved, total)})" if total else "-")
     body.append(totals + [""] * (len(header) - len(totals)))
     return _markdown_table(header, body)
+
+
+# ---------------------------------------------------------------------------------------------
+# CSV
+# ---------------------------------------------------------------------------------------------
 
 
 def _csv(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
@@ -366,45 +718,143 @@ def _csv(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     return buffer.getvalue()
 
 
-def _summary_cells(summary: PairedSummary) -> list[Any]:
+STATS_HEADER = ["n", "median_pct", "ci_low", "ci_high", "wilcoxon_p"]
+CONDITION_HEADER = ["range", "iterations", "time_budget_s"]
+
+
+def _summary_cells(summary: PairedSummary | None) -> list[Any]:
+    if summary is None:
+        return [None] * len(STATS_HEADER)
     low, high = summary.ci if summary.ci is not None else (None, None)
     return [summary.n, summary.median, low, high, summary.p]
 
 
-def tables_csv(index: RunIndex, paired: dict[str, list[MetricRow]], per_goal, oracle: list[OracleRow],
-               timing: list[TimingRow]) -> dict[str, str]:
+def _carve_cell(arm: Arm | RunSpec) -> str | None:
+    """The carve rule of a sampler that uses one (``TREE_SAMPLERS``), else empty."""
+    return arm.carve if arm.sampler in TREE_SAMPLERS else None
+
+
+def _condition_cells(condition: Condition) -> list[Any]:
+    return [condition.range_cell, condition.iterations, condition.time_budget_s]
+
+
+@dataclass
+class ConditionTables:
+    """Tables II-IV, the ceilings and the success rates of one iteration-budget condition."""
+
+    condition: Condition
+    shrink: Arm
+    paired: dict[str, list[MetricRow]]
+    per_goal: dict[tuple[str, int], PairedSummary]
+    per_goal_ceilings: dict[Arm, dict[tuple[str, int], PairedSummary]]
+    ceilings: list[CeilingRow]
+    timing: list[TimingRow]
+
+
+@dataclass
+class SuiteTables:
+    """Every table of a suite's report."""
+
+    conditions: list[ConditionTables]
+    ranges: list[RangeRow]
+    equal_time: list[EqualTimeRow]
+    attribution: list[AttributionRow]
+
+
+def suite_tables(index: RunIndex) -> SuiteTables:
+    suite = index.suite
+    shrink = Arm("shrink", suite.carves[0])
+    conditions, equal_time, attribution = [], [], []
+    for condition in suite_conditions(suite):
+        if condition.equal_time:
+            for arm in suite_arms(suite, condition):
+                if arm.sampler != "uniform":
+                    equal_time += equal_time_rows(index, condition, arm)
+            continue
+        attribution += attribution_rows(index, condition)
+        ceilings_of = [a for a in suite_arms(suite, condition) if a.sampler not in PAIR]
+        ceilings = [row for ceiling in ceilings_of
+                    for arm in suite_arms(suite, condition) if arm.sampler == "shrink"
+                    for row in ceiling_rows(index, condition, ceiling, arm)
+                    if arm == shrink or row.task == "all"]
+        conditions.append(ConditionTables(
+            condition, shrink, {t: paired_table(index, condition, shrink, t) for t in ("II", "III")},
+            per_goal_table(index, condition, shrink),
+            {c: per_goal_table(index, condition, c) for c in ceilings_of},
+            ceilings, timing_table(index, condition, shrink)))
+    return SuiteTables(conditions, range_rows(index), equal_time, attribution)
+
+
+def tables_csv(index: RunIndex, tables: SuiteTables) -> dict[str, str]:
     """File name -> CSV text of every table, plus every mission of every run."""
-    stats_header = ["n", "median_pct", "ci_low", "ci_high", "wilcoxon_p"]
     files = {}
-    for table, rows in paired.items():
+    for table in ("II", "III"):
         files[f"results_table{table}.csv"] = _csv(
-            ["task", "metric"] + stats_header + ["uniform_dnf", "shrink_dnf", "missions_counted", "mark"],
-            [[r.task, r.metric, *_summary_cells(r.summary), r.uniform_dnf, r.shrink_dnf, r.counted, r.mark]
-             for r in rows])
-    files["results_tableIV.csv"] = _csv(["task", "goal"] + stats_header,
-                                        [[task, goal, *_summary_cells(s)] for (task, goal), s in per_goal.items()])
-    files["results_oracle.csv"] = _csv(
-        ["task", "goal", "shrink_n", "shrink_median_pct", "shrink_ci_low", "shrink_ci_high", "shrink_p",
-         "oracle_n", "oracle_median_pct", "oracle_ci_low", "oracle_ci_high", "oracle_p",
-         "fraction_median", "fraction_ci_low", "fraction_ci_high", "fraction_n", "fraction_of_totals"],
-        [[r.task, r.goal, *_summary_cells(r.shrink), *_summary_cells(r.oracle), r.fraction_median,
-          *(r.fraction_ci or (None, None)), r.fraction_n, r.fraction_of_totals] for r in oracle])
-    samplers = list(index.suite.samplers)
+            CONDITION_HEADER + ["sampler", "carve", "task", "metric"] + STATS_HEADER
+            + ["uniform_dnf", "shrink_dnf", "missions_counted", "mark"],
+            [_condition_cells(c.condition) + [c.shrink.sampler, c.shrink.carve, r.task, r.metric,
+                                              *_summary_cells(r.summary), r.uniform_dnf, r.shrink_dnf, r.counted,
+                                              r.mark]
+             for c in tables.conditions for r in c.paired[table]])
+    files["results_tableIV.csv"] = _csv(
+        CONDITION_HEADER + ["sampler", "carve", "task", "goal"] + STATS_HEADER,
+        [_condition_cells(c.condition) + [arm.sampler, _carve_cell(arm), task, goal, *_summary_cells(s)]
+         for c in tables.conditions
+         for arm, per_goal in [(c.shrink, c.per_goal), *c.per_goal_ceilings.items()]
+         for (task, goal), s in per_goal.items()])
+    files["results_ceilings.csv"] = _csv(
+        CONDITION_HEADER + ["ceiling", "shrink_carve", "task"] + ["shrink_" + h for h in STATS_HEADER]
+        + ["ceiling_" + h for h in STATS_HEADER] + ["share_median", "share_ci_low", "share_ci_high", "share_n",
+                                                    "share_of_totals"],
+        [_condition_cells(c.condition) + [r.ceiling.sampler, r.shrink.carve, r.task, *_summary_cells(r.shrink_summary),
+                                          *_summary_cells(r.ceiling_summary), r.share_median,
+                                          *(r.share_ci or (None, None)), r.share_n, r.share_of_totals]
+         for c in tables.conditions for r in c.ceilings])
     files["results_timing.csv"] = _csv(
-        ["task"] + [f"solved_{s}" for s in samplers] + [f"missions_{s}" for s in samplers]
-        + [f"median_first_solution_s_{s}" for s in samplers] + ["first_time_" + h for h in stats_header]
-        + [f"median_planning_s_{s}" for s in samplers],
-        [[r.task] + [r.success[s][0] for s in samplers] + [r.success[s][1] for s in samplers]
-         + [r.first_time[s] for s in samplers] + _summary_cells(r.first_time_pct)
-         + [r.planning_time[s] for s in samplers] for r in timing])
-    mission_keys = ["solved", "first_solution_iteration", "rejected_nodes", "path_length", "iterations",
-                    "collision_checks", "base_collisions", "arm_collisions", "planning_time_s",
-                    "first_solution_time_s", "carved_fraction"]
+        CONDITION_HEADER + ["task", "sampler", "carve", "solved", "missions", "median_first_solution_s",
+                            "median_planning_s", "median_rewires"] + ["shrink_first_time_" + h for h in STATS_HEADER],
+        [_condition_cells(c.condition) + [r.task, arm.sampler, _carve_cell(arm),
+                                          *r.success[arm], r.first_time[arm], r.planning_time[arm], r.rewires[arm],
+                                          *_summary_cells(r.first_time_pct)]
+         for c in tables.conditions for r in c.timing for arm in r.success])
+    files["results_range_study.csv"] = _csv(
+        CONDITION_HEADER + ["range_used", "sampler", "carve", "missions"] + ["rejected_" + h for h in STATS_HEADER]
+        + ["rejected_ratio_of_totals_pct", "solved", "uniform_solved", "median_rewires"],
+        [_condition_cells(r.condition) + [r.range_used, r.arm.sampler,
+                                          _carve_cell(r.arm), r.missions,
+                                          *_summary_cells(r.reduction), r.ratio_of_totals_pct, r.solved,
+                                          r.uniform_solved, r.rewires_median] for r in tables.ranges])
+    files["results_equal_time.csv"] = _csv(
+        CONDITION_HEADER + ["sampler", "carve", "task", "pairs", "solved_uniform", "solved_sampler", "only_uniform",
+                            "only_sampler", "solved_sign_test_p", "median_first_cpu_s_uniform",
+                            "median_first_cpu_s_sampler"] + ["first_cpu_" + h for h in STATS_HEADER]
+        + ["cost_" + h for h in STATS_HEADER] + ["median_iterations_uniform", "median_iterations_sampler",
+                                                 "median_rewires_uniform", "median_rewires_sampler"],
+        [_condition_cells(r.condition) + [r.arm.sampler, r.arm.carve, r.task, r.pairs, r.solved_uniform, r.solved_arm,
+                                          r.only_uniform, r.only_arm, r.solved_p, r.first_cpu_uniform,
+                                          r.first_cpu_arm, *_summary_cells(r.first_cpu), *_summary_cells(r.cost),
+                                          r.iterations_uniform, r.iterations_arm, r.rewires_uniform, r.rewires_arm]
+         for r in tables.equal_time])
+    groups = sorted({g for r in tables.attribution for g in r.groups}, key=_group_order)
+    files["results_attribution.csv"] = _csv(
+        CONDITION_HEADER + ["sampler", "carve", "missions", "iterations", "rejected", "rejected_invalid_state",
+                            "rejected_failed_motion"] + [f"state_group_{g}" for g in groups] + ["state_base_involved"],
+        [_condition_cells(r.condition) + [r.arm.sampler, _carve_cell(r.arm),
+                                          r.missions, r.iterations, r.rejected, r.invalid_state, r.failed_motion]
+         + [r.groups.get(g, 0) for g in groups] + [r.base_involved] for r in tables.attribution])
+    mission_keys = ["solved", "first_solution_iteration", "rejected_nodes", "path_length", "iterations", "rewires",
+                    "motion_checks", "rejected_invalid_state", "rejected_failed_motion", "collision_checks",
+                    "base_collisions", "arm_collisions", "range", "planning_time_s", "planning_cpu_s",
+                    "first_solution_time_s", "first_solution_cpu_s", "carved_fraction"]
     rows = []
-    for (task, seed, sampler), document in sorted(index.documents.items()):
+    for _key, document in sorted(index.documents.items()):
+        spec = RunSpec.from_dict(document["spec"])
         for m in document["missions"]:
-            rows.append([task, seed, sampler, m["mission"] + 1] + [m.get(k) for k in mission_keys])
-    files["results_missions.csv"] = _csv(["task", "seed", "sampler", "goal"] + mission_keys, rows)
+            rows.append([spec.task.id, spec.seed, spec.sampler, _carve_cell(spec),
+                         "default" if spec.max_distance is None else spec.max_distance, spec.iterations,
+                         spec.time_budget_s, m["mission"] + 1] + [m.get(k) for k in mission_keys])
+    files["results_missions.csv"] = _csv(["task", "seed", "sampler", "carve", "spec_range", "iteration_budget",
+                                          "time_budget_s", "goal"] + mission_keys, rows)
     return files
 
 
@@ -420,7 +870,7 @@ def _save_figure(figure, path: Path) -> Path:
     return atomic_write(path, lambda stream: figure.savefig(stream, format="png", dpi=110, bbox_inches="tight"))
 
 
-def plot_percent_differences(suite: BenchSuite, paired: dict[str, list[MetricRow]], path: Path) -> Path:
+def plot_percent_differences(suite: BenchSuite, paired: dict[str, list[MetricRow]], title: str, path: Path) -> Path:
     """Per task median % difference with its 95 % CI, Table II and III side by side, per metric."""
     from matplotlib.figure import Figure
 
@@ -456,7 +906,7 @@ def plot_percent_differences(suite: BenchSuite, paired: dict[str, list[MetricRow
         ax.set_ylabel(f"{label}\n% difference" + (f"\n(clipped at +{PCT_AXIS_CLIP:.0f})" if clipped else ""))
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title("Shrinking vs uniform sampler: median % difference over seeds, 95 % bootstrap CI "
+    axes[0].set_title(f"Shrinking vs uniform sampler ({title}): median % difference over seeds, 95 % bootstrap CI "
                       "(negative = shrinking better)", fontsize=10)
     axes[-1].set_xticks(x)
     labels = [f"{t.id}\n{t.rooms}r {t.goals}g" for t in suite.tasks] + ["pooled"]
@@ -464,51 +914,122 @@ def plot_percent_differences(suite: BenchSuite, paired: dict[str, list[MetricRow
     return _save_figure(figure, path)
 
 
-def plot_rejected_per_goal(suite: BenchSuite, per_goal, per_goal_oracle, path: Path) -> Path:
+def plot_rejected_per_goal(suite: BenchSuite, tables: ConditionTables, path: Path) -> Path:
     """Rejected-node % difference per successive goal: per task (thin) and pooled (with CI)."""
     from matplotlib.figure import Figure
 
     figure = Figure(figsize=(8, 5))
     ax = figure.subplots()
     goals = max(t.goals for t in suite.tasks)
+    per_goal = tables.per_goal
     for task in suite.tasks:
         ks = [k for k in range(1, task.goals + 1) if (task.id, k) in per_goal and per_goal[(task.id, k)].median is not None]
         if len(ks) > 1:
             ax.plot(ks, [per_goal[(task.id, k)].median for k in ks], color="0.75", linewidth=0.8)
-    for table, colour, name, offset in ((per_goal, "tab:blue", "shrink vs uniform (pooled)", -0.05),
-                                        (per_goal_oracle, "tab:green", "oracle vs uniform (pooled)", 0.05)):
+    series = [(per_goal, "shrink vs uniform (pooled)")]
+    series += [(table, f"{ceiling.label(suite)} vs uniform (pooled)")
+               for ceiling, table in tables.per_goal_ceilings.items()]
+    colours = ["tab:blue", "tab:green", "tab:red", "tab:purple", "tab:brown"]
+    for i, (table, name) in enumerate(series):
+        offset = 0.06 * (i - (len(series) - 1) / 2)
         ks = [k for k in range(1, goals + 1) if ("all", k) in table and table[("all", k)].median is not None]
+        if not ks:
+            continue
         medians = np.array([table[("all", k)].median for k in ks])
         cis = np.array([table[("all", k)].ci or (m, m) for k, m in zip(ks, medians)]).reshape(-1, 2)
         ax.errorbar(np.array(ks) + offset, medians, yerr=[medians - cis[:, 0], cis[:, 1] - medians], fmt="o-",
-                    color=colour, capsize=4, label=name)
+                    color=colours[i % len(colours)], capsize=4, label=name)
     ax.plot(range(1, len(PAPER_TABLE_IV) + 1), PAPER_TABLE_IV, "kx--", label="paper, Table IV task average")
     ax.plot([], [], color="0.75", linewidth=0.8, label="one task (median over seeds)")
     ax.axhline(0.0, color="0.4", linewidth=0.8)
     ax.set_xticks(range(1, goals + 1))
     ax.set_xlabel("goal (mission) index in the run")
     ax.set_ylabel("rejected nodes, % difference vs uniform")
-    ax.set_title("Rejected nodes per successive goal (median, 95 % bootstrap CI)", fontsize=10)
+    ax.set_title(f"Rejected nodes per successive goal ({tables.condition.label}; median, 95 % bootstrap CI)",
+                 fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save_figure(figure, path)
 
 
-def plot_carved_fraction(index: RunIndex, path: Path) -> Path:
+def _range_axis(ax, rows: list[RangeRow]) -> None:
+    ax.set_xscale("log")
+    ticks = sorted({(r.range_used, r.condition.range_cell) for r in rows if r.range_used is not None})
+    ax.set_xticks([t for t, _ in ticks])
+    ax.set_xticklabels([f"{t:.3g}" + ("\n(OMPL default)" if cell == "default" else "") for t, cell in ticks])
+    ax.minorticks_off()
+    ax.set_xlabel("RRT* range (log scale)")
+    ax.grid(alpha=0.3)
+
+
+def plot_range_rejected(suite: BenchSuite, rows: list[RangeRow], path: Path) -> Path | None:
+    """Rejected-node % difference vs uniform (pooled per-mission median, 95 % CI) against range."""
+    from matplotlib.figure import Figure
+
+    arms = list(dict.fromkeys(r.arm for r in rows if r.reduction is not None and r.reduction.median is not None))
+    if not arms:
+        return None
+    figure = Figure(figsize=(8, 5))
+    ax = figure.subplots()
+    for i, arm in enumerate(arms):
+        points = sorted((r.range_used, r.reduction) for r in rows
+                        if r.arm == arm and r.range_used is not None and r.reduction.median is not None)
+        xs = np.array([x for x, _ in points]) * 1.03 ** (i - (len(arms) - 1) / 2)  # dodge on a log axis
+        medians = np.array([s.median for _, s in points])
+        cis = np.array([s.ci or (s.median, s.median) for _, s in points]).reshape(-1, 2)
+        ax.errorbar(xs, medians, yerr=[medians - cis[:, 0], cis[:, 1] - medians], fmt="o-", capsize=4,
+                    label=arm.label(suite))
+    ax.axhline(0.0, color="0.4", linewidth=0.8)
+    _range_axis(ax, rows)
+    ax.set_ylabel("rejected nodes, % difference vs uniform\n(per mission, pooled median)")
+    ax.set_title("Rejected-node reduction against RRT*'s range (paired with uniform, 95 % bootstrap CI)",
+                 fontsize=10)
+    ax.legend(fontsize=8)
+    return _save_figure(figure, path)
+
+
+def plot_range_solved(suite: BenchSuite, rows: list[RangeRow], path: Path) -> Path | None:
+    """Solved % of every arm (uniform included) against range."""
+    from matplotlib.figure import Figure
+
+    arms = list(dict.fromkeys(r.arm for r in rows))
+    if not arms:
+        return None
+    figure = Figure(figsize=(8, 4.5))
+    ax = figure.subplots()
+    markers = "os^vDP*X"
+    for i, arm in enumerate(arms):
+        points = sorted((r.range_used, 100.0 * r.solved / r.missions) for r in rows
+                        if r.arm == arm and r.range_used is not None and r.missions)
+        dodge = 1.03 ** (i - (len(arms) - 1) / 2)  # equal rates would hide each other on a log axis
+        ax.plot([x * dodge for x, _ in points], [y for _, y in points], marker=markers[i % len(markers)],
+                label=arm.label(suite), color="black" if arm.sampler == "uniform" else None)
+    ax.set_ylim(-3, 103)
+    _range_axis(ax, rows)
+    ax.set_ylabel("missions solved %")
+    ax.set_title("Solved missions against RRT*'s range", fontsize=10)
+    ax.legend(fontsize=8)
+    return _save_figure(figure, path)
+
+
+def plot_carved_fraction(index: RunIndex, condition: Condition, path: Path) -> Path | None:
     """Carved fraction of the base's (x, y) space against cumulative iterations, per task."""
     from matplotlib import colormaps
     from matplotlib.figure import Figure
 
+    suite = index.suite
+    shrink, oracle = Arm("shrink", suite.carves[0]), Arm("oracle", suite.carves[0])
     figure = Figure(figsize=(9, 5))
     ax = figure.subplots()
-    rooms = [t.rooms for t in index.suite.tasks]
+    rooms = [t.rooms for t in suite.tasks]
     cmap = colormaps["viridis"]
     low, high = min(rooms), max(rooms)
-    for task in index.suite.tasks:
+    drawn = False
+    for task in suite.tasks:
         colour = cmap((task.rooms - low) / max(high - low, 1))
         traces = []
-        for seed in index.suite.seeds:
-            missions = index.missions(task, seed, "shrink")
+        for seed in suite.seeds:
+            missions = index.missions(condition, shrink, task, seed)
             if missions is None:
                 continue
             xs, ys, offset = [], [], 0
@@ -520,13 +1041,17 @@ def plot_carved_fraction(index: RunIndex, path: Path) -> Path:
             traces.append((np.array(xs), np.array(ys)))
         if not traces:
             continue
+        drawn = True
         grid = np.linspace(0, max(t[0][-1] for t in traces), 200)
         median = np.median([np.interp(grid, xs, ys) for xs, ys in traces], axis=0)
         ax.plot(grid, median, color=colour, linewidth=1.2)
-        oracle = [index.missions(task, seed, "oracle") for seed in index.suite.seeds]
-        levels = [m[0]["carved_fraction"] for m in oracle if m]
-        if levels:
-            ax.plot([grid[-1]], [np.median(levels)], marker="_", markersize=14, color=colour)
+        if "oracle" in suite.samplers:
+            levels = [m[0]["carved_fraction"] for seed in suite.seeds
+                      if (m := index.missions(condition, oracle, task, seed))]
+            if levels:
+                ax.plot([grid[-1]], [np.median(levels)], marker="_", markersize=14, color=colour)
+    if not drawn:
+        return None
     ax.plot([], [], color="0.3", label="shrink: median over seeds, one line per task")
     ax.plot([], [], color="0.3", marker="_", markersize=14, linestyle="", label="oracle (known geometry), same task")
     from matplotlib.cm import ScalarMappable
@@ -535,23 +1060,26 @@ def plot_carved_fraction(index: RunIndex, path: Path) -> Path:
     figure.colorbar(ScalarMappable(Normalize(low, high), cmap), ax=ax, label="rooms")
     ax.set_xlabel("iterations since the first mission began (missions back to back)")
     ax.set_ylabel("carved fraction of the base's (x, y) space")
-    ax.set_title("How fast the shrinking sampler carves the base's obstacle region", fontsize=10)
+    ax.set_title(f"How fast the shrinking sampler carves the base's obstacle region ({condition.label})", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     return _save_figure(figure, path)
 
 
-def plot_world_carved(index: RunIndex, path: Path) -> Path | None:
-    """The largest task's world with the shrink run's carved region next to the oracle's."""
+def plot_world_carved(index: RunIndex, condition: Condition, path: Path) -> Path | None:
+    """The largest task's world with the shrink run's carved region above the oracle's."""
     from matplotlib.figure import Figure
 
     from shrink_sampler.drawing.world_drawing import draw_world_top_down
 
-    for task in sorted(index.suite.tasks, key=lambda t: (-t.rooms, -t.goals)):
-        for seed in index.suite.seeds:
-            shrink = index.documents.get((task.id, seed, "shrink"))
-            oracle = next((index.documents[(task.id, s, "oracle")] for s in index.suite.seeds
-                           if (task.id, s, "oracle") in index.documents), None)
+    suite = index.suite
+    shrink_arm, oracle_arm = Arm("shrink", suite.carves[0]), Arm("oracle", suite.carves[0])
+    if "oracle" not in suite.samplers:
+        return None
+    for task in sorted(suite.tasks, key=lambda t: (-t.rooms, -t.goals)):
+        for seed in suite.seeds:
+            shrink = index.document(condition, shrink_arm, task, seed)
+            oracle = next((d for s in suite.seeds if (d := index.document(condition, oracle_arm, task, s))), None)
             if shrink is None or oracle is None:
                 continue
             world = task.build_world()
@@ -602,71 +1130,116 @@ def _run_span(index: RunIndex) -> str:
             f"{busy / 60:.1f} worker-min")
 
 
-def build_markdown(suite: BenchSuite, index: RunIndex, paired, per_goal, oracle, timing, images: dict[str, str],
+def suite_summary(suite: BenchSuite) -> str:
+    """One paragraph: what the suite runs."""
+    seeds = "".join(f"; {s} on seeds {list(v)}" for s, v in suite.sampler_seeds.items())
+    ranges = ", ".join("OMPL's default" if r is None else f"{r:g}" for r in suite.ranges)
+    budgets = ([f"{suite.iterations} iterations per mission"] if suite.iterations is not None else []) + \
+        [f"{b:g} CPU s per mission (uniform and shrink only)" for b in suite.time_budgets_s]
+    return (f"Suite `{suite.name}`: {len(suite.tasks)} tasks ({min(t.rooms for t in suite.tasks)} to "
+            f"{max(t.rooms for t in suite.tasks)} rooms, {min(t.goals for t in suite.tasks)} to "
+            f"{max(t.goals for t in suite.tasks)} goals), seeds {list(suite.seeds)}, samplers {list(suite.samplers)}"
+            f"{seeds}; carve rules {list(suite.carves)}; RRT* ranges {ranges}; budgets: {'; '.join(budgets)}; "
+            f"wall-time cap {suite.time_limit_s:g} s per mission."
+            + (f" {suite.description}" if suite.description else ""))
+
+
+RULES = (
+    "Rules: % difference = 100 (sampler - uniform) / uniform, negative = the sampler better. Cells: median "
+    f"[95 % percentile bootstrap CI, {BOOTSTRAP_RESAMPLES} resamples, fixed seed]; p = two-sided Wilcoxon "
+    "signed-rank test of the paired values (exact for small n, so n pairs cannot give p below 2/2^n: 0.0625 for 5, "
+    "0.002 for 10); n/a = undefined (fewer than 2 pairs, or every difference zero). DNF = mission not solved "
+    "within the budget; first-solution iteration and path length compare only missions both samplers solved; "
+    "rejected nodes use every mission. A task is marked 'Uniform DNF' / 'Shrink DNF' / 'Both DNF' when that sampler "
+    "failed a strict majority of the missions counted (II: first missions of all seeds; III: all missions); the "
+    "solution columns then show the mark. Pooled rows: all pairs of all tasks (the missions of one run as if "
+    "independent), Wilcoxon signed-rank test of the log ratios log(sampler / uniform) against 0 (a % difference is "
+    "lopsided: x2 = +100 %, x1/2 = -50 %).")
+
+
+def build_markdown(suite: BenchSuite, index: RunIndex, tables: SuiteTables, images: dict[str, str],
                    options: ReportOptions, missing: list[str]) -> str:
-    total_runs = len(suite.runs())
     lines = [
-        f"Suite `{suite.name}`: {len(suite.tasks)} tasks ({min(t.rooms for t in suite.tasks)} to "
-        f"{max(t.rooms for t in suite.tasks)} rooms, {min(t.goals for t in suite.tasks)} to "
-        f"{max(t.goals for t in suite.tasks)} goals), seeds {list(suite.seeds)}, samplers {list(suite.samplers)}"
-        + (f" (oracle on seeds {list(suite.oracle_seeds)})" if suite.oracle_seeds is not None else "")
-        + f"; RRT* budget {suite.iterations} iterations and {suite.time_limit_s:g} s per mission; "
-          f"carve rule `{suite.carve}`.",
-        "",
-        f"Command: {options.command}",
-        "",
-        f"Machine: {_machine()}; {_run_span(index)}.",
-        "",
-        f"Runs: {len(index.documents)} of {total_runs} finished."
+        suite_summary(suite), "",
+        f"Command: {options.command}", "",
+        f"Machine: {_machine()}; {_run_span(index)}.", "",
+        f"Runs: {len(index.documents)} of {len(suite.runs())} finished."
         + (f" **Missing ({len(missing)})**: {', '.join(missing[:40])}{', ...' if len(missing) > 40 else ''}."
            if missing else ""),
-        "",
-        "Rules: % difference = 100 (shrink - uniform) / uniform, negative = shrinking better. Cells: median over "
-        f"seeds [95 % percentile bootstrap CI, {BOOTSTRAP_RESAMPLES} resamples, fixed seed]; p = two-sided Wilcoxon "
-        "signed-rank test of the paired values (exact for small n, so n pairs cannot give p below 2/2^n: 0.0625 for 5, 0.002 for 10); n/a = undefined "
-        "(fewer than 2 pairs, or every difference zero). DNF = mission not solved within the budget; "
-        "first-solution iteration and path length compare only missions both samplers solved; rejected nodes use "
-        "every mission. A task is marked 'Uniform DNF' / 'Shrink DNF' / 'Both DNF' when that sampler failed a "
-        "strict majority of the missions counted (II: first missions of all seeds; III: all missions); the "
-        "solution columns then show the mark. Pooled rows: all pairs of all tasks, Wilcoxon signed-rank test of the "
-        "log ratios log(shrink / uniform) against 0 (a % difference is lopsided: x2 = +100 %, x1/2 = -50 %).",
-        "",
-        "### Table II: one mission (mission 1 of every run)",
-        "",
-        paired_markdown(suite, paired["II"]),
-        "",
-        "### Table III: successive missions (per pair: metric averaged over the run's missions)",
-        "",
-        paired_markdown(suite, paired["III"]),
-        "",
-        "### Table IV: rejected nodes per successive goal, % difference (median [CI] p)",
-        "",
-        per_goal_markdown(suite, per_goal),
-        "",
-        "### Oracle ceiling: rejected nodes with the base's whole obstacle region carved up front",
-        "",
-        "Fraction = (R_uniform - R_shrink) / (R_uniform - R_oracle) per mission, over the seeds that have an "
-        "oracle run; defined where the oracle rejected fewer nodes than uniform. 'Ratio of totals' divides the "
-        "summed reductions instead (robust to missions where the oracle's reduction is tiny).",
-        "",
-        oracle_markdown(suite, oracle),
-        "",
-        "### Success rates and wall time",
-        "",
-        "Solved = missions solved within the budget; first solution s = median wall time to the first solution "
-        "over solved missions; % = paired over missions both solved; s per mission = median planning time.",
-        "",
-        timing_markdown(suite, timing),
-        "",
-        "### Plots",
-        "",
+        "", RULES, "", FIRST_ITERATION_CAVEAT, "",
     ]
-    for name, caption in (("pct", "Per-task % differences with 95 % CIs (Tables II and III)"),
-                          ("goal", "Rejected nodes per successive goal (Table IV), with the paper's averages"),
-                          ("carved", "Carved fraction against iterations"),
-                          ("world", "Carved base region (left) next to the true one (right)")):
-        if name in images:
-            lines += [f"![{caption}]({images[name]})", "", f"*{caption}.*", ""]
+    if len(suite.ranges) > 1 and tables.ranges:
+        lines += [
+            "### Range study: every sampler against RRT*'s range", "",
+            "Per range and sampler, over the missions it and uniform both ran: the per-mission % difference in "
+            "rejected nodes vs uniform, pooled (median [CI], Wilcoxon p of the log ratios), the ratio of the "
+            "totals, the missions solved (and uniform's on the same missions) and the median rewires per mission. "
+            "'used' is the range the missions recorded (OMPL's default resolved).", "",
+            range_markdown(suite, tables.ranges), ""]
+        for name, caption in (("range_rejected", "Rejected-node reduction vs uniform against range"),
+                              ("range_solved", "Solved missions against range")):
+            if name in images:
+                lines += [f"![{caption}]({images[name]})", "", f"*{caption}.*", ""]
+    for condition in [c for c in suite_conditions(suite) if c.equal_time]:
+        rows = [r for r in tables.equal_time if r.condition == condition]
+        if not rows:
+            continue
+        lines += [
+            f"### Equal time: {condition.label}", "",
+            "Uniform and shrink with the same CPU-time budget per mission (process time of the planner, no "
+            "iteration budget), paired per mission. Solved: counts, the missions only one side solved, and the "
+            "exact sign test of those. First-solution CPU time: an unsolved mission counts as the CPU time it ran "
+            "(the budget, a lower bound of its time; a median marked '>' is such a bound); % = paired "
+            "100 (shrink - uniform) / uniform. Best cost = the path length at the end, over the missions both "
+            "solved (n). A more productive sampler makes RRT* accept more motions and so spend more per "
+            "iteration: the iterations column shows how many each side ran.", "",
+            equal_time_markdown(suite, rows), ""]
+    if tables.attribution:
+        lines += [
+            "### Rejected iterations by cause", "",
+            "Summed over every mission of each sampler (iteration budgets), from the instrumented motion checks: a "
+            "rejected iteration either had an invalid new state or a valid new state whose motion from its nearest "
+            "vertex collided (% of rejected). The link groups in contact of the invalid new states (% of invalid "
+            "states): 'base only' is what carving the base's (x, y) space can remove; 'base involved' counts every "
+            "group with the base.", "",
+            attribution_markdown(suite, tables.attribution), ""]
+    for condition_tables in tables.conditions:
+        condition = condition_tables.condition
+        lines += [
+            f"### {condition.label[0].upper()}{condition.label[1:]}", "",
+            f"#### Table II: one mission (mission 1 of every run), {condition.range_text}", "",
+            paired_markdown(suite, condition_tables.paired["II"]), "",
+            f"#### Table III: successive missions (per pair: metric averaged over the run's missions), "
+            f"{condition.range_text}", "",
+            paired_markdown(suite, condition_tables.paired["III"]), "",
+            f"#### Table IV: rejected nodes per successive goal, % difference (median [CI] p), "
+            f"{condition.range_text}", "",
+            per_goal_markdown(suite, condition_tables.per_goal), ""]
+        if condition_tables.ceilings:
+            lines += [
+                f"#### Ceilings: shrink's share of each oracle's reduction in rejected nodes, {condition.range_text}",
+                "",
+                "oracle = the base's whole obstacle region carved up front; arm-oracle = every state whose base, "
+                "lower arm, forearm or wrist hits a wall or lintel refused; valid-oracle = only collision-free states "
+                "(perfect knowledge of C-free). Measuring sticks, not planners. Share = (R_uniform - R_shrink) / "
+                "(R_uniform - R_ceiling) per mission, over the missions all three ran, defined where the ceiling "
+                "rejected fewer nodes than uniform; 'share of the totals' divides the summed reductions instead.",
+                "", ceiling_markdown(suite, condition_tables.ceilings), ""]
+        lines += [
+            f"#### Success rates, wall time and rewires, {condition.range_text}", "",
+            "Solved = missions solved within the budget; first solution s = median wall time to the first solution "
+            "over solved missions; % = shrink vs uniform, paired over missions both solved; s per mission = median "
+            "planning time; rewires = median per mission (parents RRT* changed).", "",
+            timing_markdown(suite, condition_tables.timing), ""]
+    primary = primary_condition(suite)
+    if primary is not None and any(k in images for k in ("pct", "goal", "carved", "world")):
+        lines += [f"### Plots ({primary.label})", ""]
+        for name, caption in (("pct", "Per-task % differences with 95 % CIs (Tables II and III)"),
+                              ("goal", "Rejected nodes per successive goal (Table IV), with the paper's averages"),
+                              ("carved", "Carved fraction against iterations"),
+                              ("world", "Carved base region (top) above the true one (bottom)")):
+            if name in images:
+                lines += [f"![{caption}]({images[name]})", "", f"*{caption}.*", ""]
     return "\n".join(lines)
 
 
@@ -687,32 +1260,35 @@ def write_report(suite: BenchSuite, out: str | os.PathLike, options: ReportOptio
     out = Path(out)
     documents = load_suite_results(suite, out)
     index = RunIndex(suite, documents)
-    missing = [spec.key for spec in suite.runs() if (spec.task.id, spec.seed, spec.sampler) not in index.documents]
+    missing = [spec.key for spec in suite.runs() if spec.key not in index.documents]
     report = out / "report"
     (report / "images").mkdir(parents=True, exist_ok=True)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-
-    paired = {"II": paired_table(index, "II"), "III": paired_table(index, "III")}
-    per_goal = per_goal_table(index)
-    per_goal_oracle = per_goal_table(index, sampler="oracle")
-    oracle = oracle_table(index)
-    timing = timing_table(index)
+    tables = suite_tables(index)
 
     images: dict[str, str] = {}
-    plots: list[tuple[str, str, Callable[[Path], Path | None]]] = [
-        ("pct", "results_pct_differences.png", lambda p: plot_percent_differences(suite, paired, p)),
-        ("goal", "results_rejected_per_goal.png", lambda p: plot_rejected_per_goal(suite, per_goal, per_goal_oracle, p)),
-        ("carved", "results_carved_fraction.png", lambda p: plot_carved_fraction(index, p)),
-        ("world", "results_world_carved.png", lambda p: plot_world_carved(index, p)),
-    ]
+    plots: list[tuple[str, str, Callable[[Path], Path | None]]] = []
+    primary = next((c for c in tables.conditions if c.condition == primary_condition(suite)), None)
+    if primary is not None:
+        plots += [
+            ("pct", "results_pct_differences.png",
+             lambda p: plot_percent_differences(suite, primary.paired, primary.condition.label, p)),
+            ("goal", "results_rejected_per_goal.png", lambda p: plot_rejected_per_goal(suite, primary, p)),
+            ("carved", "results_carved_fraction.png", lambda p: plot_carved_fraction(index, primary.condition, p)),
+            ("world", "results_world_carved.png", lambda p: plot_world_carved(index, primary.condition, p)),
+        ]
+    if len(suite.ranges) > 1:
+        plots += [("range_rejected", "results_range_rejected.png",
+                   lambda p: plot_range_rejected(suite, tables.ranges, p)),
+                  ("range_solved", "results_range_solved.png", lambda p: plot_range_solved(suite, tables.ranges, p))]
     for key, name, plot in plots:
         if index.documents and plot(report / "images" / name) is not None:
             images[key] = f"images/{name}"
             written.append(report / "images" / name)
 
-    markdown = build_markdown(suite, index, paired, per_goal, oracle, timing, images, options, missing)
-    csv_files = tables_csv(index, paired, per_goal, oracle, timing)
+    markdown = build_markdown(suite, index, tables, images, options, missing)
+    csv_files = tables_csv(index, tables)
     for name, text in csv_files.items():
         written.append(atomic_write_text(report / name, text))
     written.append(atomic_write_text(report / "results.md",
