@@ -185,3 +185,105 @@ def test_close_disconnects_the_client_once(world41):
     client = dropped.client_id
     del dropped
     assert not pybullet.isConnected(physicsClientId=client)
+
+
+def _looking_down_at(x: float, y: float) -> dict:
+    return {"target": (x, y, 0.0), "distance": 2.0, "yaw": 0.0, "pitch": -89.0}
+
+
+def test_floor_line_is_drawn_where_its_points_are_and_never_collides(world41, scene41):
+    x, y = world41.room_points[2]
+    # The room point keeps 0.4 m from every wall face: a 0.3 m line from it lies on open floor.
+    points = np.array([[x, y], [x + 0.3, y], [x + 0.3, y + 0.2]])
+    rng = np.random.default_rng(21)
+    configurations = np.concatenate([random_configurations(rng, 150, world41.bounds),
+                                     [_upright_at(*p) for p in points]])
+    with BulletScene(world41, BulletSceneOptions(visual_floor=True)) as scene:
+        ids = scene.add_floor_line(points, (1.0, 0.0, 0.0, 1.0), width=0.05, height=0.02)
+        assert len(ids) == 2
+        assert [bool(scene.collisions(q)) for q in configurations] == [
+            bool(scene41.collisions(q)) for q in configurations]
+        scene.set_configuration(_upright_at(*world41.room_points[0]))  # out of the way
+        image = scene.camera_image(200, 200, **_looking_down_at(x + 0.15, y + 0.1))
+    middles = np.column_stack([0.5 * (points[:-1] + points[1:]), np.full(2, 0.01)])
+    for (column, row), body in zip(image.pixels(middles), ids):
+        assert image.bodies[int(row), int(column)] == body
+        red, green, blue = image.rgb[int(row), int(column)].astype(int)
+        assert red > 2 * green and red > 2 * blue
+    assert np.isin(image.bodies, ids).sum() > 100
+
+
+def test_camera_image_pixels_find_the_robot_from_any_side(world41):
+    x, y = world41.room_points[1]
+    with BulletScene(world41, BulletSceneOptions(visual_floor=True)) as scene:
+        scene.set_configuration(_upright_at(x, y))
+        for yaw, pitch in ((0.0, -89.0), (90.0, -60.0), (225.0, -45.0)):
+            image = scene.camera_image(160, 120, target=(x, y, 0.3), distance=1.5, yaw=yaw, pitch=pitch)
+            column, row = image.pixels([(x + 0.1, y, 0.3)])[0]
+            assert image.bodies[int(row), int(column)] == scene.robot
+            # The point the camera looks at is the image's centre.
+            np.testing.assert_allclose(image.pixels([(x, y, 0.3)])[0], (80.0, 60.0), atol=1e-3)
+
+
+def test_robot_copy_takes_the_colour_it_is_given(world41):
+    x, y = world41.room_points[3]
+    with BulletScene(world41, BulletSceneOptions(visual_floor=True)) as scene:
+        scene.set_configuration(_upright_at(*world41.room_points[0]))
+        plain = scene.add_robot_copy(_upright_at(x - 0.25, y))
+        green = scene.add_robot_copy(_upright_at(x + 0.25, y), rgba=(0.0, 1.0, 0.0, 1.0))
+        image = scene.camera_image(200, 200, **_looking_down_at(x, y))
+        with pytest.raises(ValueError, match="colour"):
+            scene.add_robot_copy(_upright_at(x, y), rgba=(0.0, 2.0, 0.0, 1.0))
+    for body, dominant in ((green, 1), (plain, None)):
+        pixels = image.rgb[image.bodies == body].astype(float)
+        assert len(pixels) > 100
+        if dominant is not None:
+            mean = pixels.mean(axis=0)
+            assert mean[1] > 2 * mean[0] and mean[1] > 2 * mean[2]
+        else:  # the URDF's own dark grey base dominates an uncoloured copy seen from above
+            assert abs(pixels.mean(axis=0)[1] - pixels.mean(axis=0)[0]) < 40
+
+
+@pytest.mark.parametrize("points", [np.zeros((1, 2)), np.zeros((3, 3)), [[0.0, 0.0], [np.nan, 1.0]]])
+def test_floor_line_needs_two_finite_floor_points(world41, points):
+    with BulletScene(world41) as scene:
+        with pytest.raises(ValueError, match="floor line"):
+            scene.add_floor_line(points, (1, 0, 0, 1))
+
+
+def _on_a_terminal(code: str) -> str:
+    """What ``python -c code`` writes to its stdout when that is a terminal (pybullet's banner
+    goes to stdout only then), with stderr merged in."""
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    leader, follower = pty.openpty()
+    try:
+        process = subprocess.Popen([sys.executable, "-c", code], stdout=follower, stderr=follower,
+                                   env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+        os.close(follower)
+        chunks = []
+        while True:
+            try:
+                chunk = os.read(leader, 4096)
+            except OSError:  # the terminal closes once the child is gone
+                break
+            if not chunk:
+                break
+            chunks.append(chunk)
+        assert process.wait(timeout=60) == 0
+    finally:
+        os.close(leader)
+    return b"".join(chunks).decode(errors="replace")
+
+
+def test_pybullet_banner_never_reaches_a_terminal():
+    # The reference: pybullet itself prints its build time on a terminal.
+    assert "pybullet build time" in _on_a_terminal("import pybullet")
+    output = _on_a_terminal("import shrink_sampler.collision.bullet_scene as b\n"
+                            "b.BulletScene(__import__('shrink_sampler.world', fromlist=['x']).generate_world(1))\n"
+                            "print('done')")
+    assert "pybullet build time" not in output and "argv[0]" not in output
+    assert output.strip() == "done"

@@ -15,6 +15,7 @@ result therefore never depends on what was asked before.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import math
 import os
 import sys
@@ -24,7 +25,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet
 
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.model import JOINT_NAMES, check_urdf, urdf_path
@@ -53,27 +53,49 @@ class BulletSceneOptions:
     visual_floor: bool = False
 
 
-@contextlib.contextmanager
-def _c_stdout_silenced() -> Iterator[None]:
-    """Discard what C code prints to stdout for the duration of the block.
+def _flush_c_stdio() -> None:
+    """Flush C's stdio buffers: printf output sits there, not yet in file descriptor 1."""
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # no C library to ask: nothing buffered we could reach
+        pass
 
-    pybullet's connect prints ``argv[0]=`` with printf; on stdout it would corrupt the
-    ``--json`` document, and it says nothing a user needs.
+
+@contextlib.contextmanager
+def _c_output_silenced(*descriptors: int) -> Iterator[None]:
+    """Discard what C code writes to the file ``descriptors`` (1, 2) for the duration of the block.
+
+    pybullet prints its build time when imported (on stdout when that is a terminal, else on
+    stderr) and ``argv[0]=`` on connect, with printf; on stdout they would corrupt the
+    ``--json`` document, and they say nothing a user needs. printf to a pipe only fills C's
+    buffer, which would reach the pipe after the descriptor is restored: C's buffers are
+    flushed on both sides of the redirection.
     """
     sys.stdout.flush()
+    sys.stderr.flush()
+    saved = {}
     try:
-        saved = os.dup(1)
-    except OSError:  # no real stdout (e.g. a closed descriptor): nothing to protect
-        yield
-        return
+        for descriptor in descriptors:
+            saved[descriptor] = os.dup(descriptor)
+    except OSError:  # no real stdout or stderr (e.g. a closed descriptor): nothing to protect
+        pass
+    _flush_c_stdio()
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, 1)
+        for descriptor in saved:
+            os.dup2(devnull, descriptor)
         yield
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        _flush_c_stdio()
+        for descriptor, copy in saved.items():
+            os.dup2(copy, descriptor)
+            os.close(copy)
         os.close(devnull)
+
+
+# pybullet's banner is no warning or error: nothing on stderr is lost by silencing it too.
+with _c_output_silenced(1, 2):
+    import pybullet
 
 
 def connect_direct() -> int:
@@ -85,11 +107,46 @@ def connect_direct() -> int:
     ``functools.partial`` costs a few microseconds, which the collision check, called tens of
     thousands of times a mission, does not pay.
     """
-    with _c_stdout_silenced():
+    with _c_output_silenced(1):
         client_id = pybullet.connect(pybullet.DIRECT)
     if client_id < 0:
         raise RuntimeError("pybullet could not start a DIRECT physics client")
     return client_id
+
+
+@dataclass(frozen=True)
+class CameraImage:
+    """What :meth:`BulletScene.camera_image` saw.
+
+    Attributes
+    ----------
+    rgb : (height, width, 3) uint8 array
+    bodies : (height, width) int array
+        The pybullet body id drawn in each pixel (``robot``, an id of ``robot_copies``, a box,
+        ...), -1 where only the background is seen: how much of a robot is in view, e.g. to
+        choose a camera that no wall hides it from.
+    view_projection : (4, 4) float array
+        World coordinates (homogeneous, metres) to the camera's clip coordinates.
+    """
+
+    rgb: np.ndarray
+    bodies: np.ndarray
+    view_projection: np.ndarray
+
+    def pixels(self, points: Sequence[Sequence[float]] | np.ndarray) -> np.ndarray:
+        """Where world points (n, 3) appear in the image: (n, 2) floats (column, row), from the top left."""
+        xyz = np.asarray(points, dtype=float).reshape(-1, 3)
+        clip = np.column_stack([xyz, np.ones(len(xyz))]) @ self.view_projection.T
+        ndc = clip[:, :2] / clip[:, 3:4]
+        height, width = self.bodies.shape
+        return np.column_stack([(ndc[:, 0] + 1.0) * 0.5 * width, (1.0 - ndc[:, 1]) * 0.5 * height])
+
+
+def _checked_rgba(rgba: Sequence[float]) -> list[float]:
+    colour = np.asarray(rgba, dtype=float)
+    if colour.shape != (4,) or not ((colour >= 0.0) & (colour <= 1.0)).all():
+        raise ValueError(f"a colour is 4 numbers (red, green, blue, alpha) in [0, 1], got {np.asarray(rgba).tolist()}")
+    return colour.tolist()
 
 
 def _disconnect(client_id: int) -> None:
@@ -222,30 +279,77 @@ class BulletScene:
                                           targetValues=[[float(v)] for v in q],
                                           physicsClientId=self._client_id)
 
-    def add_robot_copy(self, q: Sequence[float] | np.ndarray) -> int:
+    def add_robot_copy(self, q: Sequence[float] | np.ndarray, rgba: Sequence[float] | None = None) -> int:
         """Add one more robot standing at configuration q, for pictures; returns its body id.
 
         The copy is only drawn: its collision filter is off, so :meth:`collisions` and
         :meth:`in_collision` answer exactly as without it. Its id is kept in ``robot_copies``.
+        ``rgba`` paints every link of the copy in that colour (default: the URDF's colours).
 
         Raises
         ------
         ValueError
-            When q is not 7 finite numbers in ``JOINT_NAMES`` order.
+            When q is not 7 finite numbers in ``JOINT_NAMES`` order, or rgba not 4 numbers in [0, 1].
         """
         values = np.asarray(q, dtype=float)
         if values.shape != (len(JOINT_NAMES),) or not np.isfinite(values).all():
             raise ValueError(f"a robot copy needs a configuration of {len(JOINT_NAMES)} finite numbers "
                              f"({', '.join(JOINT_NAMES)}), got {np.asarray(q).tolist()}")
+        colour = None if rgba is None else _checked_rgba(rgba)
         client_id = self._client_id
         body = pybullet.loadURDF(str(self.urdf), useFixedBase=True, physicsClientId=client_id)
         for link in range(-1, pybullet.getNumJoints(body, physicsClientId=client_id)):
             pybullet.setCollisionFilterGroupMask(body, link, 0, 0, physicsClientId=client_id)
+            if colour is not None:
+                pybullet.changeVisualShape(body, link, rgbaColor=colour, physicsClientId=client_id)
         # Same URDF as the scene's robot, so the same joint indices.
         pybullet.resetJointStatesMultiDof(body, self.joint_indices, targetValues=[[float(v)] for v in values],
                                           physicsClientId=client_id)
         self.robot_copies.append(body)
         return body
+
+    def add_floor_line(self, points: Sequence[Sequence[float]] | np.ndarray, rgba: Sequence[float], *,
+                       width: float = 0.05, height: float = 0.02) -> list[int]:
+        """Draw a polyline on the floor, for pictures: one thin box per segment; their body ids.
+
+        pybullet's software renderer draws no debug lines, so the line is made of boxes
+        ``width`` wide and ``height`` tall lying on the floor. They have no collision shape:
+        :meth:`collisions` answers exactly as without them.
+
+        Parameters
+        ----------
+        points : (n, 2) array
+            Floor points (x, y) in metres, n >= 2; repeated points are skipped.
+        rgba : 4 numbers in [0, 1]
+
+        Raises
+        ------
+        ValueError
+            For points that are not (n >= 2, 2) finite numbers, a bad colour or size.
+        """
+        xy = np.asarray(points, dtype=float)
+        if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) < 2 or not np.isfinite(xy).all():
+            raise ValueError(f"a floor line needs (n >= 2, 2) finite points, got shape {xy.shape}")
+        if not (width > 0 and height > 0 and math.isfinite(width) and math.isfinite(height)):
+            raise ValueError(f"a floor line needs a positive width and height, got {width} and {height}")
+        colour = _checked_rgba(rgba)
+        client_id = self._client_id
+        bodies = []
+        for start, end in zip(xy[:-1], xy[1:]):
+            length = float(np.hypot(*(end - start)))
+            if length == 0.0:
+                continue
+            # Half a width longer at each end, so that consecutive segments meet without a notch.
+            visual = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=[0.5 * (length + width), 0.5 * width,
+                                                                                0.5 * height],
+                                                rgbaColor=colour, physicsClientId=client_id)
+            middle = 0.5 * (start + end)
+            yaw = math.atan2(float(end[1] - start[1]), float(end[0] - start[0]))
+            bodies.append(pybullet.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=visual,
+                basePosition=[float(middle[0]), float(middle[1]), 0.5 * height],
+                baseOrientation=pybullet.getQuaternionFromEuler((0.0, 0.0, yaw)), physicsClientId=client_id))
+        return bodies
 
     def collisions(self, q) -> list[CollisionReport]:
         """Every penetrating (robot link, obstacle) pair at configuration q (7 numbers).
@@ -298,18 +402,30 @@ class BulletScene:
                yaw: float = 20.0, pitch: float = -62.0) -> np.ndarray:
         """Picture of the scene from a virtual camera, (height, width, 3) uint8 RGB.
 
-        Uses pybullet's software renderer, so it works without a display.
+        Uses pybullet's software renderer, so it works without a display. The camera looks at
+        ``target`` (default: the floor's centre) from ``distance`` metres (default: 0.9 x the
+        floor's diagonal), turned by ``yaw`` and tilted by ``pitch`` degrees.
         """
+        return self.camera_image(width, height, target=target, distance=distance, yaw=yaw, pitch=pitch).rgb
+
+    def camera_image(self, width: int = 800, height: int = 600, *, target=None, distance: float | None = None,
+                     yaw: float = 20.0, pitch: float = -62.0) -> CameraImage:
+        """As :meth:`render`, with the body seen in each pixel and the camera that saw it."""
         xmin, xmax, ymin, ymax = self.world.bounds
         if target is None:
             target = (0.5 * (xmin + xmax), 0.5 * (ymin + ymax), 0.0)
         if distance is None:
             distance = 0.9 * math.hypot(xmax - xmin, ymax - ymin)
-        view = pybullet.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0.0, 2)
+        view = pybullet.computeViewMatrixFromYawPitchRoll([float(v) for v in target], float(distance), float(yaw),
+                                                          float(pitch), 0.0, 2)
         projection = pybullet.computeProjectionMatrixFOV(45.0, width / height, 0.05, 100.0)
-        _, _, rgba, _, _ = pybullet.getCameraImage(width, height, view, projection,
-                                                   renderer=pybullet.ER_TINY_RENDERER, physicsClientId=self._client_id)
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        _, _, rgba, _, segmentation = pybullet.getCameraImage(width, height, view, projection,
+                                                              renderer=pybullet.ER_TINY_RENDERER,
+                                                              physicsClientId=self._client_id)
+        # pybullet's matrices are column-major lists of 16.
+        return CameraImage(rgb=np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3],
+                           bodies=np.asarray(segmentation, dtype=np.int64).reshape(height, width),
+                           view_projection=np.asarray(projection).reshape(4, 4).T @ np.asarray(view).reshape(4, 4).T)
 
     def close(self) -> None:
         """Disconnect the pybullet client (idempotent)."""
