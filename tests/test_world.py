@@ -477,3 +477,69 @@ def test_world_modules_import_no_simulator_planner_or_plotting():
             elif isinstance(node, ast.ImportFrom) and node.module:
                 imported.add(node.module.split(".")[0])
         assert not imported & {"ompl", "pybullet", "matplotlib"}, module.name
+
+
+# ---- limits: memory, and boxes and gates on the floor ------------------------------------------
+
+
+@pytest.mark.parametrize(("rooms", "width", "length", "resolution"),
+                         [(6, 10.0, 6.0, 0.02), (6, 24.0, 16.0, 0.02), (3, 20.0, 5.0, 0.05)])
+def test_generator_memory_estimate_bounds_what_it_takes(rooms, width, length, resolution):
+    import tracemalloc
+
+    options = WorldOptions(rooms=rooms, width=width, length=length, check_resolution=resolution)
+    tracemalloc.start()
+    try:
+        generate_world(1, options)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak <= options.generator_bytes <= 1.5 * peak
+
+
+def test_a_floor_beyond_the_memory_limit_is_refused_with_the_estimate():
+    from shrink_sampler.world.voronoi_rooms import GATE_CHECK_BYTES_PER_CELL, MEMORY_LIMIT_BYTES
+
+    assert MEMORY_LIMIT_BYTES == 2 * 2**30
+    cells = 10_000 * 10_000  # 200 m at 0.02 m
+    with pytest.raises(ValueError, match=rf"200 x 200 m floor needs about {cells * GATE_CHECK_BYTES_PER_CELL / 2**30:.1f}"
+                                         r" GiB .* 10,000 x 10,000 cells.* limit of 2 GiB"):
+        WorldOptions(width=200.0, length=200.0)
+    with pytest.raises(ValueError, match="GiB"):
+        WorldOptions(length=1e6)
+    # The same floor with cells 8 times the area stays under the limit.
+    assert WorldOptions(width=200.0, length=200.0, check_resolution=0.06).generator_bytes <= MEMORY_LIMIT_BYTES
+
+
+def _moved(world: World, kind: str, index: int, **change) -> dict:
+    data = world.to_dict()
+    data[kind][index].update(change)
+    return data
+
+
+@pytest.mark.parametrize(("kind", "change", "message"), [
+    ("boxes", {"center": [500.0, 0.0, 1.0]}, r"boxes\[7\] \(wall centred at \[500.0, 0.0\]\) reaches outside the 10 x 6 m"),
+    ("boxes", {"center": [0.0, -3.2, 1.0]}, r"boxes\[7\] .* reaches outside"),
+    ("boxes", {"size": [30.0, 0.1, 2.0]}, r"boxes\[7\] .* reaches outside"),
+    ("gates", {"center": [0.0, 30.0]}, r"gates\[0\] .* reaches outside the 10 x 6 m floor"),
+    ("gates", {"width": 40.0}, r"gates\[0\] .* reaches outside"),
+])
+def test_boxes_and_gates_outside_the_floor_are_refused(worlds, kind, change, message):
+    world = worlds[41]
+    assert world.boxes[7].kind == "wall"
+    with pytest.raises(ValueError, match=message):
+        World.from_dict(_moved(world, kind, 0 if kind == "gates" else 7, **change))
+
+
+def test_perimeter_walls_may_reach_half_a_thickness_beyond_the_border(worlds):
+    world = worlds[41]
+    perimeter = world.boxes_of_kind("perimeter")
+    corners = np.concatenate([box.footprint_corners() for box in perimeter])
+    half = 0.5 * world.wall_thickness
+    assert np.isclose(np.abs(corners[:, 0]).max(), 0.5 * world.width + half)
+    assert np.isclose(np.abs(corners[:, 1]).max(), 0.5 * world.length + half)
+    # A hair more than half a thickness beyond is refused.
+    index = world.boxes.index(perimeter[0])
+    y = world.boxes[index].center[1]
+    with pytest.raises(ValueError, match="reaches outside"):
+        World.from_dict(_moved(world, "boxes", index, center=[0.0, y + 1e-3 * np.sign(y), 1.0]))

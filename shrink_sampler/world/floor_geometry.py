@@ -16,7 +16,7 @@ import numpy as np
 if TYPE_CHECKING:  # the model imports this module
     from shrink_sampler.world.model import Box
 
-__all__ = ["blocked_grid", "rectangle_distance", "rectangle_signed_distance"]
+__all__ = ["blocked_grid", "grid_shape", "rectangle_distance", "rectangle_signed_distance"]
 
 
 def _excess(
@@ -65,6 +65,14 @@ def rectangle_signed_distance(
     return outside + inside
 
 
+def grid_shape(bounds: tuple[float, float, float, float], resolution: float) -> tuple[int, int]:
+    """Cells (ny, nx) of the grid of ``resolution`` m cells that covers ``bounds`` (see :func:`blocked_grid`)."""
+    xmin, xmax, ymin, ymax = bounds
+    nx = max(1, int(math.ceil((xmax - xmin) / resolution - 1e-9)))
+    ny = max(1, int(math.ceil((ymax - ymin) / resolution - 1e-9)))
+    return ny, nx
+
+
 def blocked_grid(
     boxes: Iterable["Box"], bounds: tuple[float, float, float, float], resolution: float, inflation: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -89,8 +97,7 @@ def blocked_grid(
         Cell-centre y coordinates.
     """
     xmin, xmax, ymin, ymax = bounds
-    nx = max(1, int(math.ceil((xmax - xmin) / resolution - 1e-9)))
-    ny = max(1, int(math.ceil((ymax - ymin) / resolution - 1e-9)))
+    ny, nx = grid_shape(bounds, resolution)
     xs = xmin + (np.arange(nx) + 0.5) * resolution
     ys = ymin + (np.arange(ny) + 0.5) * resolution
     blocked = np.zeros((ny, nx), dtype=bool)

@@ -37,6 +37,15 @@ __all__ = [
 BOX_KINDS: tuple[str, ...] = ("wall", "lintel", "perimeter")
 WORLD_FORMAT = "shrink-sampler-world"
 WORLD_FORMAT_VERSION = 1
+#: Metres by which boxes and gates may stick out where they should end exactly at the border
+#: (float noise of the generator's geometry).
+_FLOOR_TOLERANCE = 1e-6
+
+
+def _on_floor(points: np.ndarray, width: float, length: float, reach: float) -> bool:
+    """Whether floor points (n, 2) lie in the floor grown by ``reach`` metres on every side."""
+    return bool((np.abs(points[:, 0]) <= 0.5 * width + reach).all()
+                and (np.abs(points[:, 1]) <= 0.5 * length + reach).all())
 
 
 @dataclass(frozen=True)
@@ -203,9 +212,15 @@ class World:
     room_points : sequence of (x, y), shape (n, 2)
         The generating point of each room; room ``k`` is the Voronoi cell of point ``k``.
     boxes : sequence of Box
-        Every solid in the world (walls, lintels, perimeter).
+        Every solid in the world (walls, lintels, perimeter); each footprint lies on the floor,
+        grown by half a wall thickness (the perimeter walls are centred on its border).
     gates : sequence of Gate
-        Every opening; each joins two rooms.
+        Every opening; each joins two rooms and lies on the floor.
+
+    Raises
+    ------
+    ValueError
+        Naming the field that is wrong, e.g. a box or gate outside the floor.
     """
 
     seed: int
@@ -240,10 +255,16 @@ class World:
                 raise ValueError(f"room_points[{k}] = {(x, y)} lies outside the floor")
         object.__setattr__(self, "room_points", points)
 
+        # Perimeter walls are centred on the border: they reach half a wall thickness beyond it.
+        reach = 0.5 * self.wall_thickness + _FLOOR_TOLERANCE
         boxes = tuple(self.boxes)
         for k, box in enumerate(boxes):
             if not isinstance(box, Box):
                 raise ValueError(f"boxes[{k}] must be a Box, got {type(box).__name__}")
+            corners = box.footprint_corners()
+            if not _on_floor(corners, width, length, reach):
+                raise ValueError(f"boxes[{k}] ({box.kind} centred at {list(box.center[:2])}) reaches outside the "
+                                 f"{width:g} x {length:g} m floor and its perimeter walls")
         object.__setattr__(self, "boxes", boxes)
 
         gates = tuple(self.gates)
@@ -254,6 +275,9 @@ class World:
                 raise ValueError(
                     f"gates[{k}].rooms = {gate.rooms} names a room beyond the {len(points)} rooms"
                 )
+            if not _on_floor(gate.endpoints(), width, length, _FLOOR_TOLERANCE):
+                raise ValueError(f"gates[{k}] (centred at {list(gate.center)}, {gate.width:g} m wide) reaches "
+                                 f"outside the {width:g} x {length:g} m floor")
         object.__setattr__(self, "gates", gates)
 
     # ---- derived views ---------------------------------------------------------------------

@@ -24,16 +24,23 @@ from scipy.spatial import Voronoi
 
 from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
 from shrink_sampler.world.fields import float_tuple, integer, non_negative_float, positive_float
-from shrink_sampler.world.floor_geometry import blocked_grid
+from shrink_sampler.world.floor_geometry import blocked_grid, grid_shape
 from shrink_sampler.world.model import Box, Gate, World
 
-__all__ = ["WorldOptions", "generate_world"]
+__all__ = ["MEMORY_LIMIT_BYTES", "WorldOptions", "generate_world"]
 
 # Voronoi vertices computed from mirrored points land on the border only up to rounding; closer
 # than this they are put exactly on it so that no wall ends a hair short of (or past) the border.
 _BORDER_SNAP = 1e-9
 # Two wall ends closer than this are the same junction (Qhull may split a degenerate vertex).
 _JUNCTION_TOLERANCE = 1e-6
+
+#: The most memory generating a world may take, 2 GiB: larger floors are refused up front,
+#: with the estimate, rather than failing (or being killed for lack of memory) halfway.
+MEMORY_LIMIT_BYTES = 2 * 2**30
+#: Peak bytes per cell of the gate check's occupancy grid, which dominates the generator's
+#: memory (58 measured with tracemalloc, on floors from 10 x 6 m to 40 x 30 m; tested).
+GATE_CHECK_BYTES_PER_CELL = 64
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -76,7 +83,8 @@ class WorldOptions:
     Raises
     ------
     ValueError
-        Naming the field that is out of range or of the wrong type.
+        Naming the field that is out of range or of the wrong type, or saying how much memory
+        a floor would need when that is more than ``MEMORY_LIMIT_BYTES`` (2 GiB).
     """
 
     rooms: int = 6
@@ -134,6 +142,14 @@ class WorldOptions:
                 f"= {2.0 * passage_radius} (the robot's base_radius is {BASE_RADIUS}), or no gate would "
                 "let the base through"
             )
+        if self.generator_bytes > MEMORY_LIMIT_BYTES:
+            ny, nx = grid_shape(self.bounds, self.check_resolution)
+            raise ValueError(
+                f"a {self.width:g} x {self.length:g} m floor needs about {self.generator_bytes / 2**30:,.1f} GiB to "
+                f"generate (its gate check's grid of {self.check_resolution:g} m cells has {nx:,} x {ny:,} cells), "
+                f"more than the limit of {MEMORY_LIMIT_BYTES / 2**30:g} GiB: make the floor smaller or "
+                "check_resolution coarser"
+            )
         if self.clearance < passage_radius + self.check_resolution:
             # The gate check starts its flood fill at the room points: they must be free cells.
             raise ValueError(
@@ -141,6 +157,17 @@ class WorldOptions:
                 f"check_resolution = {passage_radius + self.check_resolution} (the robot's base_radius "
                 f"is {BASE_RADIUS})"
             )
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """The floor ``(xmin, xmax, ymin, ymax)``, metres, centred on the origin."""
+        return (-0.5 * self.width, 0.5 * self.width, -0.5 * self.length, 0.5 * self.length)
+
+    @property
+    def generator_bytes(self) -> int:
+        """About the most memory :func:`generate_world` takes with these options, in bytes."""
+        ny, nx = grid_shape(self.bounds, self.check_resolution)
+        return ny * nx * GATE_CHECK_BYTES_PER_CELL
 
     @property
     def passage_radius(self) -> float:
@@ -185,7 +212,7 @@ def generate_world(seed: int, options: WorldOptions | None = None) -> World:
     passage_radius = options.passage_radius
 
     half_thickness = 0.5 * wall_thickness
-    bounds = (-0.5 * width, 0.5 * width, -0.5 * length, 0.5 * length)
+    bounds = options.bounds
     # A room point `clearance` from every wall face: the perimeter walls are centred on the
     # border, and a point is |p - q| / 2 from the bisector with its nearest neighbour q, which
     # is the closest of its cell's edges.
