@@ -166,7 +166,7 @@ def test_save_and_load_tree(world41, tmp_path):
 
     other_world = ShrinkingSampling(generate_world(42), rng=np.random.default_rng(9))
     before = other_world.tree
-    with pytest.raises(ValueError, match="signature"):
+    with pytest.raises(ValueError, match=r"saved for world seed 41 \(6 rooms\), this is world seed 42 \(6 rooms\)"):
         other_world.load_tree(path)
     assert other_world.tree is before
     finer = ShrinkingSampling(world41, ShrinkingSamplingOptions(depth=8), rng=np.random.default_rng(9))
@@ -262,7 +262,7 @@ def test_tree_saved_for_another_robot_is_refused(world41, tmp_path, monkeypatch)
     path = tmp_path / "tree.sst"
     knowledge.save_tree(path)
     monkeypatch.setattr(module, "robot_signature", lambda: "another robot")
-    with pytest.raises(ValueError, match="signature"):
+    with pytest.raises(ValueError, match="saved for another robot"):
         ShrinkingSampling(world41, rng=np.random.default_rng(15)).load_tree(path)
 
 
@@ -278,3 +278,51 @@ def test_carved_base_mask_matches_the_tree(world41):
     assert mask.sum() > 0.8 * np.pi * 0.25 / 0.01
     with pytest.raises(ValueError, match="resolution"):
         knowledge.carved_base_mask(0)
+
+
+@pytest.mark.parametrize(("saved_for", "loaded_for", "message"), [
+    ((41, {}), (42, {}), r"saved for world seed 41 \(6 rooms\), this is world seed 42 \(6 rooms\)$"),
+    ((41, {}), (41, {"rooms": 5}), r"saved for world seed 41 \(6 rooms\), this is world seed 41 \(5 rooms\)$"),
+    ((41, {}), (41, {"width": 11.0}),
+     r"saved for another world seed 41 \(6 rooms\): another floor, walls or gates \(world signature [0-9a-f]{12}"),
+])
+def test_a_tree_for_another_world_names_both_worlds(tmp_path, saved_for, loaded_for, message):
+    from shrink_sampler.world import WorldOptions
+
+    def knowledge(seed, options):
+        return ShrinkingSampling(generate_world(seed, WorldOptions(**options)), rng=np.random.default_rng(1))
+
+    path = tmp_path / "tree.sst"
+    knowledge(*saved_for).save_tree(path)
+    with pytest.raises(ValueError, match=message):
+        knowledge(*loaded_for).load_tree(path)
+
+
+def test_a_tree_for_another_carve_rule_names_both_rules(world41, tmp_path):
+    path = tmp_path / "tree.sst"
+    ShrinkingSampling(world41, ShrinkingSamplingOptions(carve="obstacle"), rng=np.random.default_rng(1)).save_tree(path)
+    with pytest.raises(ValueError, match="saved for carve=obstacle, this sampler has carve=contact$"):
+        ShrinkingSampling(world41, rng=np.random.default_rng(1)).load_tree(path)
+
+
+def test_a_tree_saved_before_seeds_were_stamped_still_loads_and_is_still_refused_elsewhere(world41, tmp_path):
+    """Files whose signature holds no world seed or room count: the world's hash decides alone."""
+    knowledge = ShrinkingSampling(world41, rng=np.random.default_rng(2))
+    knowledge.tree.carve_region(DiscRegion(center=(1.0, 1.0), radius=0.5, axes=(0, 1)))
+    old_style = ";".join(part for part in knowledge.signature().split(";")
+                         if not part.startswith(("world_seed=", "rooms=")))
+    assert "world_seed" not in old_style and old_style.startswith(f"world={world41.signature()};robot=")
+    path = tmp_path / "old.sst"
+    knowledge.tree.save(path, signature=old_style)
+    fresh = ShrinkingSampling(world41, rng=np.random.default_rng(2))
+    fresh.load_tree(path)
+    assert fresh.tree == knowledge.tree
+    with pytest.raises(ValueError, match=r"saved for another world \(world signature [0-9a-f]{12}"):
+        ShrinkingSampling(generate_world(42), rng=np.random.default_rng(2)).load_tree(path)
+
+
+def test_a_tree_without_any_signature_is_refused(world41, tmp_path):
+    path = tmp_path / "bare.sst"
+    ShrinkingSampling(world41, rng=np.random.default_rng(3)).tree.save(path)
+    with pytest.raises(ValueError, match="saved for something else"):
+        ShrinkingSampling(world41, rng=np.random.default_rng(3)).load_tree(path)

@@ -87,6 +87,51 @@ def robot_signature() -> str:
     return hashlib.sha256(urdf_path().read_bytes()).hexdigest()
 
 
+#: Signature fields that describe the world to people; the world's hash decides on its own.
+_DESCRIPTIVE_FIELDS = ("world_seed", "rooms")
+
+
+def _signature_fields(signature: str) -> dict[str, str]:
+    return dict(part.split("=", 1) for part in signature.split(";") if "=" in part)
+
+
+def _world_words(fields: dict[str, str]) -> str:
+    return f"world seed {fields['world_seed']} ({fields['rooms']} rooms)"
+
+
+def signature_mismatch(saved: str, expected: str) -> str | None:
+    """None when a tree saved with signature ``saved`` fits ``expected``, else what it was saved for.
+
+    Only the identity fields count, so trees saved before the descriptive fields existed
+    still load. The answer reads after "saved for": "world seed 41 (6 rooms), this is world
+    seed 42 (6 rooms)", or "carve=obstacle, this sampler has carve=contact", ...
+    """
+    theirs, ours = _signature_fields(saved), _signature_fields(expected)
+    identity = [name for name in ours if name not in _DESCRIPTIVE_FIELDS]
+    if not theirs or any(name not in theirs for name in identity):
+        return f"something else (signature {saved!r}, this sampler has {expected!r})"
+    differences = []
+    for name in identity:
+        if theirs[name] == ours[name]:
+            continue
+        if name == "world":
+            if all(field in theirs for field in _DESCRIPTIVE_FIELDS):
+                saved_world, this_world = _world_words(theirs), _world_words(ours)
+                if saved_world != this_world:
+                    differences.append(f"{saved_world}, this is {this_world}")
+                else:
+                    differences.append(f"another {saved_world}: another floor, walls or gates "
+                                       f"(world signature {theirs[name][:12]}..., this is {ours[name][:12]}...)")
+            else:
+                differences.append(f"another world (world signature {theirs[name][:12]}..., "
+                                   f"this is {ours[name][:12]}...)")
+        elif name == "robot":
+            differences.append(f"another robot (URDF sha256 {theirs[name][:12]}..., this is {ours[name][:12]}...)")
+        else:
+            differences.append(f"{name}={theirs[name]}, this sampler has {name}={ours[name]}")
+    return "; ".join(differences) if differences else None
+
+
 class ShrinkingSampling:
     """Knowledge of where the base certainly collides, and uniform draws from the rest.
 
@@ -301,9 +346,14 @@ class ShrinkingSampling:
         return ~self.tree.is_free(points).reshape(grid_x.shape)
 
     def signature(self) -> str:
-        """What a saved tree must match: world, robot, tracked dimensions, depth and carve rule."""
+        """What a saved tree must match: world, robot, tracked dimensions, depth and carve rule.
+
+        ``key=value`` fields joined by ``;``. The world's seed and room count are there for
+        the message that refuses a tree (its hash already tells worlds apart).
+        """
         o = self.options
-        return (f"world={self.world.signature()};robot={robot_signature()};tracked={','.join(o.tracked)};"
+        return (f"world={self.world.signature()};world_seed={self.world.seed};rooms={self.world.room_count};"
+                f"robot={robot_signature()};tracked={','.join(o.tracked)};"
                 f"depth={o.depth};carve={o.carve};margin={o.safety_margin}")
 
     def save_tree(self, path: str | os.PathLike) -> None:
@@ -316,10 +366,14 @@ class ShrinkingSampling:
         Raises
         ------
         ValueError
-            When the file is damaged or was saved for something else; the current tree is
-            then left untouched.
+            When the file is damaged or was saved for something else (the message says what,
+            e.g. "saved for world seed 41 (6 rooms), this is world seed 42 (6 rooms)"); the
+            current tree is then left untouched.
         """
-        tree = SampleSpaceTree.load(path, expected_signature=self.signature())
+        tree = SampleSpaceTree.load(path)
+        mismatch = signature_mismatch(tree.signature, self.signature())
+        if mismatch is not None:
+            raise ValueError(f"the sample space tree in {path} was saved for {mismatch}")
         if not (np.array_equal(tree.low, self.tree.low) and np.array_equal(tree.high, self.tree.high)
                 and tree.depth == self.tree.depth):
             raise ValueError(f"the sample space in {path} covers {tree.low.tolist()}..{tree.high.tolist()} at depth "
