@@ -9,8 +9,8 @@ import pytest
 
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.ompl_adapter.state_space import state_to_array
-from shrink_sampler.planning.missions import mission_configurations
-from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions, mission_seed
+from shrink_sampler.planning.missions import mission_configurations, mission_number
+from shrink_sampler.planning.mission_planner import MissionInterrupted, MissionPlanner, PlannerOptions, mission_seed
 from shrink_sampler.robot.model import ARM_JOINT_LIMITS
 
 #: The missions below (one solved in 300 iterations through several states, one unsolved) were
@@ -205,3 +205,42 @@ def test_bad_planner_options(kwargs, match):
 def test_bad_goal_count(world41, planner):
     with pytest.raises(ValueError, match="goals"):
         mission_configurations(world41, 0, np.random.default_rng(0), lambda q: True)
+
+
+class StopAfter:
+    """A stop request that turns true at its ``calls``-th question (the planner asks per iteration)."""
+
+    def __init__(self, calls: int) -> None:
+        self.calls = calls
+        self.asked = 0
+
+    def __call__(self) -> bool:
+        self.asked += 1
+        return self.asked >= self.calls
+
+
+def test_a_stop_request_ends_the_mission_and_keeps_the_finished_ones(world41, configurations):
+    uninterrupted = MissionPlanner(world41, PlannerOptions(iterations=300, max_distance=RANGE))
+    try:
+        reference = uninterrupted.plan_sequence(configurations[:2], seed=3)
+    finally:
+        uninterrupted.close()
+    planner = MissionPlanner(world41, PlannerOptions(iterations=300, max_distance=RANGE))
+    try:
+        # Mission 1 asks once before it starts and at each of its 301 termination checks
+        # (300 iterations and the one that ends the loop); mission 2 stops at its 50th.
+        stop = StopAfter(1 + 301 + 1 + 50)
+        results = planner.plan_sequence(configurations, seed=3, stop_requested=stop)
+        assert stop.asked == stop.calls  # asked every iteration, and no more once it said stop
+        assert len(results) == 1 and planner.missions_planned == 1
+        assert _deterministic(results[0]) == _deterministic(reference[0])
+        with pytest.raises(MissionInterrupted, match="mission 2 was stopped at iteration 49"):
+            planner.plan(configurations[1], configurations[2], seed=mission_seed(3, 1),
+                         stop_requested=StopAfter(50))
+        assert planner.plan_sequence(configurations, seed=3, stop_requested=lambda: True) == []
+    finally:
+        planner.close()
+
+
+def test_mission_numbers_count_from_one():
+    assert [mission_number(k) for k in range(3)] == [1, 2, 3]

@@ -58,6 +58,7 @@ from shrink_sampler.ompl_adapter.state_space import (
 )
 from shrink_sampler.ompl_adapter.motion_validator import InstrumentedMotionValidator
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
+from shrink_sampler.planning.missions import mission_number
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.robot.model import STATE_DIMENSION
 from shrink_sampler.world import World
@@ -130,6 +131,13 @@ class MissionResult:
     def path_array(self) -> np.ndarray:
         """The solution path, shape (m, 7); empty (0, 7) when not solved."""
         return np.asarray(self.path, dtype=float).reshape(-1, STATE_DIMENSION)
+
+
+class MissionInterrupted(Exception):
+    """A mission stopped because its ``stop_requested()`` turned true; nothing of it is kept.
+
+    What the sampler learned during it stays learned (carving is sound whenever it stops).
+    """
 
 
 def seed_ompl(seed: int) -> None:
@@ -206,16 +214,23 @@ class MissionPlanner:
         return planner
 
     def plan(self, start: np.ndarray, goal: np.ndarray, seed: int,
-             progress: Callable[[str], None] | None = None) -> MissionResult:
+             progress: Callable[[str], None] | None = None,
+             stop_requested: Callable[[], bool] | None = None) -> MissionResult:
         """Plan from ``start`` to ``goal`` (each (7,)) within the iteration budget.
 
         A goal that the start already satisfies is solved at once (0 iterations, a two-state
         path of length ~0, ``first_solution_iteration`` 0).
 
+        ``stop_requested`` is asked at every RRT* iteration (OMPL's termination condition,
+        Python code, runs once per iteration even while ``solve`` runs in C++): when it answers
+        True the mission ends at once and :class:`MissionInterrupted` is raised.
+
         Raises
         ------
         ValueError
             When the start or the goal is out of bounds or in collision.
+        MissionInterrupted
+            When ``stop_requested()`` turned true during the mission.
         """
         start_state = array_to_state(self.space, start)
         goal_state = array_to_state(self.space, goal)
@@ -252,9 +267,13 @@ class MissionPlanner:
         pdef.setIntermediateSolutionCallback(ob.ReportIntermediateSolutionFn(on_solution))
 
         on_iteration = self.strategy.on_iteration if self.strategy is not None else None
+        interrupted = False
 
         def should_stop() -> bool:
-            nonlocal iteration, next_report
+            nonlocal iteration, next_report, interrupted
+            if stop_requested is not None and stop_requested():
+                interrupted = True
+                return True
             iteration += 1
             motion_validator.begin_iteration()
             if iteration > budget or time.process_time() - cpu_began > cpu_budget:
@@ -264,7 +283,7 @@ class MissionPlanner:
             now = time.perf_counter()
             if now > next_report and progress is not None:
                 of = f"/{budget}" if self.options.iterations is not None else ""
-                progress(f"  mission {self.missions_planned}: iteration {iteration}{of}")
+                progress(f"  mission {mission_number(self.missions_planned)}: iteration {iteration}{of}")
                 next_report = now + 5.0
             return now - began > time_limit
 
@@ -278,6 +297,9 @@ class MissionPlanner:
             first_solution.extend((0, 0.0, 0.0))
         else:
             planner.solve(ob.PlannerTerminationCondition(ob.PlannerTerminationConditionFn(should_stop)))
+            if interrupted:
+                raise MissionInterrupted(f"mission {mission_number(self.missions_planned)} was stopped "
+                                         f"at iteration {iteration}")
         planning_time = time.perf_counter() - began
         planning_cpu = time.process_time() - cpu_began
         counts = self.checker.counters.since(counters_before)
@@ -322,8 +344,13 @@ class MissionPlanner:
         return result
 
     def plan_sequence(self, configurations: np.ndarray, seed: int,
-                      progress: Callable[[str], None] | None = None) -> list[MissionResult]:
+                      progress: Callable[[str], None] | None = None,
+                      stop_requested: Callable[[], bool] | None = None) -> list[MissionResult]:
         """Plan mission k from ``configurations[k]`` to ``configurations[k + 1]`` for every k.
+
+        With ``stop_requested``, asked before each mission and at every iteration (see
+        :meth:`plan`), the sequence ends early once it answers True: the list then holds the
+        missions finished before, and the one it stopped is dropped.
 
         Parameters
         ----------
@@ -339,10 +366,16 @@ class MissionPlanner:
                              f"got {configurations.shape}")
         results = []
         for k in range(len(configurations) - 1):
-            result = self.plan(configurations[k], configurations[k + 1], mission_seed(seed, k), progress)
+            if stop_requested is not None and stop_requested():
+                break
+            try:
+                result = self.plan(configurations[k], configurations[k + 1], mission_seed(seed, k), progress,
+                                   stop_requested)
+            except MissionInterrupted:
+                break
             results.append(result)
             if progress is not None:
-                progress(f"{self.sampler_name}: mission {k + 1}/{len(configurations) - 1} "
+                progress(f"{self.sampler_name}: mission {mission_number(k)}/{len(configurations) - 1} "
                          f"{'solved' if result.solved else 'not solved'} in {result.planning_time_s:.1f} s")
         return results
 

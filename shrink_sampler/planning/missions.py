@@ -20,6 +20,15 @@ from shrink_sampler.world import World
 MAX_GOAL_DRAWS = 500
 
 
+def mission_number(index: int) -> int:
+    """The number people read for mission ``index``: the one place the two countings meet.
+
+    Results and run files count missions from 0 (``MissionResult.mission``, as lists do);
+    tables, pictures and progress lines from 1, so that mission k ends at goal Gk.
+    """
+    return int(index) + 1
+
+
 def mission_configurations(world: World, goals: int, rng: np.random.Generator,
                            is_free: Callable[[np.ndarray], bool]) -> np.ndarray:
     """Start followed by ``goals`` goal configurations.

@@ -39,6 +39,11 @@ if TYPE_CHECKING:
 #: collisions it meets; ``oracle``: that region carved from the known geometry up front.
 SAMPLERS = ("uniform", "shrink", "oracle")
 
+#: The samplers that learn from the collisions they meet, so that their sample space is worth
+#: saving and loading (``--save-tree``, ``--load-tree``); the others know nothing (uniform) or
+#: everything (the oracles) before the first mission.
+LEARNING_SAMPLERS = ("shrink",)
+
 #: Spec fields that run files written before they existed lack, with the value those runs used.
 _FIELDS_ADDED_LATER = {"planner": "RRTstar", "max_distance": 1.5}
 
@@ -202,7 +207,8 @@ def sampling_strategy(spec: RunSpec, world: World) -> ShrinkingSampling | None:
 
 
 def execute_run(spec: RunSpec, *, tree: str | PathLike | None = None,
-                progress: Callable[[str], None] | None = None) -> RunResult:
+                progress: Callable[[str], None] | None = None,
+                stop_requested: Callable[[], bool] | None = None) -> RunResult:
     """Plan every mission of one run.
 
     Parameters
@@ -212,6 +218,10 @@ def execute_run(spec: RunSpec, *, tree: str | PathLike | None = None,
         (it must have been saved for this world, robot, depth and carve rule).
     progress : callable, optional
         Gets a line now and then while missions are planned.
+    stop_requested : callable, optional
+        Asked before each mission and at every RRT* iteration; once it answers True the run
+        ends early (``MissionPlanner.plan_sequence``): ``missions`` then holds the missions
+        finished before, and ``strategy`` everything learned, the stopped mission included.
 
     Raises
     ------
@@ -234,7 +244,7 @@ def execute_run(spec: RunSpec, *, tree: str | PathLike | None = None,
     try:
         configurations = mission_configurations(world, spec.task.goals, spec.task.mission_rng(),
                                                 lambda q: not planner.scene.in_collision(q))
-        missions = planner.plan_sequence(configurations, spec.ompl_seed, progress)
+        missions = planner.plan_sequence(configurations, spec.ompl_seed, progress, stop_requested)
     finally:
         planner.close()
     return RunResult(spec, world, configurations, missions, strategy, time.perf_counter() - began)
