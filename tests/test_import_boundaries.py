@@ -84,8 +84,9 @@ ROOMS: dict[str, Room] = {
     "planning": _room(libraries={"numpy"},
                       rooms={"tree", "robot", "world", "collision", "carving", "ompl_adapter", "atomic_files.py"},
                       never_loads={"matplotlib"}),
-    # The render builds a BulletScene (collision room) and calls no pybullet itself.
-    "drawing": _room(libraries={"numpy", "matplotlib"},
+    # The render builds a BulletScene (collision room) and calls no pybullet itself; Pillow
+    # (which matplotlib needs anyway) writes the animated GIF.
+    "drawing": _room(libraries={"numpy", "matplotlib", "PIL"},
                      rooms={"tree", "robot", "world", "collision", "atomic_files.py"},
                      never_loads={"ompl"}),
     "experiments": _room(libraries={"numpy", "scipy", "matplotlib"}, rooms=_BELOW_THE_CLI),

@@ -127,3 +127,33 @@ def test_drawing_never_touches_pyplot(tmp_path):
     environment.pop("MPLBACKEND", None)
     subprocess.run([sys.executable, "-c", code], check=True, env=environment, timeout=120)
     assert (tmp_path / "w.png").read_bytes()[:8] == PNG_MAGIC
+
+
+def test_every_path_is_in_the_legend_in_its_colour_and_unsolved_ones_are_marked(world):
+    from matplotlib.colors import to_rgba
+
+    from shrink_sampler.drawing.world_drawing import mission_colour
+
+    points = world.room_points_array()
+    labels = ["mission 1: start to G1", "mission 2: G1 to G2", "mission 3: G2 to G3"]
+    ax = draw_world_top_down(world, base_traces=[np.linspace(points[0], points[1], 5), None,
+                                                 np.linspace(points[2], points[3], 5)], trace_labels=labels)
+    legend = {text.get_text(): line for text, line in zip(ax.get_legend().get_texts(), ax.get_legend().get_lines())}
+    assert {"mission 1: start to G1", "mission 2: G1 to G2: not solved", "mission 3: G2 to G3"} <= set(legend)
+    for k, label in enumerate(["mission 1: start to G1", "mission 2: G1 to G2: not solved", "mission 3: G2 to G3"]):
+        assert to_rgba(legend[label].get_color())[:3] == to_rgba(mission_colour(k))[:3]
+    # Only the solved ones are drawn on the floor, each in its mission's colour.
+    drawn = {line.get_label(): line for line in ax.lines if line.get_label().startswith("mission")}
+    assert set(drawn) == {labels[0], labels[2]}
+    np.testing.assert_allclose(drawn[labels[2]].get_xydata(), np.linspace(points[2], points[3], 5))
+    assert to_rgba(drawn[labels[2]].get_color())[:3] == to_rgba(mission_colour(2))[:3]
+    with pytest.raises(ValueError, match="trace_labels has 1 labels for 3"):
+        draw_world_top_down(world, base_traces=[points[:2], None, points[:2]], trace_labels=["one"])
+
+
+def test_a_very_long_floor_gets_a_figure_matplotlib_can_save(tmp_path):
+    from shrink_sampler.world import WorldOptions
+
+    long_world = generate_world(3, WorldOptions(rooms=2, width=2.0, length=60.0))
+    path = save_world_figure(long_world, tmp_path / "long.png")
+    assert imread(path).shape[0] <= 40 * 120

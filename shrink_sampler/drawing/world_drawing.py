@@ -20,7 +20,7 @@ from shrink_sampler.world import World
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
 
-__all__ = ["draw_world_top_down", "save_world_figure"]
+__all__ = ["draw_world_top_down", "mission_colour", "save_world_figure"]
 
 _WALL_COLOUR = "#555555"
 _PERIMETER_COLOUR = "#222222"
@@ -29,6 +29,11 @@ _ROOM_POINT_COLOUR = "tab:blue"
 _START_COLOUR = "tab:green"
 _GOAL_COLOUR = "tab:red"
 _CARVED_COLOUR = "tab:purple"
+
+
+def mission_colour(index: int) -> str:
+    """The colour of path ``index`` (0-based) in every picture: matplotlib's cycle C0..C9."""
+    return f"C{index % 10}"
 
 
 def _floor_position(value: Any, field: str) -> np.ndarray:
@@ -41,12 +46,15 @@ def _floor_position(value: Any, field: str) -> np.ndarray:
     return array[:2]
 
 
-def _checked_traces(base_traces: Sequence[Any]) -> list[np.ndarray]:
-    traces = []
+def _checked_traces(base_traces: Sequence[Any]) -> list[np.ndarray | None]:
+    traces: list[np.ndarray | None] = []
     for k, trace in enumerate(base_traces):
+        if trace is None:
+            traces.append(None)
+            continue
         array = np.asarray(trace, dtype=float)
         if array.ndim != 2 or array.shape[1] < 2 or array.shape[0] < 1:
-            raise ValueError(f"base_traces[{k}] must have shape (n, 2) (or (n, >=2)), got {array.shape}")
+            raise ValueError(f"base_traces[{k}] must have shape (n, 2) (or (n, >=2)) or be None, got {array.shape}")
         traces.append(array[:, :2])
     return traces
 
@@ -68,7 +76,8 @@ def _checked_carved(carved: Mapping[str, Any] | None) -> tuple[np.ndarray, str] 
 def draw_world_top_down(
     world: World,
     *,
-    base_traces: Sequence[np.ndarray] = (),
+    base_traces: Sequence[np.ndarray | None] = (),
+    trace_labels: Sequence[str] | None = None,
     start: np.ndarray | Sequence[float] | None = None,
     goals: Sequence[np.ndarray | Sequence[float]] = (),
     carved: Mapping[str, Any] | None = None,
@@ -80,9 +89,13 @@ def draw_world_top_down(
     Parameters
     ----------
     world : World
-    base_traces : sequence of ndarray, each shape (n, 2)
+    base_traces : sequence of ndarray, each shape (n, 2), or None
         Base positions along each path (extra columns, e.g. full configurations (n, 7), are
-        ignored); one colour per path.
+        ignored); path k in ``mission_colour(k)``. None stands for a path that was not found:
+        it is listed in the legend, marked "not solved", and nothing is drawn.
+    trace_labels : sequence of str, optional
+        Legend label of each entry of ``base_traces``; default "path 1", "path 2", ... (just
+        "path" for a single one).
     start : array_like, shape (2,) or (7,), optional
         Start base position, or a start configuration (its first two entries are used).
     goals : sequence of array_like, each shape (2,) or (7,)
@@ -108,6 +121,12 @@ def draw_world_top_down(
     if not isinstance(world, World):
         raise ValueError(f"world must be a World, got {type(world).__name__}")
     traces = _checked_traces(base_traces)
+    if trace_labels is None:
+        labels = [f"path {k + 1}" if len(traces) > 1 else "path" for k in range(len(traces))]
+    else:
+        labels = [str(label) for label in trace_labels]
+        if len(labels) != len(traces):
+            raise ValueError(f"trace_labels has {len(labels)} labels for {len(traces)} base traces")
     start_xy = None if start is None else _floor_position(start, "start")
     goal_xys = [_floor_position(goal, f"goals[{k}]") for k, goal in enumerate(goals)]
     carved_checked = _checked_carved(carved)
@@ -116,8 +135,9 @@ def draw_world_top_down(
     if ax is None:
         xmin, xmax, ymin, ymax = world.bounds
         aspect = (ymax - ymin) / (xmax - xmin)
-        # Wide enough for the legend beside the floor, tall enough for the floor at equal scale.
-        figure = Figure(figsize=(12.0, max(3.5, 9.0 * aspect + 1.2)), dpi=100)
+        # Wide enough for the legend beside the floor, tall enough for the floor at equal scale
+        # (up to 40 inches: a floor far longer than wide is drawn narrower instead).
+        figure = Figure(figsize=(12.0, min(max(3.5, 9.0 * aspect + 1.2), 40.0)), dpi=100)
         FigureCanvasAgg(figure)
         ax = figure.add_subplot(1, 1, 1)
 
@@ -171,13 +191,15 @@ def draw_world_top_down(
     legend_handles.append(Line2D([], [], marker="o", linestyle="none", color=_ROOM_POINT_COLOUR,
                                  markersize=5, label="room point"))
 
-    if traces:
-        colours = [f"C{k % 10}" for k in range(len(traces))]
-        for k, (trace, colour) in enumerate(zip(traces, colours)):
-            ax.plot(trace[:, 0], trace[:, 1], color=colour, linewidth=1.6, alpha=0.9, zorder=7,
-                    label=f"path {k + 1}" if len(traces) > 1 else "path")
-            legend_handles.append(Line2D([], [], color=colour, linewidth=1.6,
-                                         label=f"path {k + 1}" if len(traces) > 1 else "path"))
+    for k, (trace, label) in enumerate(zip(traces, labels)):
+        colour = mission_colour(k)
+        if trace is None:
+            # Every path has its line in the legend, so the colours keep their meaning.
+            legend_handles.append(Line2D([], [], color=colour, linewidth=1.6, linestyle=(0, (1, 2)), alpha=0.6,
+                                         label=f"{label}: not solved"))
+            continue
+        ax.plot(trace[:, 0], trace[:, 1], color=colour, linewidth=1.6, alpha=0.9, zorder=7, label=label)
+        legend_handles.append(Line2D([], [], color=colour, linewidth=1.6, label=label))
 
     if start_xy is not None:
         ax.scatter([start_xy[0]], [start_xy[1]], marker="*", s=180, color=_START_COLOUR,
