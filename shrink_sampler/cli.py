@@ -1,25 +1,40 @@
 """Command line: ``shrink-sampler world | plan | demo | bench``.
 
-Bad arguments exit with code 2 and a message that names what was wrong; progress goes to
-stderr so that ``--json`` output on stdout stays one clean document.
+Bad arguments exit with code 2 and a message that names what was wrong, before any long work:
+every output path is checked first, and options that would be ignored are refused. Progress
+goes to stderr so that ``--json`` output on stdout stays one clean document.
+
+Ctrl-C (SIGINT) or SIGTERM ends ``plan`` and ``demo`` with exit code 130 or 143 (128 + the
+signal's number) and one line on stderr saying what was kept. During planning the signal only
+asks the planner to stop: OMPL's termination condition, Python code run at every RRT*
+iteration, sees the request, so the current mission ends within an iteration; the missions
+finished before it are printed (with ``--json``, as the plan document with an
+``"interrupted"`` field) and the tree learned so far is saved when ``--save-tree`` was given.
+A signal outside planning, or a second one, ends the command at once.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from shrink_sampler.atomic_files import atomic_write_text
+from shrink_sampler.atomic_files import atomic_write_text, check_writable, check_writable_folder
 from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
+from shrink_sampler.planning.missions import mission_number
 from shrink_sampler.planning.planner_options import PlannerOptions
-from shrink_sampler.planning.runs import SAMPLERS, RunResult, RunSpec, TaskSpec, execute_run, make_world
+from shrink_sampler.planning.runs import (
+    LEARNING_SAMPLERS, SAMPLERS, RunResult, RunSpec, TaskSpec, execute_run, make_world,
+)
 
 EXIT_USAGE = 2
 
@@ -27,7 +42,7 @@ EXIT_USAGE = 2
 PLAN_RUN_SEED = 0
 
 TABLE_COLUMNS = (
-    ("mission", "mission", "{:d}"),
+    ("mission", "mission", None),
     ("sampler", "sampler", "{}"),
     ("solved", "solved", "{}"),
     ("first", "first_solution_iteration", "{}"),
@@ -43,6 +58,80 @@ TABLE_COLUMNS = (
 
 class UsageError(ValueError):
     """A bad command-line value: reported with exit code 2."""
+
+
+class Interruption(BaseException):
+    """SIGINT or SIGTERM that ends a command at once (a BaseException, like KeyboardInterrupt,
+    so that no ``except Exception`` swallows it)."""
+
+    def __init__(self, signal_number: int, kept: Sequence[str]) -> None:
+        super().__init__(signal.Signals(signal_number).name)
+        self.signal_number = signal_number
+        self.kept = list(kept)
+
+
+class SignalStop:
+    """SIGINT and SIGTERM while a command runs: a request to stop planning, or an interruption.
+
+    Within :meth:`deferred` (planning, then saving and printing what it made) the first signal
+    is only recorded; the planner asks ``stop()`` at every RRT* iteration and ends its mission,
+    and the command then keeps what it can and reports it. Elsewhere, or for a second signal,
+    the signal raises :class:`Interruption` at once. ``kept`` lists, for the report, what the
+    command has kept so far. Used as a context manager, which installs the handlers (in the
+    main thread only; elsewhere signals keep their handlers and ``stop()`` stays False).
+    """
+
+    def __init__(self) -> None:
+        self.signal_number: int | None = None
+        self.kept: list[str] = []
+        self._deferring = False
+        self._previous: dict[int, Any] = {}
+
+    def __call__(self) -> bool:
+        return self.signal_number is not None
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal's number, as shells report a process a signal ended."""
+        return 128 + (self.signal_number or 0)
+
+    @property
+    def signal_name(self) -> str:
+        return signal.Signals(self.signal_number).name if self.signal_number else ""
+
+    def _on_signal(self, signal_number: int, _frame: Any) -> None:
+        first = self.signal_number is None
+        if first:
+            self.signal_number = signal_number
+        if not (first and self._deferring):
+            raise Interruption(signal_number, self.kept)
+
+    @contextlib.contextmanager
+    def deferred(self) -> Iterator[None]:
+        """A block in which the first signal is recorded, not raised."""
+        self._deferring = True
+        try:
+            yield
+        finally:
+            self._deferring = False
+
+    def __enter__(self) -> "SignalStop":
+        try:
+            for number in (signal.SIGINT, signal.SIGTERM):
+                self._previous[number] = signal.signal(number, self._on_signal)
+        except ValueError:  # not the main thread: signals cannot be caught here
+            pass
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        self._previous.clear()
+
+
+def _interrupted_line(command: str, signal_name: str, where: str, kept: Sequence[str]) -> str:
+    kept_text = ", ".join(kept) if kept else "nothing"
+    return f"shrink-sampler {command}: interrupted by {signal_name}{where}; kept: {kept_text}"
 
 
 def _progress(message: str) -> None:
@@ -77,7 +166,10 @@ def _positive_float(text: str) -> float:
 
 
 def mission_table(rows: Sequence[dict[str, Any]]) -> str:
-    """Fixed-width text table of mission dicts (as produced by ``MissionResult.to_dict``)."""
+    """Fixed-width text table of mission dicts (as produced by ``MissionResult.to_dict``).
+
+    Missions are numbered from 1 (``mission_number``), as in the pictures and progress lines.
+    """
     header = [name for name, _, _ in TABLE_COLUMNS]
     lines = []
     for row in rows:
@@ -85,6 +177,9 @@ def mission_table(rows: Sequence[dict[str, Any]]) -> str:
         for name, key, fmt in TABLE_COLUMNS:
             if key is None:
                 cells.append(f"{row['base_collisions']}/{row['arm_collisions']}")
+                continue
+            if key == "mission":
+                cells.append(str(mission_number(row["mission"])))
                 continue
             value = row.get(key)
             cells.append("-" if value is None else fmt.format(value))
@@ -111,15 +206,20 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
     parser.add_argument("--planner", choices=("RRTstar", "RRT"), default="RRTstar")
     parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
                         help=f"RRT* range in OMPL's metric (default {PlannerOptions.max_distance})")
-    parser.add_argument("--carve", choices=CARVE_MODES, default="contact",
-                        help="what a base collision removes (default contact, the paper's)")
+    # No default here, so that a --carve the uniform sampler would ignore can be refused.
+    parser.add_argument("--carve", choices=CARVE_MODES,
+                        help=f"what a base collision removes (default {ShrinkingSamplingOptions.carve}); "
+                             "not for the uniform sampler")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
                         help="folder for pictures (created)")
     if not demo:
         parser.add_argument("--sampler", choices=SAMPLERS, default="uniform")
         parser.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-        parser.add_argument("--save-tree", type=Path, help="save the learned sample space here")
-        parser.add_argument("--load-tree", type=Path, help="start from a sample space saved by --save-tree")
+        parser.add_argument("--save-tree", type=Path,
+                            help=f"save the learned sample space here (--sampler {'|'.join(LEARNING_SAMPLERS)})")
+        parser.add_argument("--load-tree", type=Path,
+                            help=f"start from a sample space saved by --save-tree (--sampler "
+                                 f"{'|'.join(LEARNING_SAMPLERS)})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -153,30 +253,66 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_output_files(files: Sequence[tuple[Path | None, str]]) -> None:
+    """Refuse, before any work, output files that could not be written (their folders are made).
+
+    ``files`` pairs each path (None: not asked for) with the option that named it.
+    """
+    for path, option in files:
+        if path is not None:
+            check_writable(path, f"{option} file")
+
+
+def _check_output_folder(folder: Path, files: Sequence[Path]) -> None:
+    """Make ``--out`` (if needed) and refuse it, or a file in it, that could not be written."""
+    check_writable_folder(folder, "--out folder")
+    _check_output_files([(path, "--out") for path in files])
+
+
 def command_world(args) -> int:
     from shrink_sampler.drawing.world_drawing import save_world_figure
 
-    world = make_world(args.seed, args.rooms, args.width, args.length)
-    save_world_figure(world, args.out, title=f"world seed {args.seed}, {args.rooms} rooms")
-    print(f"wrote {args.out}")
-    if args.json_path is not None:
-        world.save(args.json_path)
-        print(f"wrote {args.json_path}")
-    if args.render is not None:
-        from shrink_sampler.drawing.scene_render import save_world_render
+    _check_output_files([(args.out, "--out"), (args.json_path, "--json"), (args.render, "--render")])
+    with SignalStop() as stop:
+        world = make_world(args.seed, args.rooms, args.width, args.length)
+        save_world_figure(world, args.out, title=f"world seed {args.seed}, {args.rooms} rooms")
+        print(f"wrote {args.out}")
+        stop.kept.append(str(args.out))
+        if args.json_path is not None:
+            world.save(args.json_path)
+            print(f"wrote {args.json_path}")
+            stop.kept.append(str(args.json_path))
+        if args.render is not None:
+            from shrink_sampler.drawing.scene_render import save_run_render
 
-        start = np.zeros(7)
-        start[:2] = world.room_points[0]
-        save_world_render(world, args.render, [start])
-        print(f"wrote {args.render}")
+            start = np.zeros(7)
+            start[:2] = world.room_points[0]
+            save_run_render(world, args.render, [start], labels=["the robot at room 0"],
+                            title=f"world seed {args.seed}, {args.rooms} rooms")
+            print(f"wrote {args.render}")
     return 0
 
 
 def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
     """The run ``plan`` and ``demo`` make: the bench's run (world seed ``--seed``, run seed 0)."""
     task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
-    return RunSpec(task, PLAN_RUN_SEED, sampler, args.iterations, args.time_limit, args.carve,
+    carve = args.carve if args.carve is not None else ShrinkingSamplingOptions.carve
+    return RunSpec(task, PLAN_RUN_SEED, sampler, args.iterations, args.time_limit, carve,
                    planner=args.planner, max_distance=args.max_distance)
+
+
+def _refuse_options_that_do_not_apply(args: argparse.Namespace) -> None:
+    """``--carve``, ``--save-tree`` and ``--load-tree`` with a sampler that would ignore them."""
+    if args.carve is not None and args.sampler == "uniform":
+        carving = [name for name in SAMPLERS if name != "uniform"]
+        raise UsageError(f"--carve applies to --sampler {'|'.join(carving)}: the uniform sampler carves nothing")
+    for option, path in (("--save-tree", args.save_tree), ("--load-tree", args.load_tree)):
+        if path is not None and args.sampler not in LEARNING_SAMPLERS:
+            raise UsageError(f"{option} needs --sampler {'|'.join(LEARNING_SAMPLERS)}: the {args.sampler} sampler "
+                             "learns nothing from its collisions, so it has no sample space to save or load")
+    if args.load_tree is not None and not args.load_tree.is_file():
+        state = "is not a file" if args.load_tree.exists() else "does not exist"
+        raise UsageError(f"--load-tree {args.load_tree} {state}")
 
 
 def plan_document(result: RunResult) -> dict[str, Any]:
@@ -194,65 +330,163 @@ def plan_document(result: RunResult) -> dict[str, Any]:
 
 
 def carved_overlay(strategy, resolution: int = 400) -> dict[str, Any]:
-    """The carved base region as ``draw_world_top_down(carved=...)`` wants it."""
-    return {"mask": strategy.carved_base_mask(resolution),
+    """The carved base region as ``draw_world_top_down(carved=...)`` wants it.
+
+    ``resolution`` cells along the floor's longer side, so that the mask stays small on any floor.
+    """
+    xmin, xmax, ymin, ymax = strategy.world.bounds
+    along_x = max(1, int(resolution * min(1.0, (xmax - xmin) / (ymax - ymin))))
+    return {"mask": strategy.carved_base_mask(along_x),
             "label": f"carved base region ({strategy.options.carve})"}
 
 
+def _picture_files(out: Path, stem: str) -> list[Path]:
+    """What :func:`_write_pictures` writes for one run: top-down drawing and pybullet render."""
+    return [out / f"{stem}_top.png", out / f"{stem}_render.png"]
+
+
+def _mission_route(index: int) -> str:
+    """Where mission ``index`` (0-based) goes, in the goals' names of the pictures."""
+    number = mission_number(index)
+    return f"{'start' if number == 1 else f'G{number - 1}'} to G{number}"
+
+
 def _write_pictures(world, document: dict[str, Any], out: Path, stem: str, strategy=None) -> list[Path]:
-    from shrink_sampler.drawing.scene_render import save_world_render
+    from shrink_sampler.drawing.scene_render import save_run_render
     from shrink_sampler.drawing.world_drawing import save_world_figure
 
-    out.mkdir(parents=True, exist_ok=True)
+    top, render = _picture_files(out, stem)
     configurations = np.asarray(document["configurations"])
-    traces = [np.asarray(m["path"], float).reshape(-1, 7)[:, :2] for m in document["missions"] if m["solved"]]
-    top = out / f"{stem}_top.png"
-    save_world_figure(world, top, base_traces=traces, start=configurations[0, :2],
-                      goals=configurations[1:, :2], title=f"{stem}: world seed {document['seed']}",
+    missions = document["missions"]
+    paths = [np.asarray(m["path"], float).reshape(-1, 7) if m["solved"] else None for m in missions]
+    labels = [f"mission {mission_number(m['mission'])}: {_mission_route(m['mission'])}" for m in missions]
+    solved = sum(m["solved"] for m in missions)
+    summary = f"world seed {document['seed']}, {len(missions)} missions, {solved} solved"
+    save_world_figure(world, top, base_traces=paths, trace_labels=labels, start=configurations[0, :2],
+                      goals=configurations[1:, :2], title=f"{stem} sampler: {summary}",
                       carved=carved_overlay(strategy) if strategy is not None else None)
-    render = out / f"{stem}_render.png"
-    save_world_render(world, render, list(configurations))
+    captions = ["start"] + [f"G{mission_number(m['mission'])}: end of mission {mission_number(m['mission'])} "
+                            f"({'solved' if m['solved'] else 'not solved'})" for m in missions]
+    save_run_render(world, render, configurations, paths, labels=captions,
+                    title=f"{stem} sampler: {summary}; planned base paths with arm poses along them")
     return [top, render]
 
 
-def command_plan(args) -> int:
-    spec = plan_run_spec(args, args.sampler)
-    if args.save_tree is not None and spec.sampler == "uniform":
-        raise UsageError("--save-tree needs --sampler shrink or oracle: the uniform sampler learns no sample space")
-    result = execute_run(spec, tree=args.load_tree, progress=_progress)
-    if args.save_tree is not None:
-        result.strategy.save_tree(args.save_tree)
-    document = plan_document(result)
-    pictures = []
-    if args.out is not None:
-        pictures = _write_pictures(result.world, document, args.out, args.sampler, result.strategy)
-        atomic_write_text(args.out / f"{args.sampler}_missions.json", json.dumps(document, indent=1))
-    if args.json:
+def _print_missions(document: dict[str, Any], as_json: bool) -> None:
+    if as_json:
         json.dump(document, sys.stdout)
         sys.stdout.write("\n")
     else:
         print(mission_table(document["missions"]))
-        for path in pictures:
-            print(f"wrote {path}")
+    sys.stdout.flush()
+
+
+def _missions_kept(finished: int, of: int) -> str:
+    return f"{finished} of {of} missions (printed)" if finished else f"none of {of} missions"
+
+
+def command_plan(args) -> int:
+    spec = plan_run_spec(args, args.sampler)
+    _refuse_options_that_do_not_apply(args)
+    pictures = _picture_files(args.out, args.sampler) if args.out is not None else []
+    document_file = args.out / f"{args.sampler}_missions.json" if args.out is not None else None
+    if args.out is not None:
+        _check_output_folder(args.out, [*pictures, document_file])
+    _check_output_files([(args.save_tree, "--save-tree")])
+    with SignalStop() as stop:
+        with stop.deferred():
+            result = execute_run(spec, tree=args.load_tree, progress=_progress, stop_requested=stop)
+            stop.kept.append(_missions_kept(len(result.missions), spec.task.goals))
+            if args.save_tree is not None:
+                result.strategy.save_tree(args.save_tree)
+                stop.kept.append(f"the tree learned so far in {args.save_tree}")
+            document = plan_document(result)
+            if stop.signal_number is not None:
+                document["interrupted"] = stop.signal_name
+            _print_missions(document, args.json)
+        if stop.signal_number is not None:
+            where = f" during mission {mission_number(len(result.missions))} of {spec.task.goals}" \
+                if len(result.missions) < spec.task.goals else ""
+            if args.out is not None:
+                stop.kept.append("no pictures written")
+            print(_interrupted_line("plan", stop.signal_name, where, stop.kept), file=sys.stderr)
+            return stop.exit_code
+        if args.out is not None:
+            _write_pictures(result.world, document, args.out, args.sampler, result.strategy)
+            atomic_write_text(document_file, json.dumps(document, indent=1))
+            if not args.json:
+                for path in pictures:
+                    print(f"wrote {path}")
     return 0
 
 
+def _demo_files(out: Path) -> list[Path]:
+    """Everything ``demo`` writes into ``--out``."""
+    return [*_picture_files(out, "uniform"), *_picture_files(out, "shrink"), out / "demo.json",
+            out / "demo_path.gif"]
+
+
+def _film_mission(runs: Sequence[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, Any], dict[str, Any]] | None:
+    """The mission the demo films: the first solved one of the shrinking sampler, else of uniform."""
+    for stem, document in reversed(runs):
+        for mission in document["missions"]:
+            if mission["solved"] and len(mission["path"]) >= 2:
+                return stem, document, mission
+    return None
+
+
 def command_demo(args) -> int:
+    from shrink_sampler.drawing.world_drawing import mission_colour
+
     began = time.perf_counter()
+    files = _demo_files(args.out)
+    _check_output_folder(args.out, files)
+    carve = plan_run_spec(args, "shrink").carve
     _progress(f"demo: world seed {args.seed} (run seed {PLAN_RUN_SEED}), {args.rooms} rooms, {args.goals} goals, "
-              f"{args.iterations} iterations per mission, samplers uniform and shrink ({args.carve})")
-    # Both runs of one task and seed: same world, start, goals and OMPL seed, a paired sample.
-    uniform_run = execute_run(plan_run_spec(args, "uniform"), progress=_progress)
-    shrink_run = execute_run(plan_run_spec(args, "shrink"), progress=_progress)
-    uniform, shrink = plan_document(uniform_run), plan_document(shrink_run)
-    rows = uniform["missions"] + shrink["missions"]
-    rows.sort(key=lambda r: (r["mission"], r["sampler"] != "uniform"))
-    print(mission_table(rows))
-    print(_demo_summary(uniform["missions"], shrink["missions"]))
-    out: Path = args.out
-    pictures = (_write_pictures(uniform_run.world, uniform, out, "uniform")
-                + _write_pictures(shrink_run.world, shrink, out, "shrink", shrink_run.strategy))
-    atomic_write_text(out / "demo.json", json.dumps({"uniform": uniform, "shrink": shrink}, indent=1))
+              f"{args.iterations} iterations per mission, samplers uniform and shrink ({carve})")
+    runs: list[RunResult] = []
+    with SignalStop() as stop:
+        with stop.deferred():
+            # Both runs of one task and seed: same world, start, goals and OMPL seed, a paired sample.
+            for sampler in ("uniform", "shrink"):
+                if stop():
+                    break
+                runs.append(execute_run(plan_run_spec(args, sampler), progress=_progress, stop_requested=stop))
+            documents = [plan_document(run) for run in runs]
+            rows = [row for document in documents for row in document["missions"]]
+            rows.sort(key=lambda r: (r["mission"], r["sampler"] != "uniform"))
+            print(mission_table(rows), flush=True)
+        if stop.signal_number is not None:
+            sampler = ("uniform", "shrink")[len(runs) - 1] if runs else "uniform"
+            finished = len(runs[-1].missions) if runs else 0
+            where = f" during the {sampler} run, mission {mission_number(finished)} of {args.goals}" \
+                if finished < args.goals else ""
+            kept = [f"{run.spec.sampler} {_missions_kept(len(run.missions), args.goals)}" for run in runs]
+            print(_interrupted_line("demo", stop.signal_name, where, kept + ["no pictures written"]),
+                  file=sys.stderr)
+            return stop.exit_code
+        uniform, shrink = documents
+        print(_demo_summary(uniform["missions"], shrink["missions"]), flush=True)
+        stop.kept.append("the table (printed)")
+        out: Path = args.out
+        pictures = (_write_pictures(runs[0].world, uniform, out, "uniform")
+                    + _write_pictures(runs[1].world, shrink, out, "shrink", runs[1].strategy))
+        stop.kept.append(f"the pictures in {out}")
+        atomic_write_text(out / "demo.json", json.dumps({"uniform": uniform, "shrink": shrink}, indent=1))
+        filmed = _film_mission([("uniform", uniform), ("shrink", shrink)])
+        if filmed is not None:
+            from shrink_sampler.drawing.scene_render import save_path_animation
+
+            stem, document, mission = filmed
+            index = mission["mission"]
+            film = files[-1]
+            _progress(f"demo: filming the {stem} sampler's mission {mission_number(index)} ({film.name})")
+            save_path_animation(runs[0].world, film, mission["path"], colour=mission_colour(index),
+                                title=f"{stem} sampler, mission {mission_number(index)}: {_mission_route(index)} "
+                                      f"(world seed {document['seed']})")
+            pictures.append(film)
+        else:
+            _progress("demo: no mission was solved, so there is no film")
     print(f"pictures and demo.json in {out.resolve()}: " + ", ".join(p.name for p in pictures))
     print(f"demo took {time.perf_counter() - began:.0f} s")
     return 0
@@ -287,6 +521,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # OSError: a file named on the command line that cannot be read or written.
         print(f"shrink-sampler {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except Interruption as interruption:
+        print(_interrupted_line(args.command, str(interruption), "", interruption.kept), file=sys.stderr)
+        return 128 + interruption.signal_number
 
 
 if __name__ == "__main__":

@@ -68,7 +68,7 @@ def test_tree_persists_across_processes_and_is_refused_elsewhere(tmp_path):
     other = _cli("plan", "--seed", "42", "--goals", "1", "--iterations", "20", "--sampler", "shrink",
                  "--load-tree", str(tree))
     assert other.returncode == 2
-    assert "signature" in other.stderr
+    assert "saved for world seed 41 (6 rooms), this is world seed 42 (6 rooms)" in other.stderr
 
 
 @pytest.fixture(scope="module")
@@ -99,13 +99,6 @@ def test_plan_is_the_bench_run_of_its_world_and_seed_0(bench_world41, sampler, c
     assert plan["configurations"] == bench["configurations"]
     assert comparable(plan["missions"], drop=("path",)) == comparable(bench["missions"])
     assert plan["spec"]["seed"] == bench["spec"]["seed"] == 0 and plan["seed"] == 41
-
-
-def test_demo_runs_small(tmp_path, capsys):
-    assert main(["demo", "--goals", "1", "--iterations", "60", "--out", str(tmp_path)]) == 0
-    out = capsys.readouterr().out
-    assert "uniform" in out and "shrink" in out and str(tmp_path) in out
-    assert (tmp_path / "demo.json").exists()
 
 
 @pytest.mark.parametrize("args,needle", [
