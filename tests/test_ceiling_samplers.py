@@ -187,9 +187,9 @@ def test_draw_near_stays_in_its_box_and_falls_back_to_draw_when_the_box_is_all_r
 
 
 def test_a_world_without_acceptable_states_is_a_clear_error():
-    # One box over the whole floor: the base collides wherever it stands.
+    # One box over the whole floor (as far as World allows): the base collides wherever it stands.
     world = World(seed=0, width=2.0, length=2.0, wall_height=2.0, wall_thickness=0.1, room_points=[(0.0, 0.0)],
-                  boxes=[Box(center=(0.0, 0.0, 1.0), size=(3.0, 3.0, 2.0), yaw=0.0, kind="wall")], gates=[])
+                  boxes=[Box(center=(0.0, 0.0, 1.0), size=(2.0, 2.0, 2.0), yaw=0.0, kind="wall")], gates=[])
     for name in CEILING_RULES:
         ceiling = _ceiling(world, name, options=CeilingSamplingOptions(max_draws=40))
         with pytest.raises(NoAcceptableStateError, match=f"{name} sampler rejected 40 uniform draws in a row"):

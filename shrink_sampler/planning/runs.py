@@ -59,6 +59,11 @@ TIME_BUDGET_SAMPLERS = ("uniform", "shrink")
 #: Task ids and suite names: they name files.
 ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
+#: The samplers that learn from the collisions they meet, so that their sample space is worth
+#: saving and loading (``--save-tree``, ``--load-tree``); the others know nothing (uniform) or
+#: everything (the oracles) before the first mission.
+LEARNING_SAMPLERS = ("shrink",)
+
 
 def make_world(world_seed: int, rooms: int, width: float, length: float) -> World:
     """The world of a seed: the one place runs and the CLI call the world generator."""
@@ -336,7 +341,8 @@ def sampling_strategy(spec: RunSpec, world: World) -> ShrinkingSampling | Ceilin
 
 
 def execute_run(spec: RunSpec, *, tree: str | PathLike | None = None,
-                progress: Callable[[str], None] | None = None) -> RunResult:
+                progress: Callable[[str], None] | None = None,
+                stop_requested: Callable[[], bool] | None = None) -> RunResult:
     """Plan every mission of one run.
 
     Parameters
@@ -346,6 +352,10 @@ def execute_run(spec: RunSpec, *, tree: str | PathLike | None = None,
         (it must have been saved for this world, robot, depth and carve rule).
     progress : callable, optional
         Gets a line now and then while missions are planned.
+    stop_requested : callable, optional
+        Asked before each mission and at every RRT* iteration; once it answers True the run
+        ends early (``MissionPlanner.plan_sequence``): ``missions`` then holds the missions
+        finished before, and ``strategy`` everything learned, the stopped mission included.
 
     Raises
     ------
@@ -368,7 +378,7 @@ def execute_run(spec: RunSpec, *, tree: str | PathLike | None = None,
     try:
         configurations = mission_configurations(world, spec.task.goals, spec.task.mission_rng(),
                                                 lambda q: not planner.scene.in_collision(q))
-        missions = planner.plan_sequence(configurations, spec.ompl_seed, progress)
+        missions = planner.plan_sequence(configurations, spec.ompl_seed, progress, stop_requested)
     finally:
         planner.close()
     return RunResult(spec, world, configurations, missions, strategy, time.perf_counter() - began)
