@@ -146,7 +146,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench = commands.add_parser("bench", help="run (or resume) a paired benchmark suite and report it")
     bench.add_argument("--suite", type=Path, default=Path("scenarios/bench_suite.json"), help="suite JSON")
     bench.add_argument("--out", type=Path, default=Path("out/bench"), help="runs, tables, plots and logs")
-    bench.add_argument("--workers", type=_positive_int, default=1, help="parallel worker processes")
+    bench.add_argument("--workers", type=_positive_int, default=1,
+                       help="1: runs in this process (default); N: a local Dask cluster of N worker processes")
+    bench.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on the workers of a running Dask scheduler, e.g. tcp://host:8786")
     bench.add_argument("--carve", choices=CARVE_MODES, help="override the suite's carve rule")
     bench.add_argument("--docs", type=Path, help="also write results.md and images into this folder")
     bench.add_argument("--report-only", action="store_true", help="build the report from finished runs only")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import json
-import multiprocessing
 import shutil
 from pathlib import Path
 
@@ -14,9 +13,9 @@ import pytest
 from shrink_sampler.experiments.benchmark_log import read_benchmark_log
 from shrink_sampler.cli import main
 from shrink_sampler.experiments.run_files import load_run, run_path
-from shrink_sampler.experiments.runner import _run_in_worker, run_suite
+from shrink_sampler.experiments.runner import EngineOptions, run_suite
 from shrink_sampler.experiments.suite import load_suite, suite_from_dict
-from shrink_sampler.planning.runs import RunSpec, TaskSpec
+from shrink_sampler.planning.runs import RunSpec
 from shrink_sampler.experiments.results_report import BEGIN_MARK, RunIndex, oracle_table, paired_table, per_goal_table
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -38,14 +37,14 @@ def deterministic(document: dict) -> dict:
 
 @pytest.fixture(scope="module")
 def tiny_runs(tmp_path_factory):
-    """The tiny suite run once with one worker and once with two."""
+    """The tiny suite run once in this process and once on a 2-worker local Dask cluster."""
     root = tmp_path_factory.mktemp("bench")
     suite_path = root / "tiny.json"
     suite_path.write_text(json.dumps(TINY))
     suite = load_suite(suite_path)
     messages: list[str] = []
-    one = run_suite(suite, root / "one", workers=1, progress=messages.append)
-    two = run_suite(suite, root / "two", workers=2)
+    one = run_suite(suite, root / "one", progress=messages.append)
+    two = run_suite(suite, root / "two", EngineOptions(workers=2))
     return {"root": root, "suite": suite, "suite_path": suite_path, "one": one, "two": two, "messages": messages}
 
 
@@ -141,7 +140,7 @@ def test_oracle_starts_with_more_carved_than_shrink(tiny_runs):
     assert oracle["missions"][0]["carved_trace"][0][1] > 0.0 == shrink["missions"][0]["carved_trace"][0][1]
 
 
-def test_two_workers_give_the_same_results(tiny_runs):
+def test_a_local_cluster_gives_the_same_results(tiny_runs):
     assert not tiny_runs["two"].failed and len(tiny_runs["two"].done) == 12
     for spec in tiny_runs["suite"].runs():
         a = load_run(run_path(tiny_runs["root"] / "one", spec), spec)
@@ -164,23 +163,24 @@ def test_resume_redoes_only_missing_and_broken_runs(tiny_runs):
     run_path(out, foreign).write_text(json.dumps(document))
     untouched = {s.key: run_path(out, s).stat().st_mtime_ns for s in specs if s not in (deleted, corrupt, foreign)}
 
-    outcome = run_suite(suite, out, workers=1)
+    foreign_text = run_path(out, foreign).read_text()
+    messages = []
+
+    def progress(message):
+        if "no longer match" in message:  # said before anything is overwritten
+            assert run_path(out, foreign).read_text() == foreign_text
+        messages.append(message)
+
+    outcome = run_suite(suite, out, progress=progress)
     assert sorted(outcome.done) == sorted([deleted.key, corrupt.key, foreign.key])
+    assert sorted(outcome.redone) == sorted([corrupt.key, foreign.key])  # the files that existed
     assert len(outcome.skipped) == len(specs) - 3 and not outcome.failed
+    named = [m for m in messages if "no longer match" in m]
+    assert len(named) == 1 and named[0].startswith("bench: 2 run file(s)")
+    assert corrupt.key in named[0] and foreign.key in named[0] and deleted.key not in named[0]
     assert {k: run_path(out, s).stat().st_mtime_ns for s in specs if (k := s.key) in untouched} == untouched
     assert deterministic(json.loads(run_path(out, deleted).read_text())) == deterministic(json.loads(original))
-    assert run_suite(suite, out, workers=1).done == []  # nothing left to do
-
-
-def test_worker_process_exits_cleanly(tmp_path):
-    """A spawned worker that planned with OMPL exits with code 0 (no SIGSEGV at exit)."""
-    spec = RunSpec(TaskSpec("w", 4, 1, 100), 0, "shrink", 30, 30.0, "contact")
-    path = tmp_path / "w.json"
-    process = multiprocessing.get_context("spawn").Process(target=_run_in_worker, args=(spec.to_dict(), str(path)))
-    process.start()
-    process.join(120)
-    assert process.exitcode == 0
-    assert load_run(path, spec) is not None
+    assert run_suite(suite, out).done == []  # nothing left to do
 
 
 # -- CLI and report ----------------------------------------------------------------------------

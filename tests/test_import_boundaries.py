@@ -88,7 +88,9 @@ ROOMS: dict[str, Room] = {
     "drawing": _room(libraries={"numpy", "matplotlib"},
                      rooms={"tree", "robot", "world", "collision", "atomic_files.py"},
                      never_loads={"ompl"}),
-    "experiments": _room(libraries={"numpy", "scipy", "matplotlib"}, rooms=_BELOW_THE_CLI),
+    # Dask distributed is the bench's engine, tqdm its progress bar.
+    "experiments": _room(libraries={"numpy", "scipy", "matplotlib", "dask", "distributed", "tqdm"},
+                         rooms=_BELOW_THE_CLI),
     "cli.py": _room(libraries={"numpy"}, rooms={*_BELOW_THE_CLI, "experiments"}),
     "atomic_files.py": _room(never_loads=HEAVY | {"scipy"}),
     # The package itself: `import shrink_sampler` stays light.
