@@ -1,9 +1,9 @@
 """The bench's Dask engine under faults: killed workers, failing runs, signals, clean exits.
 
-A real ``distributed.LocalCluster`` of spawned worker processes stands in for a cluster
-started with ``dask scheduler`` / ``dask worker`` (which spawn theirs), with the scheduler
-settings docs/usage.md gives; the sweeps reach it by its address, as ``--scheduler`` does.
-Interrupts are real signals sent to a ``shrink-sampler bench --workers 2`` subprocess.
+The fault tests run on a real 2-worker ``distributed.LocalCluster``, the one ``--workers 2``
+starts, and reach it by its address, as ``--scheduler`` does. The clean-exit test uses spawned
+workers, as ``dask worker`` starts them. Interrupts are real signals sent to a
+``shrink-sampler bench --workers 2`` subprocess.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from distributed import Client, LocalCluster
 
 from shrink_sampler.cli import main
 from shrink_sampler.experiments.run_files import load_run, run_path
-from shrink_sampler.experiments.runner import (FAILED_RUNS_FILE, LOCAL_CLUSTER_CONFIG, EngineOptions,
+from shrink_sampler.experiments.runner import (FAILED_RUNS_FILE, LOCAL_CLUSTER_CONFIG, EngineOptions, dask_client,
                                                execute_run_document, run_suite, task_key)
 from shrink_sampler.experiments.suite import suite_from_dict
 
@@ -80,13 +80,9 @@ CLUSTER_SETTINGS = {**LOCAL_CLUSTER_CONFIG, "distributed.worker.multiprocessing-
 
 @pytest.fixture(scope="module")
 def cluster():
-    """A 2-worker cluster and a client of it; settings held for its life (restarts read them)."""
-    with dask.config.set(CLUSTER_SETTINGS), NannyRecords() as nannies:
-        local = spawned_cluster(2)
-        client = Client(local)
-        yield {"cluster": local, "client": client, "nannies": nannies}
-        client.close()
-        local.close()
+    """The bench's 2-worker local cluster, a client of it and what its nannies log."""
+    with NannyRecords() as nannies, dask_client(EngineOptions(workers=2), 2, lambda _message: None) as client:
+        yield {"address": client.scheduler.address, "client": client, "nannies": nannies}
 
 
 def kill_worker_running(client: Client, key: str, stop: threading.Event, killed: set[str]) -> int | None:
@@ -124,7 +120,7 @@ def test_a_killed_worker_has_its_run_retried_and_a_run_killing_every_worker_is_r
     thread = threading.Thread(target=killer)
     thread.start()
     try:
-        outcome = run_suite(suite, tmp_path, EngineOptions(scheduler=cluster["cluster"].scheduler_address))
+        outcome = run_suite(suite, tmp_path, EngineOptions(scheduler=cluster["address"]))
     finally:
         stop.set()
         thread.join()
@@ -148,7 +144,7 @@ def test_a_run_that_raises_is_recorded_and_the_sweep_goes_on(where, cluster, tmp
     data = {**SUITE, "iterations": 40, "seeds": [0],
             "tasks": [{"id": "huge", "rooms": 200, "goals": 1, "world_seed": 1}, SUITE["tasks"][0]]}
     suite = suite_from_dict(data)
-    options = EngineOptions() if where == "in-process" else EngineOptions(scheduler=cluster["cluster"].scheduler_address)
+    options = EngineOptions() if where == "in-process" else EngineOptions(scheduler=cluster["address"])
     messages = []
     outcome = run_suite(suite, tmp_path, options, progress=messages.append)
     bad = sorted(s.key for s in suite.runs() if s.task.id == "huge")

@@ -58,8 +58,9 @@ LOCAL_CLUSTER_CONFIG = {
     # A run whose worker dies under it is retried once elsewhere; if that worker dies too the
     # run is reported failed (KilledWorker) instead of killing worker after worker.
     "distributed.scheduler.allowed-failures": 1,
-    # One run per single-thread worker at a time: runs are long and independent, so queueing a
-    # second one on a worker buys nothing and would be counted against it if that worker dies.
+    # One run per single-thread worker at a time once the runs are queued on the scheduler (more
+    # runs than twice the threads): a second one waiting on a worker buys nothing and would be
+    # counted against it if that worker dies.
     "distributed.scheduler.worker-saturation": 1.0,
     # Workers forked by a fork server that ignores SIGINT (see _start_fork_server).
     "distributed.worker.multiprocessing-method": "forkserver",
@@ -283,23 +284,26 @@ def dask_client(options: EngineOptions, workers: int, say: Callable[[str], None]
     # For the cluster's whole life: its nannies read the settings again to restart a worker.
     with dask.config.set(LOCAL_CLUSTER_CONFIG):
         _start_fork_server()
-        with _signals_deferred():
-            # dashboard_address: any free port (its address is printed), the scheduler's HTTP
-            # server runs even without bokeh. silence_logs: distributed's warnings (event loop
-            # blocked while a run holds the GIL, workers killed when a sweep stops) are no news
-            # to a bench user; errors still show.
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
-            client = Client(cluster)
+        cluster = client = None
         try:
+            with _signals_deferred():
+                # dashboard_address: any free port (its address is printed), the scheduler's
+                # HTTP server runs even without bokeh. silence_logs: distributed's warnings
+                # (event loop blocked while a run holds the GIL, workers killed when a sweep
+                # stops) are no news to a bench user; errors still show.
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.ERROR)
+                client = Client(cluster)
             say(f"bench: local Dask cluster {cluster.scheduler_address}, {workers} worker processes; "
                 + (f"dashboard {client.dashboard_link}" if dashboard else "no dashboard (install bokeh)"))
             yield client
         except BaseException:
-            with _signals_deferred():
-                _kill_workers(cluster)
-                client.close()
-                cluster.close()
+            if cluster is not None:
+                with _signals_deferred():
+                    _kill_workers(cluster)
+                    if client is not None:
+                        client.close()
+                    cluster.close()
             raise
         else:
             with _signals_deferred():
@@ -404,11 +408,11 @@ def run_suite(suite: BenchSuite, out: str | os.PathLike, options: EngineOptions 
             f"file is partial) and will be redone: {_name_keys(outcome.redone)}")
     (out / "runs").mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "suite.json", json.dumps(suite.to_dict(), indent=1))
-    local_workers = min(options.workers, len(pending))
+    local_workers = min(options.workers, len(pending))  # a cluster for one run would only cost its start
     where = (f"scheduler {options.scheduler}" if options.scheduler is not None
-             else f"{local_workers} local worker process(es)" if local_workers > 1 else "this process")
+             else f"{local_workers} local worker processes" if local_workers > 1 else "this process")
     say(f"bench {suite.name}: {len(outcome.skipped) + len(pending)} runs, {len(outcome.skipped)} already done, "
-        f"{len(pending)} to do, in {where}, output {out}")
+        + (f"{len(pending)} to do in {where}" if pending else "nothing to do") + f"; output {out}")
     failures: dict[str, dict[str, str]] = {}
     failures_path = out / FAILED_RUNS_FILE
     began = time.perf_counter()
@@ -451,13 +455,34 @@ def run_suite(suite: BenchSuite, out: str | os.PathLike, options: EngineOptions 
 
 
 def command_bench(args: Any) -> int:
-    """``shrink-sampler bench``: run (or resume) a suite, then write tables, plots and logs."""
+    """``shrink-sampler bench``: run (or resume) a suite, then write tables, plots and logs.
+
+    SIGINT or SIGTERM at any point ends it with 130 or 143 and one line, no traceback.
+    """
+    on_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_interrupted) if on_main_thread else None
+    try:
+        return _bench(args)
+    except KeyboardInterrupt as interrupt:
+        number = interrupt.signal_number if isinstance(interrupt, SweepInterrupted) else signal.SIGINT
+        outcome = interrupt.outcome if isinstance(interrupt, SweepInterrupted) else None
+        kept = len(outcome.done) if outcome is not None else 0
+        # A plain print: the bar is closed by now, and tqdm may have been interrupted mid-write.
+        print(f"bench: stopped by {signal.Signals(number).name}; {kept} run(s) finished in this sweep are kept, "
+              "the same command resumes the suite", file=sys.stderr, flush=True)
+        return 128 + number
+    finally:
+        if on_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _bench(args: Any) -> int:
     from tqdm import tqdm
 
     suite = load_suite(args.suite)
     if getattr(args, "carve", None):
         suite = suite.with_carve(args.carve)
-    options = EngineOptions(workers=args.workers, scheduler=getattr(args, "scheduler", None))
+    options = EngineOptions(workers=args.workers, scheduler=args.scheduler)
     # Errors only from distributed in this process, also once a local cluster is closed (its
     # workers' exits are reported then): the bench reports every run itself.
     logging.getLogger("distributed").setLevel(logging.ERROR)
@@ -467,13 +492,7 @@ def command_bench(args: Any) -> int:
 
     outcome = SuiteOutcome()
     if not args.report_only:
-        try:
-            outcome = run_suite(suite, args.out, options, progress=progress, bar=True)
-        except SweepInterrupted as interrupt:
-            kept = len(interrupt.outcome.done) if interrupt.outcome is not None else 0
-            progress(f"bench: stopped by {signal.Signals(interrupt.signal_number).name}; {kept} run(s) finished "
-                     f"in this sweep are kept, the same command resumes the suite")
-            return 128 + interrupt.signal_number
+        outcome = run_suite(suite, args.out, options, progress=progress, bar=True)
         progress(f"bench: {len(outcome.done)} runs done in {_duration(outcome.wall_time_s)}, "
                  f"{len(outcome.skipped)} skipped, {len(outcome.failed)} failed"
                  + (f" (errors in {Path(args.out) / FAILED_RUNS_FILE})" if outcome.failed else ""))
