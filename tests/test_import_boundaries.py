@@ -91,7 +91,9 @@ ROOMS: dict[str, Room] = {
                      never_loads={"ompl"}),
     # Ready-made problems for the drop-in API (point-2d, arm-shelf): users of the rooms below.
     "scenarios": _room(libraries={"numpy"}, rooms=_BELOW_THE_CLI, never_loads={"matplotlib"}),
-    "experiments": _room(libraries={"numpy", "scipy", "matplotlib"}, rooms=_BELOW_THE_CLI),
+    # Dask distributed is the bench's engine, tqdm its progress bar.
+    "experiments": _room(libraries={"numpy", "scipy", "matplotlib", "dask", "distributed", "tqdm"},
+                         rooms=_BELOW_THE_CLI),
     "cli.py": _room(libraries={"numpy"}, rooms={*_BELOW_THE_CLI, "experiments", "scenarios"}),
     "atomic_files.py": _room(never_loads=HEAVY | {"scipy"}),
     # The package itself: `import shrink_sampler` stays light.

@@ -230,7 +230,7 @@ def test_tables_by_hand():
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("quick")
     suite = load_suite(SCENARIOS / "bench_quick.json")
-    outcome = run_suite(suite, out, workers=1)
+    outcome = run_suite(suite, out)
     written = write_report(suite, out, ReportOptions(docs=out / "docs"))
     return {"suite": suite, "out": out, "outcome": outcome, "written": written}
 
