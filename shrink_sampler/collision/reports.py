@@ -74,3 +74,35 @@ class CollisionReport:
     @property
     def is_base_collision(self) -> bool:
         return self.robot_link == BASE_LINK and not self.is_self_collision
+
+
+@dataclass(frozen=True)
+class RobotCollisionReport(CollisionReport):
+    """A collision found by the checker for any robot (:mod:`shrink_sampler.collision.robot_checker`).
+
+    ``configuration`` holds that checker's declared joint values (as many as it declares);
+    ``obstacle`` is ``"body:<body id>:<link index>"`` for an obstacle and ``"self:<link name>"``
+    for another link of the robot; ``footprint`` is None.
+
+    Attributes
+    ----------
+    obstacle_body : int
+        pybullet body id of what was hit (the robot's own id for a self-collision).
+    obstacle_link : int
+        pybullet link index within that body (-1: its base).
+    obstacle_link_name : str
+        That link's name (the URDF link name for a self-collision).
+    convex : bool
+        Every collision shape of both links is convex in pybullet (primitives, convex-hull
+        meshes), so each point's depth is that of a pair of convex shapes.
+    """
+
+    obstacle_body: int = -1
+    obstacle_link: int = -1
+    obstacle_link_name: str = ""
+    convex: bool = False
+
+    @property
+    def penetration_depth(self) -> float:
+        """Deepest penetration among the points (metres, > 0 for a collision)."""
+        return float(-np.min(self.distances))

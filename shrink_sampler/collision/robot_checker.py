@@ -1,0 +1,329 @@
+"""Collision checking for any URDF robot in a pybullet scene that the user built and owns.
+
+The user loads the robot and the obstacles (URDFs, boxes, meshes) into their own pybullet
+client and hands over the client, the robot's body id and the joint order of their
+configurations. :class:`RobotCollisionChecker` sets those joints (and, with a planar base, the
+base's x, y and yaw), and reports what penetrates what.
+
+Collision rule: a configuration collides when a robot link penetrates an obstacle link
+(signed distance < 0 from ``getClosestPoints``), or, with self-collisions on, two robot links
+that are neither neighbours nor an allowed pair penetrate each other. Neighbours are parent
+and child links, counting links without collision geometry as transparent (as in
+:mod:`shrink_sampler.collision.bullet_scene`).
+
+How: the axis-aligned boxes of the robot's links (``getAABB``, current after every joint
+reset) are compared with those of the obstacle links (read once: obstacles are static; call
+:meth:`RobotCollisionChecker.refresh_obstacles` after moving one), and only the pairs whose
+boxes overlap are measured with ``getClosestPoints``, which starts from scratch every time, so a
+result never depends on earlier queries. ``getClosestPoints`` works for every pair of bodies;
+``performCollisionDetection`` would skip pairs of static (mass 0) bodies, such as a massless
+robot link and a fixed obstacle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet
+from pybullet_utils import bullet_client
+
+from shrink_sampler.collision.bullet_scene import _c_stdout_silenced
+from shrink_sampler.collision.reports import RobotCollisionReport
+
+__all__ = ["RobotCheckerOptions", "RobotCollisionChecker", "CollisionListener"]
+
+CollisionListener = Callable[[list[RobotCollisionReport]], None]
+
+#: Shape types that bullet always handles as one convex shape (a plane is a half-space).
+_CONVEX_TYPES = frozenset({pybullet.GEOM_SPHERE, pybullet.GEOM_BOX, pybullet.GEOM_CYLINDER,
+                           pybullet.GEOM_CAPSULE, pybullet.GEOM_PLANE})
+
+
+@dataclass(frozen=True)
+class RobotCheckerOptions:
+    """Options of :class:`RobotCollisionChecker`.
+
+    Attributes
+    ----------
+    obstacles : tuple of int or None
+        Body ids of the obstacles; None means every other body in the client (at construction).
+    self_collisions : bool
+        Whether robot links may collide with each other.
+    allowed_pairs : tuple of (str, str)
+        Robot link names that may touch (never checked against each other), beside neighbours.
+    planar_base : bool
+        The first three configuration values set the base: world x and y of the root link's
+        frame, and its yaw about the vertical, from the orientation it had at construction
+        (its height and tilt are kept).
+    """
+
+    obstacles: tuple[int, ...] | None = None
+    self_collisions: bool = True
+    allowed_pairs: tuple[tuple[str, str], ...] = ()
+    planar_base: bool = False
+
+    def __post_init__(self) -> None:
+        if self.obstacles is not None:
+            object.__setattr__(self, "obstacles", tuple(int(b) for b in self.obstacles))
+        pairs = tuple(tuple(pair) for pair in self.allowed_pairs)
+        if any(len(pair) != 2 or not all(isinstance(n, str) for n in pair) for pair in pairs):
+            raise ValueError(f"allowed_pairs must be pairs of link names, got {self.allowed_pairs!r}")
+        object.__setattr__(self, "allowed_pairs", pairs)
+
+
+class RobotCollisionChecker:
+    """Collisions of one robot body in a user's pybullet client, one configuration at a time.
+
+    Parameters
+    ----------
+    client : int or BulletClient
+        The user's pybullet client; the checker never disconnects it.
+    robot : int
+        Body id of the robot.
+    joint_names : sequence of str
+        URDF joint names (revolute, continuous or prismatic) in configuration order. With
+        ``planar_base`` a configuration is (x, y, yaw, *these joints*).
+    options : RobotCheckerOptions, optional
+
+    Attributes
+    ----------
+    checks, collisions_found : int
+        Configurations checked by :meth:`is_valid`, and how many of them collided.
+    """
+
+    def __init__(self, client: int | bullet_client.BulletClient, robot: int, joint_names: Sequence[str],
+                 options: RobotCheckerOptions | None = None) -> None:
+        self.options = options or RobotCheckerOptions()
+        self.client_id = int(client._client) if isinstance(client, bullet_client.BulletClient) else int(client)
+        cid = self.client_id
+        if not pybullet.isConnected(physicsClientId=cid):
+            raise ValueError(f"pybullet client {cid} is not connected")
+        bodies = [pybullet.getBodyUniqueId(i, physicsClientId=cid) for i in range(pybullet.getNumBodies(physicsClientId=cid))]
+        if robot not in bodies:
+            raise ValueError(f"robot body {robot} is not in pybullet client {cid}; its bodies are {bodies}")
+        self.robot = int(robot)
+        self._map_links()
+        self._map_joints(list(joint_names))
+        self.dimension = len(self.joint_indices) + (3 if self.options.planar_base else 0)
+        if self.options.planar_base:
+            self._capture_base()
+        obstacles = self.options.obstacles
+        if obstacles is None:
+            obstacles = tuple(b for b in bodies if b != self.robot)
+        unknown = [b for b in obstacles if b not in bodies or b == self.robot]
+        if unknown:
+            raise ValueError(f"obstacle bodies {unknown} are not other bodies of client {cid} (bodies {bodies}, "
+                             f"robot {self.robot})")
+        self.obstacle_bodies = tuple(obstacles)
+        self.refresh_obstacles()
+        self._self_pairs()
+        self.checks = 0
+        self.collisions_found = 0
+        self._listeners: list[CollisionListener] = []
+
+    # -- construction -------------------------------------------------------------------------
+
+    def _map_links(self) -> None:
+        cid, robot = self.client_id, self.robot
+        self.link_names: dict[int, str] = {-1: pybullet.getBodyInfo(robot, physicsClientId=cid)[0].decode()}
+        self._parent: dict[int, int] = {}
+        self._joint_info = {}
+        for j in range(pybullet.getNumJoints(robot, physicsClientId=cid)):
+            info = pybullet.getJointInfo(robot, j, physicsClientId=cid)
+            self.link_names[j] = info[12].decode()
+            self._parent[j] = info[16]
+            self._joint_info[info[1].decode()] = info
+        self.link_index = {name: index for index, name in self.link_names.items()}
+        self.geometry_links = [link for link in self.link_names if self._shapes(robot, link)]
+        self._convex = {link: self._is_convex(robot, link) for link in self.geometry_links}
+
+    def _map_joints(self, names: list[str]) -> None:
+        if len(set(names)) != len(names):
+            raise ValueError(f"joint names repeat: {names}")
+        indices = []
+        for name in names:
+            info = self._joint_info.get(name)
+            if info is None:
+                raise ValueError(f"robot has no joint {name!r}; its joints are {sorted(self._joint_info)}")
+            if info[2] not in (pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC):
+                raise ValueError(f"joint {name!r} is not revolute, continuous or prismatic (pybullet type {info[2]})")
+            indices.append(info[0])
+        self.joint_names = tuple(names)
+        self.joint_indices = indices
+
+    def _capture_base(self) -> None:
+        """Remember the root frame's height and orientation, and the root's inertial offset.
+
+        pybullet places a body by its base's inertial frame; the state gives the URDF root
+        frame, which sits at the inverse of the inertial offset from it.
+        """
+        cid, robot = self.client_id, self.robot
+        position, orientation = pybullet.getBasePositionAndOrientation(robot, physicsClientId=cid)
+        inertial_position, inertial_orientation = pybullet.getDynamicsInfo(robot, -1, physicsClientId=cid)[3:5]
+        to_root = pybullet.invertTransform(inertial_position, inertial_orientation)
+        root_position, root_orientation = pybullet.multiplyTransforms(position, orientation, *to_root)
+        self._base_height = float(root_position[2])
+        self._base_orientation = root_orientation
+        self._inertial = (inertial_position, inertial_orientation)
+        rotation = np.array(pybullet.getMatrixFromQuaternion(root_orientation)).reshape(3, 3)
+        #: The root frame at x = y = yaw = 0: what ``KinematicChain.link_frames`` calls base_pose.
+        self.base_pose = np.eye(4)
+        self.base_pose[:3, :3] = rotation
+        self.base_pose[2, 3] = self._base_height
+
+    def _shapes(self, body: int, link: int) -> tuple:
+        return pybullet.getCollisionShapeData(body, link, physicsClientId=self.client_id)
+
+    def _is_convex(self, body: int, link: int) -> bool:
+        """Every shape of the link is convex. A mesh is a convex hull unless it is a concave
+        triangle mesh, for which pybullet's getMeshData returns no vertices (it also prints a
+        '?' on stdout, hence the silencing)."""
+        for index, shape in enumerate(self._shapes(body, link)):
+            kind = shape[2]
+            if kind in _CONVEX_TYPES:
+                continue
+            if kind != pybullet.GEOM_MESH:
+                return False
+            with _c_stdout_silenced():
+                vertices = pybullet.getMeshData(body, link, collisionShapeIndex=index,
+                                                physicsClientId=self.client_id)[0]
+            if vertices <= 0:
+                return False
+        return True
+
+    def refresh_obstacles(self) -> None:
+        """Re-read the obstacles' links and boxes (call after moving or changing an obstacle)."""
+        cid = self.client_id
+        links, names, convex, lows, highs = [], [], [], [], []
+        for body in self.obstacle_bodies:
+            for link in range(-1, pybullet.getNumJoints(body, physicsClientId=cid)):
+                if not self._shapes(body, link):
+                    continue
+                low, high = pybullet.getAABB(body, link, physicsClientId=cid)
+                links.append((body, link))
+                names.append(pybullet.getBodyInfo(body, physicsClientId=cid)[0].decode() if link == -1
+                             else pybullet.getJointInfo(body, link, physicsClientId=cid)[12].decode())
+                convex.append(self._is_convex(body, link))
+                lows.append(low)
+                highs.append(high)
+        self._obstacle_links = links
+        self._obstacle_names = names
+        self._obstacle_convex = convex
+        self._obstacle_low = np.array(lows, dtype=float).reshape(-1, 3)
+        self._obstacle_high = np.array(highs, dtype=float).reshape(-1, 3)
+
+    def _self_pairs(self) -> None:
+        geometry = set(self.geometry_links)
+        neighbours = set()
+        for link in self.geometry_links:
+            if link == -1:
+                continue  # the base has no parent
+            parent = self._parent.get(link, -1)
+            while parent != -1 and parent not in geometry:
+                parent = self._parent.get(parent, -1)
+            if parent in geometry:
+                neighbours.add((min(link, parent), max(link, parent)))
+        allowed = set()
+        for a, b in self.options.allowed_pairs:
+            for name in (a, b):
+                if name not in self.link_index:
+                    raise ValueError(f"allowed pair names link {name!r}; the robot's links are "
+                                     f"{sorted(self.link_index)}")
+            i, j = self.link_index[a], self.link_index[b]
+            allowed.add((min(i, j), max(i, j)))
+        self.neighbour_pairs = frozenset(neighbours)
+        pairs = []
+        if self.options.self_collisions:
+            links = sorted(self.geometry_links)
+            pairs = [(a, b) for k, a in enumerate(links) for b in links[k + 1:]
+                     if (a, b) not in neighbours and (a, b) not in allowed]
+        self.self_pairs = tuple(pairs)
+        position = {link: k for k, link in enumerate(self.geometry_links)}
+        self._pair_rows = np.array([[position[a], position[b]] for a, b in pairs], dtype=int).reshape(-1, 2)
+
+    # -- queries ------------------------------------------------------------------------------
+
+    def set_configuration(self, q) -> None:
+        """Put the robot at q (declared order; no validation: the hot path)."""
+        cid = self.client_id
+        if self.options.planar_base:
+            x, y, yaw = float(q[0]), float(q[1]), float(q[2])
+            turn = pybullet.getQuaternionFromEuler((0.0, 0.0, yaw))
+            _, orientation = pybullet.multiplyTransforms((0, 0, 0), turn, (0, 0, 0), self._base_orientation)
+            position, orientation = pybullet.multiplyTransforms((x, y, self._base_height), orientation, *self._inertial)
+            pybullet.resetBasePositionAndOrientation(self.robot, position, orientation, physicsClientId=cid)
+            q = q[3:]
+        if self.joint_indices:
+            pybullet.resetJointStatesMultiDof(self.robot, self.joint_indices, targetValues=[[float(v)] for v in q],
+                                              physicsClientId=cid)
+
+    def collisions(self, q) -> list[RobotCollisionReport]:
+        """Every penetrating (robot link, obstacle link or robot link) pair at q; [] when free."""
+        cid, robot = self.client_id, self.robot
+        self.set_configuration(q)
+        boxes = [pybullet.getAABB(robot, link, physicsClientId=cid) for link in self.geometry_links]
+        low = np.array([b[0] for b in boxes])
+        high = np.array([b[1] for b in boxes])
+        reports: list[RobotCollisionReport] = []
+        if len(self._obstacle_links):
+            overlap = ((low[:, None, :] <= self._obstacle_high[None]) & (self._obstacle_low[None] <= high[:, None, :])).all(-1)
+            for row, column in zip(*np.nonzero(overlap)):
+                link = self.geometry_links[row]
+                body, obstacle_link = self._obstacle_links[column]
+                points = [p for p in pybullet.getClosestPoints(robot, body, 0.0, link, obstacle_link, physicsClientId=cid)
+                          if p[8] < 0.0]
+                if points:
+                    reports.append(self._report(q, link, points, body, obstacle_link, f"body:{body}:{obstacle_link}",
+                                                self._obstacle_names[column],
+                                                self._convex[link] and self._obstacle_convex[column]))
+        if len(self._pair_rows):
+            a, b = self._pair_rows[:, 0], self._pair_rows[:, 1]
+            overlap = ((low[a] <= high[b]) & (low[b] <= high[a])).all(-1)
+            for k in np.nonzero(overlap)[0]:
+                link_a, link_b = self.self_pairs[k]
+                points = [p for p in pybullet.getClosestPoints(robot, robot, 0.0, link_a, link_b, physicsClientId=cid)
+                          if p[8] < 0.0]
+                if points:
+                    name_b = self.link_names[link_b]
+                    reports.append(self._report(q, link_a, points, robot, link_b, f"self:{name_b}", name_b,
+                                                self._convex[link_a] and self._convex[link_b]))
+        return reports
+
+    def in_collision(self, q) -> bool:
+        """True when q collides (no listeners, no counters)."""
+        return bool(self.collisions(q))
+
+    def is_valid(self, q) -> bool:
+        """True when q is collision-free; otherwise counts it and hands its reports to every listener."""
+        reports = self.collisions(q)
+        self.checks += 1
+        if not reports:
+            return True
+        self.collisions_found += 1
+        for listener in self._listeners:
+            listener(reports)
+        return False
+
+    def add_collision_listener(self, listener: CollisionListener) -> None:
+        """Call ``listener(reports)`` after every :meth:`is_valid` that found a collision."""
+        self._listeners.append(listener)
+
+    def remove_collision_listener(self, listener: CollisionListener) -> None:
+        self._listeners.remove(listener)
+
+    def _report(self, q, link: int, points: list, body: int, obstacle_link: int, obstacle: str,
+                obstacle_link_name: str, convex: bool) -> RobotCollisionReport:
+        return RobotCollisionReport(
+            configuration=np.array(q, dtype=float),
+            robot_link=self.link_names[link],
+            obstacle=obstacle,
+            points_on_obstacle=np.array([p[6] for p in points], dtype=float),
+            points_on_robot=np.array([p[5] for p in points], dtype=float),
+            distances=np.array([p[8] for p in points], dtype=float),
+            obstacle_body=body,
+            obstacle_link=obstacle_link,
+            obstacle_link_name=obstacle_link_name,
+            convex=convex,
+        )
