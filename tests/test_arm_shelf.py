@@ -18,6 +18,7 @@ from shrink_sampler.scenarios.arm_shelf import (
     ROBOT_URDF,
     ArmShelfOptions,
     ArmShelfScene,
+    VoxelBlock,
     goal_configurations,
     goal_regions,
     run,
@@ -95,11 +96,11 @@ def test_carved_voxels_collide_whatever_the_untracked_joint(scene, fresh):
             if box is None:
                 continue
             for part in boxes_within_bounds(box[0][tracked], box[1][tracked], low, high):
-                cells = voxel_aligned_box(*part, low, high, depth)
-                if cells is not None:
-                    assert (cells[0] >= part[0]).all() and (cells[1] <= part[1]).all()
-                    assert tree.carve_box(*cells) > 0
-                    carved_boxes.append(cells)
+                block = voxel_aligned_box(*part, low, high, depth)
+                if block is not None:
+                    assert (block.low >= part[0]).all() and (block.high <= part[1]).all()
+                    assert tree.carve_region(block) > 0
+                    carved_boxes.append((block.low, block.high))
     probes = 0
     for cells_low, cells_high in carved_boxes:
         points = rng.uniform(cells_low, cells_high, size=(40, 6))
@@ -114,16 +115,32 @@ def test_voxel_aligned_box_is_inside_on_the_grid_and_small():
     bounds_low, bounds_high = np.zeros(3), np.array([8.0, 8.0, 16.0])  # depth 3: voxels 1, 1, 2
     box_low, box_high = np.array([0.3, 1.2, 0.5]), np.array([7.9, 3.1, 9.0])
     # Axis 1 holds whole cells of one voxel only; at most 2 of them per axis, around the centre.
-    low, high = voxel_aligned_box(box_low, box_high, bounds_low, bounds_high, 3, max_cells=2)
-    np.testing.assert_allclose(low, [3.0, 2.0, 2.0], atol=1e-6)
-    np.testing.assert_allclose(high, [5.0, 3.0, 6.0], atol=1e-6)
-    assert (low >= box_low).all() and (high <= box_high).all()
+    block = voxel_aligned_box(box_low, box_high, bounds_low, bounds_high, 3, max_cells=2)
+    np.testing.assert_allclose([block.low, block.high], [[3.0, 2.0, 2.0], [5.0, 3.0, 6.0]], atol=1e-12)
     # [0.5, 7.5] holds no whole cell of 4 voxels ([0, 4] and [4, 8] stick out), so cells of 2:
     # one of them (the default max_cells), at the centre.
-    low, high = voxel_aligned_box(np.array([0.5, 0.5, 0.5]), np.array([7.5, 7.5, 15.5]), bounds_low, bounds_high, 3)
-    np.testing.assert_allclose([low, high], [[4.0, 4.0, 8.0], [6.0, 6.0, 12.0]], atol=1e-6)
+    block = voxel_aligned_box(np.array([0.5, 0.5, 0.5]), np.array([7.5, 7.5, 15.5]), bounds_low, bounds_high, 3)
+    np.testing.assert_allclose([block.low, block.high], [[4.0, 4.0, 8.0], [6.0, 6.0, 12.0]], atol=1e-12)
     # Thinner than a voxel on one axis: nothing to carve.
     assert voxel_aligned_box(box_low, np.array([0.9, 3.1, 9.0]), bounds_low, bounds_high, 3) is None
+
+
+def test_voxel_block_carves_exactly_its_voxels():
+    """Against a dense grid: the removed voxels are those whose centres lie in the block."""
+    low, high = np.array([-1.0, 0.0, 2.0]), np.array([2.0, 1.0, 3.0])
+    depth = 4
+    tree = SampleSpaceTree(low, high, depth)
+    voxel = (high - low) / 2**depth
+    rng = np.random.default_rng(4)
+    centres = low + (np.stack(np.meshgrid(*[np.arange(16)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5) * voxel
+    removed = np.zeros(len(centres), dtype=bool)
+    for _ in range(6):
+        first = rng.integers(0, 14, 3)
+        last = first + rng.integers(1, 3, 3)
+        block = VoxelBlock(low + first * voxel, low + last * voxel, voxel)
+        tree.carve_region(block)
+        removed |= ((centres >= block.low) & (centres <= block.high)).all(axis=1)
+    np.testing.assert_array_equal(~tree.is_free(centres), removed)
 
 
 def test_run_summarises_paired_missions():

@@ -49,7 +49,7 @@ from shrink_sampler.robot.kinematic_chain import KinematicChain
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
 __all__ = ["ROBOT_URDF", "JOINT_NAMES", "SAMPLERS", "HOME", "ArmShelfOptions", "ArmShelfScene", "shelf_boxes",
-           "goal_regions", "goal_configurations", "make_shrinking_sampler", "voxel_aligned_box", "run"]
+           "goal_regions", "goal_configurations", "make_shrinking_sampler", "voxel_aligned_box", "VoxelBlock", "run"]
 
 ROBOT_URDF = "kuka_iiwa/model.urdf"
 JOINT_NAMES: tuple[str, ...] = tuple(f"lbr_iiwa_joint_{i}" for i in range(1, 8))
@@ -207,7 +207,7 @@ def goal_configurations(scene: ArmShelfScene, goals: int, rng: np.random.Generat
 def make_shrinking_sampler(space: ob.StateSpace, tracked: Sequence[int], depth: int, rng: np.random.Generator):
     """The shrinking sampler over the ``tracked`` reals of ``space`` (the one seam with its code).
 
-    Returns an object with ``carve_box(low, high)`` (tracked coordinates), ``allocator()`` and
+    Returns an object with ``carve_region(region)`` (tracked coordinates), ``allocator()`` and
     ``free_fraction``: the package's ``ShrinkingSampler`` for any OMPL space when it is present,
     else :class:`_TrackedBoxSampler`, a stand-in for real-vector spaces.
     """
@@ -233,8 +233,8 @@ class _TrackedBoxSampler:
         self._draw = self.tree.sampler(rng, 1024)
         self.space = space
 
-    def carve_box(self, low: np.ndarray, high: np.ndarray) -> int:
-        return self.tree.carve_box(low, high)
+    def carve_region(self, region) -> int:
+        return self.tree.carve_region(region)
 
     @property
     def free_fraction(self) -> float:
@@ -371,25 +371,24 @@ class _Carving:
     def on_collision(self, reports: list[RobotCollisionReport]) -> None:
         for low, high in self.certificate.boxes(reports):
             for part in boxes_within_bounds(low[self.tracked], high[self.tracked], self.low, self.high):
-                cells = voxel_aligned_box(*part, self.low, self.high, self.depth)
-                if cells is not None:
-                    self.sampler.carve_box(*cells)
+                block = voxel_aligned_box(*part, self.low, self.high, self.depth)
+                if block is not None:
+                    self.sampler.carve_region(block)
                     self.carves += 1
 
 
 def voxel_aligned_box(low: np.ndarray, high: np.ndarray, bounds_low: np.ndarray, bounds_high: np.ndarray,
-                      depth: int, max_cells: int = 1) -> tuple[np.ndarray, np.ndarray] | None:
-    """A box inside ``[low, high]`` made of at most ``max_cells`` tree cells per axis, or None.
+                      depth: int, max_cells: int = 1) -> "VoxelBlock | None":
+    """The voxels of a tree's grid to carve for a certified box ``[low, high]``, or None.
 
     The tree stores a carved box by its boundary, node by node, and its cells are cubes of the
     grid: a box thin on some axes and long on others (a certified box is long on the joints
     with short lever arms and spans every joint that does not move the link) would need a node
     for every cell along its long faces, millions in 6 dimensions. So the box is shrunk to the
-    coarsest grid cells (``2**k`` voxels of a tree of ``depth``) of which it holds at least one
-    whole cell on every axis, at most ``max_cells`` of them per axis around its centre; only
-    voxels inside the certified box are carved. The result is grown by 1e-7 of a cell, within
-    the certified box, so that the tree's own safety margin keeps its aligned voxels.
-    None when the box holds no whole voxel on some axis.
+    coarsest grid cells (``2**k`` voxels of a tree of ``depth`` over the bounds) of which it holds
+    at least one whole cell on every axis, at most ``max_cells`` of them per axis around its
+    centre, kept at least 1e-6 of a cell inside the box. None when the box holds no whole voxel
+    on some axis.
     """
     voxel = (bounds_high - bounds_low) / 2**depth
     a, b = (low - bounds_low) / voxel, (high - bounds_low) / voxel
@@ -402,8 +401,37 @@ def voxel_aligned_box(low: np.ndarray, high: np.ndarray, bounds_low: np.ndarray,
         return None
     start = np.clip(np.round(0.5 * (a + b) / size - 0.5 * max_cells), first, np.maximum(last - max_cells, first))
     stop = np.minimum(start + max_cells, last)
-    grow = 1e-7 * size * voxel
-    return bounds_low + start * size * voxel - grow, bounds_low + stop * size * voxel + grow
+    return VoxelBlock(bounds_low + start * size * voxel, bounds_low + stop * size * voxel, voxel)
+
+
+@dataclass(frozen=True)
+class VoxelBlock:
+    """The voxels of a grid whose centres lie in ``[low, high]``: a region to carve.
+
+    It follows the regions protocol of :mod:`shrink_sampler.tree.regions`, deciding by voxel
+    centres so that float rounding of cell edges cannot matter: a cell is contained when its
+    first and last voxel centres are inside, and meets the region when some centre is. With
+    ``low`` and ``high`` on grid lines (as :func:`voxel_aligned_box` makes them) the region is
+    exactly the block of whole voxels between them, and carving it touches no neighbour
+    (a box grown by a hair to pass ``carve_box``'s exact test would split every neighbouring
+    cell down to its voxels: 20 ms a carve in 6 dimensions).
+    """
+
+    low: np.ndarray
+    high: np.ndarray
+    voxel: np.ndarray
+
+    @property
+    def axes(self) -> tuple[int, ...]:
+        return tuple(range(len(self.low)))
+
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        half = 0.5 * self.voxel
+        return ((lo + half >= self.low) & (hi - half <= self.high)).all(axis=1)
+
+    def intersects(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        half = 0.5 * self.voxel
+        return ((hi - half >= self.low) & (lo + half <= self.high)).all(axis=1)
 
 
 def _plan(space_information: ob.SpaceInformation, space: ob.StateSpace, start: np.ndarray, goal: np.ndarray,
