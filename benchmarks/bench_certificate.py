@@ -2,6 +2,8 @@
 
 Usage: python benchmarks/bench_certificate.py [--collisions 300] [--world 41]
 
+0. Checker cost: RobotCollisionChecker.collisions on uniform iiwa configurations in the
+   arm-shelf scene, free and colliding ones apart.
 1. Depth error: for random collisions of the iiwa in the arm-shelf scene, the reported depth d
    against how far the obstacle must be translated to separate the pair, along the reported
    normal and along the best of 40 directions near it (an upper bound on the true depth):
@@ -16,7 +18,7 @@ Usage: python benchmarks/bench_certificate.py [--collisions 300] [--world 41]
 from __future__ import annotations
 
 import argparse
-import math
+import time
 
 import numpy as np
 
@@ -48,6 +50,18 @@ def _separation(client, shelf, robot, link_a, link_b, direction, depth) -> float
         low, high = (low, middle) if apart(middle) else (middle, high)
     client.resetBasePositionAndOrientation(shelf, *base)
     return high
+
+
+def checker_cost(scene: ArmShelfScene, checks: int, rng: np.random.Generator) -> None:
+    chain, checker = scene.chain, scene.checker
+    times, hits = np.empty(checks), np.empty(checks, dtype=bool)
+    for k, q in enumerate(rng.uniform(chain.lower, chain.upper, size=(checks, 7))):
+        began = time.perf_counter()
+        hits[k] = bool(checker.collisions(q))
+        times[k] = time.perf_counter() - began
+    times *= 1e6
+    print(f"0. checker, {checks} uniform configurations, {hits.mean():.0%} colliding: median {np.median(times[~hits]):.0f} us "
+          f"free, {np.median(times[hits]):.0f} us colliding, mean {times.mean():.0f} us")
 
 
 def depth_error(scene: ArmShelfScene, collisions: int, rng: np.random.Generator) -> None:
@@ -141,6 +155,7 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     with ArmShelfScene() as scene:
+        checker_cost(scene, 20 * args.collisions, rng)
         depth_error(scene, args.collisions, rng)
         box_sizes(scene, 10 * args.collisions, rng)
     rooms(args.world, args.collisions, rng)

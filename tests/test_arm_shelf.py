@@ -157,7 +157,7 @@ def test_run_summarises_paired_missions():
             assert m["solved"] == (m["path_length"] is not None)
     assert all(m["carves"] == 0 and m["free_fraction"] == 1.0 for m in uniform["missions"])
     assert sum(m["certified_boxes"] for m in shrink["missions"]) > 0
-    assert all(m["carves"] <= m["certified_boxes"] * 2 for m in shrink["missions"])
+    assert all(m["carves"] <= m["certified_boxes"] for m in shrink["missions"])  # one block per box here
     assert shrink["missions"][-1]["free_fraction"] <= 1.0
 
 

@@ -100,7 +100,8 @@ class RobotCollisionChecker:
         cid = self.client_id
         if not pybullet.isConnected(physicsClientId=cid):
             raise ValueError(f"pybullet client {cid} is not connected")
-        bodies = [pybullet.getBodyUniqueId(i, physicsClientId=cid) for i in range(pybullet.getNumBodies(physicsClientId=cid))]
+        bodies = [pybullet.getBodyUniqueId(i, physicsClientId=cid)
+                  for i in range(pybullet.getNumBodies(physicsClientId=cid))]
         if robot not in bodies:
             raise ValueError(f"robot body {robot} is not in pybullet client {cid}; its bodies are {bodies}")
         self.robot = int(robot)
@@ -268,12 +269,13 @@ class RobotCollisionChecker:
         high = np.array([b[1] for b in boxes])
         reports: list[RobotCollisionReport] = []
         if len(self._obstacle_links):
-            overlap = ((low[:, None, :] <= self._obstacle_high[None]) & (self._obstacle_low[None] <= high[:, None, :])).all(-1)
+            overlap = ((low[:, None, :] <= self._obstacle_high[None])
+                       & (self._obstacle_low[None] <= high[:, None, :])).all(-1)
             for row, column in zip(*np.nonzero(overlap)):
                 link = self.geometry_links[row]
                 body, obstacle_link = self._obstacle_links[column]
-                points = [p for p in pybullet.getClosestPoints(robot, body, 0.0, link, obstacle_link, physicsClientId=cid)
-                          if p[8] < 0.0]
+                points = [p for p in pybullet.getClosestPoints(robot, body, 0.0, link, obstacle_link,
+                                                               physicsClientId=cid) if p[8] < 0.0]
                 if points:
                     reports.append(self._report(q, link, points, body, obstacle_link, f"body:{body}:{obstacle_link}",
                                                 self._obstacle_names[column],

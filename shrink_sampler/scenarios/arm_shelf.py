@@ -179,9 +179,9 @@ def goal_configurations(scene: ArmShelfScene, goals: int, rng: np.random.Generat
     """``HOME`` then ``goals`` valid configurations that reach into the shelf, (goals + 1, 7).
 
     Goal k targets region k mod n of the n :func:`goal_regions`: a flange position drawn
-    uniformly in it, the flange pointing into the shelf (+x) at a random roll, solved by pybullet's IK from
-    :data:`REACH_REST` plus noise; kept when the flange really lies in the region (by the
-    chain's forward kinematics) and the arm touches nothing.
+    uniformly in it, the flange pointing into the shelf (+x) at a random roll, solved by
+    pybullet's IK from :data:`REACH_REST` plus noise; kept when the flange really lies in the
+    region (by the chain's forward kinematics) and the arm touches nothing.
     """
     if isinstance(goals, bool) or not isinstance(goals, int) or goals < 1:
         raise ValueError(f"goals must be a positive integer, got {goals!r}")
@@ -224,14 +224,13 @@ class _TrackedBoxSampler:
     def __init__(self, space: ob.RealVectorStateSpace, tracked: Sequence[int], depth: int,
                  rng: np.random.Generator) -> None:
         bounds = space.getBounds()
-        self.dimension = space.getDimension()
-        self.low = np.array([bounds.low[i] for i in range(self.dimension)])
-        self.high = np.array([bounds.high[i] for i in range(self.dimension)])
+        dimension = space.getDimension()
+        self.low = np.array([bounds.low[i] for i in range(dimension)])
+        self.high = np.array([bounds.high[i] for i in range(dimension)])
         self.tracked = np.array(tracked, dtype=int)
         self.rng = rng
         self.tree = SampleSpaceTree(self.low[self.tracked], self.high[self.tracked], depth)
-        self._draw = self.tree.sampler(rng, 1024)
-        self.space = space
+        self.draw_tracked = self.tree.sampler(rng, 1024)
 
     def carve_region(self, region) -> int:
         return self.tree.carve_region(region)
@@ -255,7 +254,7 @@ class _TrackedBoxStateSampler(ob.StateSampler):
     def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
         owner = self.owner
         q = owner.rng.uniform(owner.low, owner.high)
-        q[owner.tracked] = owner._draw()
+        q[owner.tracked] = owner.draw_tracked()
         for i, value in enumerate(q.tolist()):
             state[i] = value
 
