@@ -66,7 +66,9 @@ _BELOW_THE_CLI = ("tree", "robot", "world", "collision", "carving", "ompl_adapte
 ROOMS: dict[str, Room] = {
     # The numpy core: no simulator, no planner, no plotting.
     "tree": _room(libraries={"numpy"}, rooms={"atomic_files.py"}, never_loads=HEAVY | {"scipy"}),
-    "robot": _room(libraries={"numpy"}, never_loads=HEAVY | {"scipy"}),
+    # yourdfpy (and trimesh, for mesh vertices) read users' URDFs inside KinematicChain.from_urdf
+    # only: importing the room loads neither (never_loads).
+    "robot": _room(libraries={"numpy", "yourdfpy", "trimesh"}, never_loads=HEAVY | {"scipy", "yourdfpy", "trimesh"}),
     "world": _room(libraries={"numpy", "scipy"}, rooms={"robot", "atomic_files.py"}, never_loads=HEAVY),
     # Collision reports are the collision room's pure-data door (numpy only): the checker
     # produces them, carving consumes them.
@@ -287,7 +289,8 @@ def test_the_table_keeps_the_architecture():
     assert {room for room, row in ROOMS.items() if row.libraries & PYBULLET} == {"collision"}
     assert {room for room, row in ROOMS.items() if "ompl" in row.libraries} == {"ompl_adapter"}
     for room in ("tree", "robot", "carving"):
-        assert ROOMS[room].libraries == {"numpy"}, room
+        # robot may read URDFs (yourdfpy, trimesh) on demand, never at import (never_loads).
+        assert ROOMS[room].libraries - {"yourdfpy", "trimesh"} == {"numpy"}, room
         assert HEAVY <= ROOMS[room].never_loads, room
     assert not {"ompl_adapter", "planning", "experiments", "cli.py", "drawing"} & (
         ROOMS["tree"].rooms | ROOMS["robot"].rooms | ROOMS["world"].rooms | ROOMS["carving"].rooms)

@@ -62,7 +62,7 @@ def _flush_c_stdio() -> None:
 
 
 @contextlib.contextmanager
-def _c_output_silenced(*descriptors: int) -> Iterator[None]:
+def c_output_silenced(*descriptors: int) -> Iterator[None]:
     """Discard what C code writes to the file ``descriptors`` (1, 2) for the duration of the block.
 
     pybullet prints its build time when imported (on stdout when that is a terminal, else on
@@ -94,7 +94,7 @@ def _c_output_silenced(*descriptors: int) -> Iterator[None]:
 
 
 # pybullet's banner is no warning or error: nothing on stderr is lost by silencing it too.
-with _c_output_silenced(1, 2):
+with c_output_silenced(1, 2):
     import pybullet
 
 
@@ -107,7 +107,7 @@ def connect_direct() -> int:
     ``functools.partial`` costs a few microseconds, which the collision check, called tens of
     thousands of times a mission, does not pay.
     """
-    with _c_output_silenced(1):
+    with c_output_silenced(1):
         client_id = pybullet.connect(pybullet.DIRECT)
     if client_id < 0:
         raise RuntimeError("pybullet could not start a DIRECT physics client")
