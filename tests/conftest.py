@@ -86,3 +86,52 @@ def removed_configurations(knowledge, n: int, rng: np.random.Generator) -> np.nd
         q = rng.uniform(knowledge.low, knowledge.high, size=(200_000, 7))
         found.append(q[~knowledge.tree.is_free(q[:, tracked])])
     return np.concatenate(found)[:n]
+
+
+class RobotWorldChecker:
+    """An independent check of the whole robot against the world's boxes.
+
+    Its own pybullet client with the packaged URDF and the boxes, joints set by name, fresh
+    ``getClosestPoints`` queries per (robot, box) pair, boxes preselected by their footprint
+    distance from the base (no link reaches farther than 1.2 m from the base axis). Self
+    collisions are not looked at: carved configurations must hit the world. pybullet is
+    imported here, not at the top, as in :class:`BaseOnlyChecker`.
+    """
+
+    REACH = 1.2
+
+    def __init__(self, world):
+        import pybullet
+        from pybullet_utils import bullet_client
+
+        from shrink_sampler.robot.model import JOINT_NAMES, urdf_path
+
+        self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        self.robot = self.client.loadURDF(str(urdf_path()), useFixedBase=True)
+        by_name = {self.client.getJointInfo(self.robot, j)[1].decode(): j
+                   for j in range(self.client.getNumJoints(self.robot))}
+        self.joints = [by_name[name] for name in JOINT_NAMES]
+        self.boxes = []
+        for box in world.boxes:
+            half = [s / 2 for s in box.size]
+            body = self.client.createMultiBody(0.0, self.client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half),
+                                               basePosition=box.center,
+                                               baseOrientation=self.client.getQuaternionFromEuler((0, 0, box.yaw)))
+            self.boxes.append((box, body))
+
+    def collides(self, q: np.ndarray) -> np.ndarray:
+        """(n,) bool: whether each configuration (n, 7) puts a robot link into a world box."""
+        q = np.atleast_2d(q)
+        result = np.zeros(len(q), dtype=bool)
+        near = [(body, box.footprint_distance(q[:, :2]) < self.REACH) for box, body in self.boxes]
+        for i, values in enumerate(q):
+            for joint, value in zip(self.joints, values):
+                self.client.resetJointState(self.robot, joint, float(value))
+            for body, close in near:
+                if close[i] and any(p[8] < 0 for p in self.client.getClosestPoints(self.robot, body, 0.0)):
+                    result[i] = True
+                    break
+        return result
+
+    def close(self):
+        self.client.disconnect()

@@ -91,8 +91,9 @@ ROOMS: dict[str, Room] = {
     "experiments": _room(libraries={"numpy", "scipy", "matplotlib"}, rooms=_BELOW_THE_CLI),
     "cli.py": _room(libraries={"numpy"}, rooms={*_BELOW_THE_CLI, "experiments"}),
     "atomic_files.py": _room(never_loads=HEAVY | {"scipy"}),
-    # The package itself: `import shrink_sampler` stays light.
-    "__init__.py": _room(rooms={"tree"}, never_loads=HEAVY | {"scipy"}),
+    # The package itself: `import shrink_sampler` stays light (load_knowledge imports the
+    # carving room on first use only).
+    "__init__.py": _room(rooms={"tree", "carving"}, never_loads=HEAVY | {"scipy"}),
 }
 
 #: Libraries that even their own room imports through one module only. OMPL: the 1.7.0

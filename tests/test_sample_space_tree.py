@@ -331,3 +331,19 @@ def test_bounds_shortcut_agrees_with_full_descent():
     assert tree.carve_region(BoxRegion(lo[0] + [0.4, 0], hi[0] + [0.2, 0])) == 0
     assert not tree.is_free_voxel(np.array([[5, 2]]))[0]
     assert tree.removed_voxels == 1
+
+
+@pytest.mark.parametrize("d", [2, 5, 6])
+def test_a_region_that_is_one_whole_last_level_node(d):
+    # The region is a node of the level above the voxels' parents, entirely inside: nothing
+    # splits at the second-to-last level. (Six-joint arm carving hit this: with 64 cells per
+    # node the descent tested that level in a batch of its own and found no cell to test.)
+    depth = 4
+    tree = SampleSpaceTree(np.zeros(d), np.ones(d), depth)
+    side = 2.0 / (1 << depth)  # two voxels per axis: one node whose children are voxels
+    lo = np.full(d, 3 * side)
+    removed = tree.carve_box(lo, lo + side)
+    tree.check_invariants()
+    assert removed == tree.removed_voxels == 2 ** d
+    block = 6 + ((np.arange(2 ** d)[:, None] >> np.arange(d)) & 1)  # voxel keys 6 and 7 on every axis
+    assert not tree.is_free_voxel(block).any()

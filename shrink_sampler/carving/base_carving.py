@@ -31,7 +31,12 @@ from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegi
 from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
-CARVE_MODES = ("contact", "obstacle")
+#: What a base collision removes (the rules of this module).
+BASE_CARVE_MODES = ("contact", "obstacle")
+#: Every carve rule of the shrinking sampler: the base rules, and ``arm``, which carves the
+#: base by ``contact`` and the arm links' collisions in trees of their own
+#: (:mod:`shrink_sampler.carving.arm_carving`).
+CARVE_MODES = BASE_CARVE_MODES + ("arm",)
 
 
 @dataclass(frozen=True)
@@ -54,8 +59,8 @@ class BaseCarvingOptions:
     base_height: float = BASE_HEIGHT
 
     def __post_init__(self) -> None:
-        if self.mode not in CARVE_MODES:
-            raise ValueError(f"carve mode must be one of {CARVE_MODES}, got {self.mode!r}")
+        if self.mode not in BASE_CARVE_MODES:
+            raise ValueError(f"base carve mode must be one of {BASE_CARVE_MODES}, got {self.mode!r}")
         if not (0.0 <= self.safety_margin < self.base_radius):
             raise ValueError(f"safety_margin must lie in [0, base_radius), got {self.safety_margin}")
 
@@ -108,7 +113,8 @@ class BaseCarver:
                 self.statistics.self_reports += 1
                 continue
             if not report.is_base_collision:
-                # Arm links: counted, not carved yet (their region lives in more dimensions).
+                # Arm links: counted; the arm rule carves them in trees of more dimensions
+                # (arm_carving), the base rules not at all.
                 self.statistics.arm_reports += 1
                 continue
             if self.options.mode == "contact":

@@ -1,15 +1,25 @@
-"""What the shrinking sampler knows, in numpy: where the base certainly collides, and draws from the rest.
+"""What the shrinking sampler knows, in numpy: where the robot certainly collides, and draws from the rest.
 
 Data flow: the validity checker reports every collision to :meth:`ShrinkingSampling.on_collision`;
-base collisions are carved into a :class:`SampleSpaceTree` over the tracked dimensions; every
-draw takes the tracked dimensions from that tree and the others uniformly. The tree belongs to
-the :class:`ShrinkingSampling` object, not to a sampler or a planner, so it outlives both and
-carries over between missions. OMPL sees this object through
+base collisions are carved into a :class:`SampleSpaceTree` over the tracked dimensions (the
+*base tree*); every draw takes the tracked dimensions from that tree and the others uniformly.
+The trees belong to the :class:`ShrinkingSampling` object, not to a sampler or a planner, so
+they outlive both and carry over between missions. OMPL sees this object through
 :mod:`shrink_sampler.ompl_adapter.state_sampler`, which only converts states to arrays and back;
 nothing here imports OMPL or pybullet.
 
+The ``arm`` carve rule adds *arm trees* over the first joints of (x, y, yaw, shoulder, elbow,
+wrist pitch), by default one over the first four (the lower arm moves with them) and one over
+all six (forearm and wrist link); :mod:`shrink_sampler.carving.arm_carving` carves the arm's
+collisions into them, never the base's. A draw then proposes as the base rules do (base tree
+times uniform) and is rejected while an arm tree has carved it: rejection from i.i.d.
+proposals uniform over (base-free x the other joints' box) leaves draws uniform over what
+every tree leaves. Proposing from the base tree rather than the six-joint one gives the same
+distribution with fewer rejections (the base tree carves the most), and keeps the base rules'
+draws exactly as they were.
+
 Samples are drawn in batches (numpy is fast per batch, slow per call). A batch drawn before a
-carve is re-checked against the tree before its next sample is handed out, so no sample lies
+carve is re-checked against the trees before its next sample is handed out, so no sample lies
 in a voxel that was carved before it was handed out; dropping the now-removed samples of a
 uniform batch leaves it uniform over the new free set.
 """
@@ -25,7 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.carving.base_carving import BaseCarver, BaseCarvingOptions
+from shrink_sampler.carving.arm_carving import ArmCarver, ArmCarvingOptions, ArmCarvingStatistics, arm_tree_links
+from shrink_sampler.carving.base_carving import CARVE_MODES, BaseCarver, BaseCarvingOptions
+from shrink_sampler.carving.knowledge_files import NamedTree, is_knowledge_file, load_trees, save_trees
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.model import (
     CONTINUOUS_JOINT_INDICES, JOINT_NAMES, STATE_DIMENSION, configuration_bounds, urdf_path, wrap_angle,
@@ -40,6 +52,23 @@ TRACE_EVERY = 25
 #: in :meth:`ShrinkingSampling.draw_gaussian`).
 GAUSSIAN_TRIES = 100
 
+#: The arm rule's trees: the lower arm learnt over (x, y, yaw, shoulder), where one collision
+#: certifies cells of real volume; forearm and wrist link over all six joints, where cells
+#: small enough to certify hold little volume, so their search is kept short
+#: (``docs/performance.md``, arm carving).
+ARM_TREES = (
+    ArmCarvingOptions(dimension=4, depth=8, budget=160, levels=6),
+    ArmCarvingOptions(dimension=6, depth=6, budget=0, levels=1),
+)
+
+#: Proposals drawn at once while estimating the share of proposals the arm trees reject.
+ESTIMATE_SAMPLES = 2048
+#: Rounds of :data:`NEAR_BATCH` proposals before an arm-rule ``draw_near`` falls back.
+NEAR_TRIES = 8
+NEAR_BATCH = 16
+#: Proposal batches in a row without one free configuration before a draw gives up.
+EMPTY_BATCHES = 64
+
 
 @dataclass(frozen=True)
 class ShrinkingSamplingOptions:
@@ -47,8 +76,10 @@ class ShrinkingSamplingOptions:
 
     Attributes
     ----------
-    carve : {"contact", "obstacle"}
-        What a base collision removes, see :mod:`shrink_sampler.carving.base_carving`.
+    carve : {"contact", "obstacle", "arm"}
+        What a collision removes: a base rule of :mod:`shrink_sampler.carving.base_carving`,
+        or ``arm``: base collisions by ``contact`` and arm-link collisions in the arm trees
+        (:mod:`shrink_sampler.carving.arm_carving`).
     tracked : tuple of str
         Joint names (``JOINT_NAMES``) the tree tracks; must include base_x and base_y. The
         base's obstacle region does not depend on yaw (the base is a cylinder), so tracking
@@ -59,7 +90,10 @@ class ShrinkingSamplingOptions:
     batch_size : int
         Samples drawn from the tree at once.
     safety_margin : float
-        Metres of the base radius that carving never removes (see BaseCarvingOptions).
+        Metres of the base radius that carving never removes (see BaseCarvingOptions), and
+        the depth inside a box an arm certificate demands.
+    arm_trees : tuple of ArmCarvingOptions
+        The arm trees of the ``arm`` rule (distinct dimensions); the base rules have none.
     """
 
     carve: str = "contact"
@@ -67,6 +101,7 @@ class ShrinkingSamplingOptions:
     depth: int = 9
     batch_size: int = 2048
     safety_margin: float = 0.005
+    arm_trees: tuple[ArmCarvingOptions, ...] = ARM_TREES
 
     def __post_init__(self) -> None:
         unknown = [name for name in self.tracked if name not in JOINT_NAMES]
@@ -79,7 +114,27 @@ class ShrinkingSamplingOptions:
                              f"carved in them), got {list(self.tracked)}")
         if not isinstance(self.batch_size, int) or self.batch_size < 1:
             raise ValueError(f"batch_size must be a positive integer, got {self.batch_size!r}")
-        BaseCarvingOptions(mode=self.carve, safety_margin=self.safety_margin)
+        if self.carve not in CARVE_MODES:
+            raise ValueError(f"carve mode must be one of {CARVE_MODES}, got {self.carve!r}")
+        BaseCarvingOptions(mode=self.base_carve, safety_margin=self.safety_margin)
+        if any(not isinstance(t, ArmCarvingOptions) for t in self.arm_trees):
+            raise ValueError(f"arm_trees must be ArmCarvingOptions, got {self.arm_trees!r}")
+        arm_tree_links(tuple(t.dimension for t in self.arm_trees))
+        if self.carve == "arm" and not self.arm_trees:
+            raise ValueError("the arm carve rule needs at least one arm tree")
+        if self.carve == "arm" and self.safety_margin >= 0.05:
+            raise ValueError(f"safety_margin must stay below 0.05 m for arm certificates (walls are 0.1 m "
+                             f"thick), got {self.safety_margin}")
+
+    @property
+    def base_carve(self) -> str:
+        """The rule base collisions are carved by."""
+        return "contact" if self.carve == "arm" else self.carve
+
+    @property
+    def active_arm_trees(self) -> tuple[ArmCarvingOptions, ...]:
+        """The arm trees this rule keeps: ``arm_trees`` for ``arm``, none otherwise."""
+        return self.arm_trees if self.carve == "arm" else ()
 
 
 def robot_signature() -> str:
@@ -88,7 +143,7 @@ def robot_signature() -> str:
 
 
 class ShrinkingSampling:
-    """Knowledge of where the base certainly collides, and uniform draws from the rest.
+    """Knowledge of where the robot certainly collides, and uniform draws from the rest.
 
     Parameters
     ----------
@@ -121,27 +176,45 @@ class ShrinkingSampling:
         self.tree = SampleSpaceTree(self.low[self.tracked_dimensions], self.high[self.tracked_dimensions],
                                     self.options.depth,
                                     periodic=[int(d) in CONTINUOUS_JOINT_INDICES for d in self.tracked_dimensions])
+        self.arm_trees = [self._empty_arm_tree(t) for t in self.options.active_arm_trees]
+        if self.arm_trees:
+            # A stream of its own, so that estimating the carved volume changes no draw.
+            self._estimate_rng = rng.spawn(1)[0]
         self._make_carver()
         self.samplers_allocated = 0
         self.samples_drawn = 0
         self.begin_mission()
 
+    def _empty_arm_tree(self, options: ArmCarvingOptions) -> SampleSpaceTree:
+        d = options.dimension
+        return SampleSpaceTree(self.low[:d], self.high[:d], options.depth,
+                               periodic=[i in CONTINUOUS_JOINT_INDICES for i in range(d)])
+
     def _make_carver(self) -> None:
-        """(Re)bind everything that refers to the tree: carver and batched samplers."""
+        """(Re)bind everything that refers to the trees: carvers and batched samplers."""
         self._tracked_sampler = self.tree.sampler(self.rng, self.options.batch_size)
         self._untracked = np.empty((0, STATE_DIMENSION))
         self._next = 0
         tracked = list(self.options.tracked)
         self.carver = BaseCarver(self.tree, (tracked.index("base_x"), tracked.index("base_y")),
-                                 BaseCarvingOptions(mode=self.options.carve, safety_margin=self.options.safety_margin))
+                                 BaseCarvingOptions(mode=self.options.base_carve, safety_margin=self.options.safety_margin))
+        arm_options = self.options.active_arm_trees
+        links = arm_tree_links(tuple(t.dimension for t in arm_options))
+        self.arm_carvers = [ArmCarver(tree, group, t, self.options.safety_margin)
+                            for tree, group, t in zip(self.arm_trees, links, arm_options)]
+        self._membership = [(self.tree, self.tracked_dimensions)] + [
+            (tree, np.arange(tree.d)) for tree in self.arm_trees]
+        self._free_draws = _FreeDraws(self._propose, self._membership, self.options.batch_size) if self.arm_trees else None
+        self._estimate: tuple[tuple[int, ...], float] | None = None
 
     @classmethod
     def oracle(cls, world: World, options: ShrinkingSamplingOptions | None = None, *,
                rng: np.random.Generator) -> "ShrinkingSampling":
-        """The ceiling of the approach: the base's whole obstacle region carved up front.
+        """The ceiling of the base rules: the base's whole obstacle region carved up front.
 
         Every box that reaches below the base's top is carved from the world's known
-        geometry (``obstacle`` rule, same safety margin) before the first mission.
+        geometry (``obstacle`` rule, same safety margin) before the first mission. Under the
+        ``arm`` rule the arm trees then learn as usual.
         """
         knowledge = cls(world, options, rng=rng, name="oracle")
         knowledge.carve_known_obstacles()
@@ -160,19 +233,36 @@ class ShrinkingSampling:
     # -- learning ------------------------------------------------------------------------------
 
     def on_collision(self, reports: list[CollisionReport]) -> None:
-        """Collision listener: carve what the reports prove."""
+        """Collision listener: carve what the reports prove (arm collisions are searched in
+        batches, see :class:`ArmCarver`)."""
         began = time.perf_counter()
         self.carver.carve(reports)
+        for carver in self.arm_carvers:
+            carver.carve(reports)
         self.carve_time_s += time.perf_counter() - began
+
+    def flush(self) -> None:
+        """Search the arm collisions still queued now (before the trees are read as final)."""
+        if any(carver.pending for carver in self.arm_carvers):
+            began = time.perf_counter()
+            for carver in self.arm_carvers:
+                carver.flush()
+            self.carve_time_s += time.perf_counter() - began
 
     # -- drawing -------------------------------------------------------------------------------
 
     def draw(self) -> np.ndarray:
-        """One configuration (7,), uniform over the free part of the tree times the rest.
+        """One configuration (7,), uniform over the free part of the trees.
 
-        The tracked coordinates come from the tree's :class:`BufferedSampler`, which re-checks
-        its batch after every carve; the untracked ones from a batch of plain uniform draws.
+        Base rules: the tracked coordinates come from the tree's :class:`BufferedSampler`,
+        which re-checks its batch after every carve; the untracked ones from a batch of plain
+        uniform draws. Arm rule: batches of such proposals, less those an arm tree has carved,
+        re-checked against every tree after a carve (module docstring).
         """
+        if self._free_draws is not None:
+            q = self._free_draws.draw()
+            self.samples_drawn += 1
+            return q
         if self._next >= len(self._untracked):
             self._untracked = self.rng.uniform(self.low, self.high, size=(self.options.batch_size, STATE_DIMENSION))
             self._next = 0
@@ -182,18 +272,37 @@ class ShrinkingSampling:
         self.samples_drawn += 1
         return q
 
+    def _propose(self, n: int) -> np.ndarray:
+        """n configurations (n, 7) uniform over the base tree's free part times the other joints."""
+        q = self.rng.uniform(self.low, self.high, size=(n, STATE_DIMENSION))
+        q[:, self.tracked_dimensions] = self.tree.sample(n, self.rng)
+        return q
+
     def draw_near(self, center: np.ndarray, distance: float) -> np.ndarray:
         """One configuration (7,) uniform over the free part of the box of half-width ``distance``.
 
         Tracked dimensions come from :meth:`SampleSpaceTree.sample_near` (the axis-aligned box
         [center - distance, center + distance], clipped to the bounds, wrapped on angles); the
-        others uniformly from the same box. When that box holds no free space the sample is
-        drawn uniformly from all free space instead (:meth:`draw`).
+        others uniformly from the same box; under the arm rule, proposals an arm tree has
+        carved are rejected (``NEAR_TRIES`` rounds of ``NEAR_BATCH``). When that box holds no
+        free space (or no proposal was free) the sample is drawn uniformly from all free space
+        instead (:meth:`draw`).
         """
         center = self._configuration(center, "center")
         distance = float(distance)
-        q = self._uniform_box(center, distance)
         tracked = self.tracked_dimensions
+        if self._free_draws is not None:
+            for _ in range(NEAR_TRIES):
+                q = self._uniform_boxes(center, distance, NEAR_BATCH)
+                try:
+                    q[:, tracked] = self.tree.sample_near(center[tracked], distance, NEAR_BATCH, self.rng)
+                except NoFreeSpaceError:
+                    break
+                free = np.flatnonzero(self._free_of_arm_trees(q))
+                if free.size:
+                    return q[free[0]]
+            return self.draw().copy()
+        q = self._uniform_box(center, distance)
         try:
             q[tracked] = self.tree.sample_near(center[tracked], distance, 1, self.rng)[0]
         except NoFreeSpaceError:
@@ -203,18 +312,45 @@ class ShrinkingSampling:
     def draw_gaussian(self, mean: np.ndarray, std: float) -> np.ndarray:
         """One configuration (7,), normal around ``mean`` with standard deviation ``std`` in every coordinate.
 
-        Draws whose tracked coordinates fall in carved space are redrawn, up to
-        ``GAUSSIAN_TRIES`` times; then the sample falls back to :meth:`draw_near` with distance
-        3 * std. Coordinates are clipped to the bounds, angles wrapped.
+        Draws that fall in carved space (of any tree) are redrawn, up to ``GAUSSIAN_TRIES``
+        times; then the sample falls back to :meth:`draw_near` with distance 3 * std.
+        Coordinates are clipped to the bounds, angles wrapped.
         """
         mean = self._configuration(mean, "mean")
         std = float(std)
         draws = mean + self.rng.normal(0.0, std, size=(GAUSSIAN_TRIES, STATE_DIMENSION))
         draws = self._into_bounds(draws)
-        free = np.flatnonzero(self.tree.is_free(draws[:, self.tracked_dimensions]))
+        free = self.tree.is_free(draws[:, self.tracked_dimensions])
+        if self.arm_trees:
+            free &= self._free_of_arm_trees(draws)
+        free = np.flatnonzero(free)
         if len(free):
             return draws[free[0]]
         return self.draw_near(mean, 3.0 * std)
+
+    def _free_of_arm_trees(self, q: np.ndarray) -> np.ndarray:
+        """(n,) bool: configurations q (n, 7) no arm tree has carved."""
+        free = np.ones(q.shape[0], dtype=bool)
+        for tree in self.arm_trees:
+            free &= tree.is_free(q[:, : tree.d])
+        return free
+
+    def is_carved(self, q: np.ndarray) -> np.ndarray:
+        """Which configurations the sampler will never draw (they certainly collide).
+
+        Parameters
+        ----------
+        q : (n, 7) float array
+            Configurations in ``JOINT_NAMES`` order, inside the bounds (angles may wrap).
+
+        Returns
+        -------
+        (n,) bool array
+            True where a tree has carved the configuration (collisions still queued are
+            searched first).
+        """
+        self.flush()
+        return _carved_in_any(self._membership, q)
 
     @staticmethod
     def _configuration(q: np.ndarray, what: str) -> np.ndarray:
@@ -241,12 +377,22 @@ class ShrinkingSampling:
             q[d] = center[d] + self.rng.uniform(-min(distance, math.pi), min(distance, math.pi))
         return self._into_bounds(q[None, :])[0]
 
+    def _uniform_boxes(self, center: np.ndarray, distance: float, n: int) -> np.ndarray:
+        """n configurations (n, 7) as :meth:`_uniform_box` draws one."""
+        low = np.maximum(center - distance, self.low)
+        high = np.minimum(center + distance, self.high)
+        angles = list(CONTINUOUS_JOINT_INDICES)
+        low[angles] = center[angles] - min(distance, math.pi)
+        high[angles] = center[angles] + min(distance, math.pi)
+        return self._into_bounds(self.rng.uniform(low, high, size=(n, STATE_DIMENSION)))
+
     # -- metrics and persistence ---------------------------------------------------------------
 
     def begin_mission(self) -> None:
         self.sampler_time_s = 0.0
         self.carve_time_s = 0.0
         self._statistics_at_start = self.carver.statistics.copy()
+        self._arm_statistics_at_start = [carver.statistics.copy() for carver in self.arm_carvers]
         self.carved_trace: list[tuple[int, float]] = [(0, self.carved_fraction)]
 
     def on_iteration(self, iteration: int) -> None:
@@ -256,13 +402,40 @@ class ShrinkingSampling:
 
     @property
     def carved_fraction(self) -> float:
-        """Fraction of the tracked volume removed so far."""
+        """Share of the configuration space's volume the sampler never draws.
+
+        Base rules: exactly the base tree's removed share. Arm rule: one minus the base tree's
+        free share times the share of its proposals that no arm tree has carved, the latter
+        estimated from ``ESTIMATE_SAMPLES`` proposals of a random stream of its own (standard
+        error below 0.008 for any share; re-estimated after an arm tree changed, not after
+        each base carve, which moves it far less).
+        """
+        if not self.arm_trees:
+            return 1.0 - float(self.tree.free_fraction)
+        return 1.0 - float(self.tree.free_fraction) * (1.0 - self._arm_rejected_share())
+
+    @property
+    def base_carved_fraction(self) -> float:
+        """Share of the volume the base tree has carved (exact)."""
         return 1.0 - float(self.tree.free_fraction)
 
+    def _arm_rejected_share(self) -> float:
+        """Estimated share of the base tree's proposals that an arm tree has carved."""
+        state = tuple(tree.mutation_count for tree in self.arm_trees)
+        if self._estimate is not None and self._estimate[0] == state:
+            return self._estimate[1]
+        rng = self._estimate_rng
+        q = rng.uniform(self.low, self.high, size=(ESTIMATE_SAMPLES, STATE_DIMENSION))
+        q[:, self.tracked_dimensions] = self.tree.sample(ESTIMATE_SAMPLES, rng)
+        share = 1.0 - float(self._free_of_arm_trees(q).mean())
+        self._estimate = (state, share)
+        return share
+
     def mission_metrics(self) -> dict[str, Any]:
+        self.flush()
         now = self.carver.statistics
         before = self._statistics_at_start
-        return {
+        metrics = {
             "carved_fraction": self.carved_fraction,
             "carved_trace": [list(point) for point in self.carved_trace],
             "carves": now.carves - before.carves,
@@ -272,6 +445,15 @@ class ShrinkingSampling:
             "carve_time_s": self.carve_time_s,
             "carve_mode": self.options.carve,
         }
+        if self.arm_trees:
+            metrics["base_carved_fraction"] = self.base_carved_fraction
+            metrics["arm_trees"] = [
+                {"joints": list(carver.options.joints), "links": list(carver.links),
+                 **_statistics_since(carver.statistics, start),
+                 "removed_fraction": 1.0 - float(carver.tree.free_fraction),
+                 "nodes": carver.tree.node_count, "bytes": carver.tree.nbytes}
+                for carver, start in zip(self.arm_carvers, self._arm_statistics_at_start)]
+        return metrics
 
     def carved_base_mask(self, resolution: int = 400) -> np.ndarray:
         """Which base positions are carved, on a grid over the floor.
@@ -301,32 +483,232 @@ class ShrinkingSampling:
         return ~self.tree.is_free(points).reshape(grid_x.shape)
 
     def signature(self) -> str:
-        """What a saved tree must match: world, robot, tracked dimensions, depth and carve rule."""
+        """What saved knowledge must match: world, robot, tracked dimensions, depth, carve rule
+        and margin, and under the arm rule each arm tree's dimension and depth."""
         o = self.options
-        return (f"world={self.world.signature()};robot={robot_signature()};tracked={','.join(o.tracked)};"
-                f"depth={o.depth};carve={o.carve};margin={o.safety_margin}")
+        signature = (f"world={self.world.signature()};robot={robot_signature()};tracked={','.join(o.tracked)};"
+                     f"depth={o.depth};carve={o.carve};margin={o.safety_margin}")
+        if o.active_arm_trees:
+            signature += ";arm=" + ",".join(f"{t.dimension}x{t.depth}" for t in o.active_arm_trees)
+        return signature
 
     def save_tree(self, path: str | os.PathLike) -> None:
-        """Write the learned tree atomically, stamped with :meth:`signature`."""
-        self.tree.save(path, signature=self.signature())
+        """Write what was learned atomically, stamped with :meth:`signature`: the base tree as
+        a plain tree file under the base rules, every tree in one knowledge file
+        (:mod:`shrink_sampler.carving.knowledge_files`) under the arm rule."""
+        self.flush()
+        if not self.arm_trees:
+            self.tree.save(path, signature=self.signature())
+            return
+        save_trees(path, self.signature(), self._named_trees())
+
+    def _named_trees(self) -> list[NamedTree]:
+        return [NamedTree(BASE_TREE_NAME, tuple(self.options.tracked), self.tree)] + [
+            NamedTree(_arm_tree_name(t), t.joints, tree) for t, tree in zip(self.options.active_arm_trees, self.arm_trees)]
 
     def load_tree(self, path: str | os.PathLike) -> None:
-        """Replace the tree by one saved for this very world, robot and resolution.
+        """Replace the trees by those saved for this very world, robot, resolution and rule.
 
         Raises
         ------
         ValueError
-            When the file is damaged or was saved for something else; the current tree is
-            then left untouched.
+            When the file is damaged or was saved for something else (a base rule's file for
+            the arm rule, say); the current trees are then left untouched.
         """
-        tree = SampleSpaceTree.load(path, expected_signature=self.signature())
-        if not (np.array_equal(tree.low, self.tree.low) and np.array_equal(tree.high, self.tree.high)
-                and tree.depth == self.tree.depth):
-            raise ValueError(f"the sample space in {path} covers {tree.low.tolist()}..{tree.high.tolist()} at depth "
-                             f"{tree.depth}, not {self.tree.low.tolist()}..{self.tree.high.tolist()} at depth "
-                             f"{self.tree.depth}")
-        if tree.free_volume <= 0:
+        knowledge_file = is_knowledge_file(path)
+        if self.arm_trees and not knowledge_file:
+            raise ValueError(f"{path} holds a base-only sample space (one tree over base x and y, saved with "
+                             f"--carve contact or obstacle); --carve arm needs a knowledge file saved with "
+                             f"--carve arm, which holds the arm trees too")
+        if not self.arm_trees and knowledge_file:
+            raise ValueError(f"{path} is a knowledge file of the arm carve rule (several trees); "
+                             f"--carve {self.options.carve} loads the base tree files that rule saves")
+        if not self.arm_trees:
+            trees = [SampleSpaceTree.load(path, expected_signature=self.signature())]
+        else:
+            _, named = load_trees(path, expected_signature=self.signature())
+            expected = [(n.name, n.joints) for n in self._named_trees()]
+            if [(n.name, n.joints) for n in named] != expected:
+                raise ValueError(f"{path} holds the trees {[(n.name, n.joints) for n in named]}, not {expected}")
+            trees = [n.tree for n in named]
+        for tree, current in zip(trees, [self.tree] + self.arm_trees):
+            if not (np.array_equal(tree.low, current.low) and np.array_equal(tree.high, current.high)
+                    and tree.depth == current.depth):
+                raise ValueError(f"the sample space in {path} covers {tree.low.tolist()}..{tree.high.tolist()} at "
+                                 f"depth {tree.depth}, not {current.low.tolist()}..{current.high.tolist()} at depth "
+                                 f"{current.depth}")
+        if trees[0].free_volume <= 0:
             raise ValueError(f"the sample space in {path} has no free space left")
-        self.tree = tree
+        self.tree, self.arm_trees = trees[0], trees[1:]
         self._make_carver()
         self.begin_mission()
+
+
+#: Name of the base tree in a knowledge file.
+BASE_TREE_NAME = "base"
+
+
+class SavedKnowledge:
+    """What a saved file of learned knowledge says: which configurations are carved.
+
+    Made by :func:`load_knowledge`; holds the file's trees, each over some joints.
+
+    Attributes
+    ----------
+    signature : str
+        What the knowledge was saved for (world, robot, resolution, carve rule).
+    trees : list of NamedTree
+    """
+
+    def __init__(self, signature: str, trees: list[NamedTree]) -> None:
+        self.signature = signature
+        self.trees = trees
+        self._membership = [(named.tree, np.array([JOINT_NAMES.index(j) for j in named.joints]))
+                            for named in trees]
+
+    @property
+    def carve(self) -> str:
+        """The carve rule the knowledge was learnt with."""
+        return signature_fields(self.signature).get("carve", "?")
+
+    def is_carved(self, q: np.ndarray) -> np.ndarray:
+        """Which configurations q (n, 7) the sampler that saved this will never draw; (n,) bool.
+
+        Raises
+        ------
+        ValueError
+            For a wrong shape, or a configuration outside the trees' bounds (the message names
+            the row).
+        """
+        return _carved_in_any(self._membership, q)
+
+
+def signature_fields(signature: str) -> dict[str, str]:
+    """The ``key=value`` fields of a :meth:`ShrinkingSampling.signature`."""
+    return dict(part.split("=", 1) for part in signature.split(";") if "=" in part)
+
+
+def load_knowledge(path: str | os.PathLike) -> SavedKnowledge:
+    """Read what a shrinking sampler saved (``--save-tree``), under any carve rule.
+
+    Parameters
+    ----------
+    path : path-like
+        A base tree file (rules ``contact``, ``obstacle``) or a knowledge file (``arm``).
+
+    Returns
+    -------
+    SavedKnowledge
+        ``load_knowledge(path).is_carved(q)`` says, for configurations q (n, 7), which the
+        sampler will never draw.
+
+    Raises
+    ------
+    ValueError
+        When the file is damaged or is no saved knowledge.
+    """
+    if is_knowledge_file(path):
+        signature, trees = load_trees(path)
+        return SavedKnowledge(signature, trees)
+    tree = SampleSpaceTree.load(path)
+    joints = signature_fields(tree.signature).get("tracked")
+    if joints is None or any(j not in JOINT_NAMES for j in joints.split(",")) or len(joints.split(",")) != tree.d:
+        raise ValueError(f"{path} is a sample space tree, but not one a shrinking sampler saved "
+                         f"(its signature {tree.signature!r} names no tracked joints)")
+    return SavedKnowledge(tree.signature, [NamedTree(BASE_TREE_NAME, tuple(joints.split(",")), tree)])
+
+
+def _arm_tree_name(options: ArmCarvingOptions) -> str:
+    return f"arm{options.dimension}"
+
+
+def _statistics_since(now: ArmCarvingStatistics, before: ArmCarvingStatistics) -> dict[str, int]:
+    return {name: getattr(now, name) - getattr(before, name) for name in now.__dataclass_fields__}
+
+
+def _carved_in_any(membership: list[tuple[SampleSpaceTree, np.ndarray]], q: np.ndarray) -> np.ndarray:
+    """(n,) bool: configurations q (n, 7) that some tree has carved (over its columns)."""
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 2 or q.shape[1] != STATE_DIMENSION:
+        raise ValueError(f"configurations must have shape (n, {STATE_DIMENSION}) in the order {JOINT_NAMES}, "
+                         f"got shape {q.shape}")
+    carved = np.zeros(q.shape[0], dtype=bool)
+    for tree, columns in membership:
+        carved |= ~tree.is_free(q[:, columns])
+    return carved
+
+
+class _FreeDraws:
+    """Configurations free in every tree, handed out one at a time from proposal batches.
+
+    Like :class:`BufferedSampler` for several trees: ``propose(n)`` gives n configurations
+    (n, 7), i.i.d. uniform over the first tree's free part times a box; those another tree
+    has carved are dropped, which leaves the rest uniform over what every tree leaves. After
+    a carve the remaining rows are re-checked, against the trees that changed since the batch
+    was proposed, before they are handed out, in chunks of ``check_size``; after a restore
+    they are discarded.
+    """
+
+    def __init__(self, propose, membership: list[tuple[SampleSpaceTree, np.ndarray]], batch_size: int,
+                 check_size: int = 128) -> None:
+        self._propose = propose
+        self._membership = membership
+        self.batch_size = int(batch_size)
+        self.check_size = int(check_size)
+        self._rows: list[np.ndarray] = []  # remaining configurations, next one last
+        self._fresh = 0  # how many rows at the end of _rows were checked since the last carve
+        self._changed: set[int] = set()  # trees carved since the batch was proposed
+        self._trees = [tree for tree, _ in membership]
+        self._state = self._tree_state()
+        self._mutations = self._mutation_total()
+
+    def _mutation_total(self) -> int:
+        # Counts only grow, so their sum changes exactly when one does: the cheap test per draw.
+        total = 0
+        for tree in self._trees:
+            total += tree.mutation_count
+        return total
+
+    def _tree_state(self) -> list[tuple[int, int]]:
+        return [(tree.mutation_count, tree.grow_count) for tree, _ in self._membership]
+
+    def _free(self, q: np.ndarray, trees) -> np.ndarray:
+        free = np.ones(q.shape[0], dtype=bool)
+        for k in trees:
+            tree, columns = self._membership[k]
+            free &= tree.is_free(q[:, columns])
+        return free
+
+    def draw(self) -> np.ndarray:
+        """One configuration (7,), a fresh array. Raises NoFreeSpaceError when nothing is free."""
+        mutations = self._mutation_total()
+        if mutations != self._mutations:
+            self._mutations = mutations
+            state = self._tree_state()
+            changed = [k for k, (now, then) in enumerate(zip(state, self._state)) if now != then]
+            if any(state[k][1] != self._state[k][1] for k in changed):
+                self._rows = []  # restored space must become reachable: start afresh
+            self._changed.update(changed)
+            self._fresh = 0
+            self._state = state
+        rows = self._rows
+        empty = 0
+        while self._fresh == 0:
+            if not rows:
+                batch = self._propose(self.batch_size)
+                # Fresh proposals are free in the first tree by construction.
+                rows = self._rows = list(batch[self._free(batch, range(1, len(self._membership)))][::-1])
+                self._fresh = len(rows)
+                self._changed = set()
+                empty = empty + 1 if not rows else 0
+                if empty >= EMPTY_BATCHES:
+                    raise NoFreeSpaceError(f"{EMPTY_BATCHES} batches of {self.batch_size} proposals held no "
+                                           "configuration free in every tree")
+                continue
+            chunk = np.array(rows[-self.check_size:])
+            del rows[-self.check_size:]
+            keep = chunk[self._free(chunk, sorted(self._changed))]
+            rows.extend(keep)
+            self._fresh = len(keep)
+        self._fresh -= 1
+        return rows.pop()

@@ -22,7 +22,7 @@ from shrink_sampler.tree.invariants import check_invariants
 from shrink_sampler.tree.node_pool import FREE, REMOVED, NodePool
 from shrink_sampler.tree.voxel_grid import VoxelGrid
 
-__all__ = ["canonical_tables", "save", "load"]
+__all__ = ["canonical_tables", "save", "load", "encode", "decode"]
 
 _MAGIC = b"SSTREE\r\n"
 _FORMAT_VERSION = 1
@@ -52,6 +52,11 @@ def canonical_tables(pool: NodePool) -> list[np.ndarray]:
 
 def save(grid: VoxelGrid, pool: NodePool, path: str | os.PathLike, signature: str) -> None:
     """Write a tree atomically (temporary file in the same folder, fsync, rename)."""
+    atomic_write_bytes(path, encode(grid, pool, signature))
+
+
+def encode(grid: VoxelGrid, pool: NodePool, signature: str) -> bytes:
+    """The bytes of a tree file (what :func:`save` writes)."""
     tables = canonical_tables(pool)
     chunks = []
     for table in tables:
@@ -73,12 +78,16 @@ def save(grid: VoxelGrid, pool: NodePool, path: str | os.PathLike, signature: st
     }
     header_bytes = json.dumps(header, sort_keys=True).encode("utf-8")
     body = _PREFIX.pack(_MAGIC, _FORMAT_VERSION, len(header_bytes)) + header_bytes + payload
-    data = body + hashlib.sha256(body).digest()
-    atomic_write_bytes(path, data)
+    return body + hashlib.sha256(body).digest()
 
 
 def load(path: str | os.PathLike, expected_signature: str | None) -> tuple[VoxelGrid, NodePool, str]:
-    """Read a tree written by :func:`save`, verifying everything.
+    """Read a tree written by :func:`save`, verifying everything (see :func:`decode`)."""
+    return decode(Path(path).read_bytes(), expected_signature, f"sample space tree file {str(path)!r}")
+
+
+def decode(data: bytes, expected_signature: str | None, where: str) -> tuple[VoxelGrid, NodePool, str]:
+    """Read the bytes of a tree file, verifying everything; ``where`` names them in errors.
 
     Returns
     -------
@@ -92,8 +101,6 @@ def load(path: str | os.PathLike, expected_signature: str | None) -> tuple[Voxel
         content or, when ``expected_signature`` is given, another signature; the message says
         which.
     """
-    data = Path(path).read_bytes()
-    where = f"sample space tree file {str(path)!r}"
     if len(data) < _PREFIX.size:
         raise ValueError(f"{where} is truncated ({len(data)} bytes)")
     magic, version, header_length = _PREFIX.unpack_from(data)

@@ -306,7 +306,9 @@ class RegionDescent:
             split_at = ((per_child >= 0) & (rows != target)).reshape(-1).nonzero()[0]
             flat_rows = rows.reshape(-1)
             children = flat_rows.take(split_at)
-            if level == depth - 2 and level >= start:
+            if level == depth - 2 and level >= start and split_at.size:
+                # (When no child splits, e.g. a region that is one whole child, there are no
+                # leaves to settle and no cells below to test.)
                 # The children are leaves, so their new masks are known here: a new leaf
                 # that would end up uniform (none or all of its voxels inside, common along
                 # the boundary) is settled in its slot instead of created and pruned again.

@@ -415,6 +415,20 @@ class SampleSpaceTree:
         signature = self.signature if signature is None else str(signature)
         persistence.save(self._grid, self._pool, path, signature)
 
+    def to_bytes(self, signature: str | None = None) -> bytes:
+        """The bytes :meth:`save` writes, for containers that hold several trees."""
+        return persistence.encode(self._grid, self._pool, self.signature if signature is None else str(signature))
+
+    @classmethod
+    def from_bytes(cls, data: bytes, expected_signature: str | None = None,
+                   where: str = "sample space tree") -> SampleSpaceTree:
+        """Inverse of :meth:`to_bytes`, verified as :meth:`load` verifies a file; ``where``
+        names the data in error messages."""
+        grid, pool, signature = persistence.decode(data, expected_signature, where)
+        tree = cls.__new__(cls)
+        tree._attach(grid, pool, signature)
+        return tree
+
     @classmethod
     def load(cls, path: str | os.PathLike, expected_signature: str | None = None) -> SampleSpaceTree:
         """Read a tree written by :meth:`save`, verifying everything.

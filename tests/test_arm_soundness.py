@@ -1,0 +1,96 @@
+"""Soundness probes after a planning run: every configuration inside a removed voxel collides.
+
+The knowledge learns in a real RRT* run (arm rule); the probes are drawn uniformly from the
+removed voxels of each tree (read from the tree's file bytes, any wrist roll, the joints a
+tree does not span uniform) and checked by :class:`conftest.RobotWorldChecker`, a pybullet
+client of its own. The negative control draws beside the removed blocks, outside all carved
+space (each block grown by twice its size on every side), where the same check must find
+free configurations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import RobotWorldChecker
+from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
+from shrink_sampler.experiments.soundness_probes import draw_removed, removed_blocks
+from shrink_sampler.planning.mission_planner import MissionPlanner
+from shrink_sampler.planning.missions import mission_configurations
+from shrink_sampler.planning.planner_options import PlannerOptions
+
+
+@pytest.fixture(scope="module")
+def learned(world41, scene41):
+    """Knowledge after two missions of 400 RRT* iterations at OMPL's default range."""
+    knowledge = ShrinkingSampling(world41, ShrinkingSamplingOptions(carve="arm"), rng=np.random.default_rng(51))
+    planner = MissionPlanner(world41, PlannerOptions(iterations=400), knowledge, scene=scene41)
+    configurations = mission_configurations(world41, 2, np.random.default_rng([41, 1]),
+                                            lambda q: not scene41.in_collision(q))
+    planner.plan_sequence(configurations, seed=5)
+    knowledge.flush()
+    return knowledge
+
+
+@pytest.fixture(scope="module")
+def checker(world41):
+    checker = RobotWorldChecker(world41)
+    yield checker
+    checker.close()
+
+
+def trees_of(knowledge):
+    return [("base", knowledge.tree, knowledge.tracked_dimensions)] + [
+        (f"arm{tree.d}", tree, np.arange(tree.d)) for tree in knowledge.arm_trees]
+
+
+def probe(knowledge, checker, n, seed):
+    rng = np.random.default_rng(seed)
+    for name, tree, columns in trees_of(knowledge):
+        if not removed_blocks(tree)[0].size:
+            continue
+        q = draw_removed(tree, columns, knowledge.low, knowledge.high, n, rng)
+        assert knowledge.is_carved(q).all(), name
+        colliding = checker.collides(q)
+        assert colliding.all(), f"{name}: {np.count_nonzero(~colliding)} of {n} probes are free, e.g. {q[~colliding][0]}"
+
+
+def test_the_run_carved_arm_space(learned):
+    four = learned.arm_trees[0]
+    assert four.removed_voxels > 0
+    assert learned.carved_fraction > learned.base_carved_fraction
+
+
+def test_removed_blocks_read_from_the_file_match_the_tree(learned):
+    for _, tree, _ in trees_of(learned):
+        levels, keys = removed_blocks(tree)
+        assert int((1 << (tree.d * (tree.depth - levels))).sum()) == tree.removed_voxels
+        probe_keys = keys << (tree.depth - levels)[:, None]  # each block's first voxel
+        assert not tree.is_free_voxel(probe_keys).any()
+
+
+def test_probes_inside_removed_voxels_all_collide(learned, checker):
+    probe(learned, checker, 10_000, seed=52)
+
+
+@pytest.mark.slow
+def test_a_hundred_thousand_probes_inside_removed_arm_voxels_all_collide(learned, checker):
+    rng = np.random.default_rng(53)
+    for name, tree, columns in trees_of(learned)[1:]:
+        if not removed_blocks(tree)[0].size:
+            continue
+        q = draw_removed(tree, columns, learned.low, learned.high, 100_000, rng)
+        assert checker.collides(q).all(), name
+
+
+def test_the_probe_finds_free_configurations_right_outside_the_carved_space(learned, checker):
+    rng = np.random.default_rng(54)
+    for name, tree, columns in trees_of(learned):
+        if not removed_blocks(tree)[0].size:
+            continue
+        near = draw_removed(tree, columns, learned.low, learned.high, 20_000, rng, grow=2.0)
+        near = near[~learned.is_carved(near)][:2000]
+        assert len(near) > 500, name
+        free = ~checker.collides(near)
+        assert free.mean() > 0.05, f"{name}: the checker found {free.mean():.1%} of {len(near)} uncarved neighbours free"
