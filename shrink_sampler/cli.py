@@ -112,7 +112,8 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
     parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
                         help=f"RRT* range in OMPL's metric (default {PlannerOptions.max_distance})")
     parser.add_argument("--carve", choices=CARVE_MODES, default="contact",
-                        help="what a base collision removes (default contact, the paper's)")
+                        help="what a collision removes: contact (the paper's, default) or obstacle for the "
+                             "base; arm: the base by contact and the arm links' collisions too")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
                         help="folder for pictures (created)")
     if not demo:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -183,3 +185,11 @@ def test_a_carver_refuses_a_tree_or_link_that_does_not_fit(world41):
         ArmCarver(arm_tree(world41, 4, 8), ("forearm_link",), ArmCarvingOptions(4, 8, 10, 2))
     with pytest.raises(ValueError, match="safety_margin"):
         ArmCarver(arm_tree(world41, 4, 8), ("lower_arm_link",), ArmCarvingOptions(4, 8, 10, 2), safety_margin=0.06)
+
+
+def test_a_collision_beyond_the_tree_is_skipped_not_raised(world41, arm_hits):
+    carver = ArmCarver(arm_tree(world41, 4, 8), ("lower_arm_link",), ArmCarvingOptions(4, 8, 16, 2, batch=1))
+    report = arm_hits["lower_arm_link"][0]
+    outside = dataclasses.replace(report, configuration=report.configuration + np.r_[20.0, np.zeros(6)])
+    assert carver.carve([outside]) == 0
+    assert carver.statistics.skipped == 1 and carver.statistics.searches == 0

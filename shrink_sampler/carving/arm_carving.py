@@ -1,21 +1,31 @@
-"""From arm collisions to carved cells of a six-dimensional tree (pure numpy: no ompl, no pybullet).
+"""From arm collisions to carved cells of arm trees (pure numpy: no ompl, no pybullet).
 
 The lower arm, forearm and wrist link depend on six joints, :data:`CELL_JOINT_NAMES`
-(base x, y, yaw, shoulder, elbow, wrist pitch); the wrist roll turns only the hand. The
-``arm`` carve rule keeps a :class:`SampleSpaceTree` over those six (yaw periodic) and
-removes from it cells that certainly collide, for every wrist roll. Each collision report of
-an arm link with a world box starts a search for such cells around the configuration that
-collided; the base's collisions go on being carved in the planar base tree
-(:mod:`shrink_sampler.carving.base_carving`), never extruded into this one.
+(base x, y, yaw, shoulder, elbow, wrist pitch); the wrist roll turns only the hand. Each link
+depends on a prefix of them (:data:`JOINTS_MOVING`): the lower arm on the first four, the
+forearm on five, the wrist link on all six. The ``arm`` carve rule keeps *arm trees*, each a
+:class:`SampleSpaceTree` over the first ``d`` of these joints (yaw periodic), and removes
+from each cells that certainly collide for every value of the joints it does not span (the
+wrist roll always). A link's collisions are learnt in the smallest tree whose joints move it
+(:func:`arm_tree_links`), so the lower arm's in four dimensions, where a cell that certifies
+holds real volume. The base's collisions go on being carved in the planar base tree
+(:mod:`shrink_sampler.carving.base_carving`), never extruded into these.
+
+Why this method (rather than interval arithmetic on the DH matrices): the arm is a planar
+chain in a plane the shoulder tilts (:mod:`shrink_sampler.robot.cell_kinematics`), so a
+second-order Taylor form with exact Jacobians at the cell's centre gives enclosures that
+shrink quadratically to the linearisation (about 0.9 of the radius is reached by some corner
+in the tests), where naive interval products of rotation matrices grow with the wrapping
+effect. Boxes need no distance computation: a crossing witness uses only comparisons.
 
 Soundness
 ---------
-**Certificate.** Let ``B`` be an upright box (centre ``o``, yaw ``beta``, half extents
-``h``), ``m`` the safety margin and ``h' = h - m`` (all positive), and let
+**Certificate.** Let ``B`` be an upright box (half extents ``h``), ``m`` the safety margin
+and ``h' = h - m`` (if some ``h'_l <= 0`` nothing below can hold), and let
 :func:`~shrink_sampler.robot.cell_kinematics.cell_point_bounds` give, for a cell ``C``,
 intervals ``[c - r, c + r]`` that hold every sample point of the links' axes, in ``B``'s
-frame, for every configuration in ``C`` (its module proves they do). For one link, one box
-axis ``k`` and a point ``i`` of that link let
+frame, for every configuration in ``C`` with any value of the joints it leaves free (its
+module proves they do). For one link, one box axis ``k`` and a point ``i`` of that link let
 
 - ``low_i = min(h'_l - |c_il| - r_il for l != k, h'_k - c_ik - r_ik)`` and
 - ``high_i = min(h'_l - |c_il| - r_il for l != k, h'_k + c_ik - r_ik)``.
@@ -23,42 +33,43 @@ axis ``k`` and a point ``i`` of that link let
 ``C`` is *certified* when, for some link and axis ``k``, ``max_i low_i > 0`` and
 ``max_j high_j > 0`` (:func:`box_crossing_score` is the largest ``min(max low, max high)``).
 
-*Claim: every configuration of a certified cell, with any wrist roll, puts that link into
-the box by a depth of more than m.* Fix ``q`` in ``C`` and the points ``i``, ``j`` (maybe
-equal) with ``low_i > 0``, ``high_j > 0``. At ``q`` both points lie in their intervals, so
-both lie in the prism ``P_k = {u : |u_l| < h'_l for l != k}``, with ``u_k(p_i) < h'_k`` and
+*Claim: every configuration of a certified cell puts that link into the box by a depth of
+more than m.* Fix ``q`` in ``C`` and the points ``i``, ``j`` (maybe equal) with
+``low_i > 0``, ``high_j > 0``. At ``q`` both points lie in their intervals, so both lie in the
+prism ``P_k = {u : |u_l| < h'_l for l != k}``, with ``u_k(p_i) < h'_k`` and
 ``u_k(p_j) > -h'_k``. The segment from ``p_i`` to ``p_j`` is part of the link's axis and lies
 in the convex ``P_k``. Along it ``u_k`` runs continuously from ``u_k(p_i)`` to ``u_k(p_j)``:
-if ``u_k(p_i) > -h'_k``, ``p_i`` itself has ``|u_k| < h'_k``; if ``u_k(p_j) < h'_k``, so does
-``p_j``; otherwise ``u_k`` goes from at most ``-h'_k`` to at least ``h'_k`` and passes 0. So
-a point ``s`` of the axis has ``|u_l(s)| < h'_l`` on all three axes: it lies inside ``B``,
-more than ``m`` from its boundary. ``s`` is a point of the link's solid cylinder (its axis
-is inside it), so the link overlaps ``B``, and moving the link by less than ``m`` keeps ``s``
-inside ``B``: the penetration depth exceeds ``m`` and the signed distance the collision
-checker reports is negative. The margin (default 5 mm, as for the base) covers bullet's
-rounded box edges (measured: 0.4 mm at a corner) and its contact tolerances. A single point
-inside the box (``i = j``) and an axis crossing a thin wall (``p_i`` and ``p_j`` on either
-side of it) are both cases of the claim; since any two points of a link span part of its
-axis, short sub-segments certify lintels that whole links only graze.
+if ``u_k(p_i) > -h'_k``, ``p_i`` itself has ``|u_k| < h'_k``; else, if ``u_k(p_j) < h'_k``, so
+does ``p_j``; otherwise ``u_k`` goes from at most ``-h'_k`` to at least ``h'_k`` and passes 0.
+So a point ``s`` of the axis has ``|u_l(s)| < h'_l`` on all three axes: it lies inside ``B``,
+more than ``m`` from its boundary. The axis lies inside the link's solid cylinder, so the
+link overlaps ``B``, and moving the link by less than ``m`` keeps ``s`` inside ``B``: the
+penetration depth exceeds ``m`` and the signed distance the collision checker reports is
+negative. The margin (default 5 mm, as for the base) covers bullet's rounded box edges
+(measured: 0.4 mm at a corner) and its contact tolerances. A point inside the box
+(``i = j``) and an axis crossing a thin wall (``p_i`` and ``p_j`` on either side of it) are
+both cases of the claim; since any two points of a link span part of its axis, short
+sub-segments certify lintels that whole links only graze.
 
 **Carving.** The search tests cells that are aligned with the tree (a level-``L`` cell is a
-node's box at level ``L``, its bounds computed as the tree computes them) and carves the
-certified ones through :class:`CertifiedCells`, whose ``contains`` is True only for a box
-inside a certified cell (decided on integer voxel keys). The tree removes only voxels
-entirely inside a region, so every removed voxel lies in a certified cell: **a configuration
-whose first six coordinates lie in a removed voxel collides, whatever its wrist roll.**
-Searching only ever loses free space when this fails, so nothing else (which cells are
-tried, in which order, how many) affects soundness.
+node's box at level ``L``, spanning the voxels of its keys exactly as the tree computes
+them) and carves the certified ones, voxel by voxel or through :class:`CertifiedCells`, whose
+``contains`` is True only for a box inside a certified cell (decided on integer keys). The
+tree removes only voxels entirely inside a region, so every removed voxel lies in a
+certified cell: **a configuration whose first d coordinates lie in a removed voxel of a
+d-joint arm tree collides, whatever its other joints.** Soundness depends on nothing else:
+which cells are tried, in which order and how many only decide how much is learnt.
 
 Learning from one collision (:meth:`ArmCarver.carve`)
 -----------------------------------------------------
 Coarse first, finer where the certificate fails, within a budget of cells tested: the first
-wave tests the 2**6 cells of level ``depth - levels + 1`` around the grid vertex nearest the
-colliding configuration; each further wave splits, one level finer, the uncertified cells of
-the previous wave with the best :func:`box_crossing_score` (the closest to certified) into
-their 64 children, as many as the budget leaves for the wave. Reports queue up and are
-searched together, ``batch`` at a time, so that numpy works on long arrays; a report whose
-configuration already lies in carved space is skipped (it can teach only what is known).
+wave tests the ``2**d`` cells of level ``depth - levels + 1`` around the grid vertex nearest
+the colliding configuration; each further wave splits, one level finer, the uncertified
+cells of the previous wave with the best :func:`box_crossing_score` (the closest to
+certified) into their ``2**d`` children, as many as the budget leaves for the wave. Reports
+queue up and are searched together, ``batch`` at a time, so that numpy works on long arrays;
+a report whose configuration already lies in carved space is skipped (it can teach only what
+is known).
 """
 
 from __future__ import annotations
@@ -373,7 +384,14 @@ class ArmCarver:
         if not self._pending:
             return 0
         pending, self._pending = self._pending, []
-        new = self.tree.is_free(np.array([q for q, _ in pending]))
+        configurations = np.array([q for q, _ in pending])
+        tree = self.tree
+        # A collision listener must not raise: configurations beyond the tree (which a planner
+        # over the same bounds never checks) are skipped like those already carved.
+        inside = (((configurations >= tree.low) & (configurations <= tree.high)) | tree.periodic).all(axis=1)
+        inside &= np.isfinite(configurations).all(axis=1)
+        new = inside.copy()
+        new[inside] = tree.is_free(configurations[inside])
         self.statistics.skipped += int((~new).sum())
         pending = [item for item, keep in zip(pending, new) if keep]
         if not pending:

@@ -391,6 +391,8 @@ class ShrinkingSampling:
     def begin_mission(self) -> None:
         self.sampler_time_s = 0.0
         self.carve_time_s = 0.0
+        # Under the arm rule: time spent estimating carved_fraction (its trace is a metric).
+        self.estimate_time_s = 0.0
         self._statistics_at_start = self.carver.statistics.copy()
         self._arm_statistics_at_start = [carver.statistics.copy() for carver in self.arm_carvers]
         self.carved_trace: list[tuple[int, float]] = [(0, self.carved_fraction)]
@@ -424,11 +426,13 @@ class ShrinkingSampling:
         state = tuple(tree.mutation_count for tree in self.arm_trees)
         if self._estimate is not None and self._estimate[0] == state:
             return self._estimate[1]
+        began = time.perf_counter()
         rng = self._estimate_rng
         q = rng.uniform(self.low, self.high, size=(ESTIMATE_SAMPLES, STATE_DIMENSION))
         q[:, self.tracked_dimensions] = self.tree.sample(ESTIMATE_SAMPLES, rng)
         share = 1.0 - float(self._free_of_arm_trees(q).mean())
         self._estimate = (state, share)
+        self.estimate_time_s += time.perf_counter() - began
         return share
 
     def mission_metrics(self) -> dict[str, Any]:
@@ -447,6 +451,7 @@ class ShrinkingSampling:
         }
         if self.arm_trees:
             metrics["base_carved_fraction"] = self.base_carved_fraction
+            metrics["estimate_time_s"] = self.estimate_time_s
             metrics["arm_trees"] = [
                 {"joints": list(carver.options.joints), "links": list(carver.links),
                  **_statistics_since(carver.statistics, start),

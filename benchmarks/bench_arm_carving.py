@@ -1,0 +1,180 @@
+"""The arm carve rule against the base rule and the uniform sampler: cost, memory, effect, soundness.
+
+Usage: PYTHONPATH=. python benchmarks/bench_arm_carving.py [--worlds 3] [--goals 5]
+           [--iterations 1000] [--probes 100000] [--json out.json]
+
+For each world (seeds 1..N, 6 rooms, OMPL's default range, the discrete motion validator)
+the bench's run of that world with run seed 0 (:mod:`shrink_sampler.planning.runs`) is made
+three times, paired (same start, goals and planner seeds): uniform, ``shrink --carve
+contact`` and ``shrink --carve arm``. Printed per world and pooled:
+
+- rejected nodes per mission and in total, and their paired % differences;
+- sampling + carving time (+ the arm rule's carved-volume estimates) as a share of planning
+  time, both wall clock (the knowledge's own timers against ``solve``'s);
+- the carved 7-D volume share, estimated with 200,000 uniform configurations through
+  ``is_carved`` (the base rule's is also exact);
+- the arm trees' memory after the task, and one draw's time on the learned knowledge;
+- soundness probes: ``--probes`` configurations inside each arm tree's removed voxels
+  (wrist roll random), each checked in a scene of its own, and the negative control.
+
+``--ceiling N`` prints instead how much any search could learn: of N uniform configurations
+of world 1 in which an arm link hits a box and the base does not, the share whose aligned
+cell at each level of each link's tree is certified against the box it hits (the cells a
+complete search of that level would carve), and what one such cell weighs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from shrink_sampler.atomic_files import atomic_write_text
+from shrink_sampler.experiments.paired_statistics import summarize_pairs
+from shrink_sampler.experiments.soundness_probes import probe_knowledge
+from shrink_sampler.planning.planner_options import PlannerOptions
+from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
+
+SAMPLERS = (("uniform", "uniform", "contact"), ("contact", "shrink", "contact"), ("arm", "shrink", "arm"))
+VOLUME_SAMPLES = 200_000
+DRAWS = 100_000
+
+
+def overhead_s(mission) -> float:
+    extra = mission.extra
+    return extra.get("sampler_time_s", 0.0) + extra.get("carve_time_s", 0.0) + extra.get("estimate_time_s", 0.0)
+
+
+def carved_volume(knowledge, rng: np.random.Generator) -> float:
+    q = rng.uniform(knowledge.low, knowledge.high, size=(VOLUME_SAMPLES, 7))
+    return float(knowledge.is_carved(q).mean())
+
+
+def draw_time_us(knowledge) -> float:
+    began = time.process_time()
+    for _ in range(DRAWS):
+        knowledge.draw()
+    return 1e6 * (time.process_time() - began) / DRAWS
+
+
+def run_world(seed: int, args) -> dict:
+    task = TaskSpec(f"world{seed}", 6, args.goals, seed)
+    world = {"seed": seed}
+    for label, sampler, carve in SAMPLERS:
+        result = execute_run(RunSpec(task, 0, sampler, args.iterations, PlannerOptions.time_limit_s, carve))
+        missions = result.missions
+        entry = {
+            "rejected": [m.rejected_nodes for m in missions],
+            "planning_wall_s": sum(m.planning_time_s for m in missions),
+            "planning_cpu_s": sum(m.planning_cpu_s for m in missions),
+            "overhead_wall_s": sum(overhead_s(m) for m in missions),
+        }
+        knowledge = result.strategy
+        if knowledge is not None:
+            rng = np.random.default_rng([seed, 99])
+            entry["carved_fraction"] = knowledge.carved_fraction
+            entry["carved_volume_sampled"] = carved_volume(knowledge, rng)
+            entry["base_carved_fraction"] = 1.0 - float(knowledge.tree.free_fraction)
+            entry["draw_us"] = draw_time_us(knowledge)
+            entry["tree_bytes"] = {"base": knowledge.tree.nbytes,
+                                   **{f"arm{t.d}": t.nbytes for t in knowledge.arm_trees}}
+            entry["arm_removed_fraction"] = {f"arm{t.d}": 1.0 - float(t.free_fraction) for t in knowledge.arm_trees}
+            if knowledge.arm_trees and args.probes:
+                entry["probes"] = [p.to_dict() for p in probe_knowledge(
+                    knowledge, result.world, args.probes, rng, trees=tuple(f"arm{t.d}" for t in knowledge.arm_trees))]
+        world[label] = entry
+        print(f"world {seed} {label}: rejected {entry['rejected']} (total {sum(entry['rejected'])}), "
+              f"sampling+carving {100 * entry['overhead_wall_s'] / entry['planning_wall_s']:.1f} % of planning "
+              f"wall time" + (f", carved {entry['carved_volume_sampled']:.4f}" if knowledge is not None else ""),
+              flush=True)
+    return world
+
+
+def report(worlds: list[dict]) -> None:
+    print("\n| world | uniform | contact | arm | arm vs contact | sampling+carving contact / arm | "
+          "carved contact / arm | arm trees MiB | draw us contact / arm |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for w in worlds:
+        u, c, a = (sum(w[k]["rejected"]) for k in ("uniform", "contact", "arm"))
+        share = [100 * w[k]["overhead_wall_s"] / w[k]["planning_wall_s"] for k in ("contact", "arm")]
+        mib = {k: v / 2**20 for k, v in w["arm"]["tree_bytes"].items() if k != "base"}
+        print(f"| {w['seed']} | {u} | {c} | {a} | {100 * (a - c) / c:+.1f} % | {share[0]:.1f} / {share[1]:.1f} % | "
+              f"{w['contact']['carved_volume_sampled']:.4f} / {w['arm']['carved_volume_sampled']:.4f} | "
+              + ", ".join(f"{k} {v:.1f}" for k, v in mib.items())
+              + f" | {w['contact']['draw_us']:.2f} / {w['arm']['draw_us']:.2f} |")
+    per_mission = {k: np.concatenate([w[k]["rejected"] for w in worlds]).astype(float) for k in ("uniform", "contact", "arm")}
+    totals = {k: v.sum() for k, v in per_mission.items()}
+    print(f"\npooled rejected nodes: uniform {totals['uniform']:.0f}, contact {totals['contact']:.0f} "
+          f"({100 * (totals['contact'] / totals['uniform'] - 1):+.1f} %), arm {totals['arm']:.0f} "
+          f"({100 * (totals['arm'] / totals['uniform'] - 1):+.1f} %)")
+    for mine, theirs in (("arm", "contact"), ("arm", "uniform"), ("contact", "uniform")):
+        summary = summarize_pairs(per_mission[mine], per_mission[theirs])
+        print(f"per mission, {mine} vs {theirs}: median {summary.cell()} % (n = {summary.n}, "
+              f"Wilcoxon p {summary.p_cell()})")
+    overhead = sum(w["arm"]["overhead_wall_s"] for w in worlds) / sum(w["arm"]["planning_wall_s"] for w in worlds)
+    print(f"arm rule: sampling + carving {100 * overhead:.1f} % of planning wall time (pooled)")
+    for w in worlds:
+        for probe in w["arm"].get("probes", []):
+            print(f"world {w['seed']} probes {probe['tree']}: {probe['colliding']}/{probe['probes']} collide; "
+                  f"control: {probe['control_free']}/{probe['control']} free")
+
+
+def ceiling(n: int) -> None:
+    from shrink_sampler.carving.arm_carving import JOINTS_MOVING, ArmCarver, ArmCarvingOptions
+    from shrink_sampler.collision.bullet_scene import BulletScene
+    from shrink_sampler.robot.model import configuration_bounds
+    from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
+
+    world = TaskSpec("world1", 6, 1, 1).build_world()
+    low, high = configuration_bounds(world.bounds)
+    rng = np.random.default_rng(1)
+    hits = {link: [] for link in JOINTS_MOVING}
+    base_hits = 0
+    with BulletScene(world) as scene:
+        for q in rng.uniform(low, high, size=(n, 7)):
+            reports = [r for r in scene.collisions(q) if not r.is_self_collision]
+            if any(r.is_base_collision for r in reports):
+                base_hits += 1
+                continue
+            for r in reports:
+                if r.robot_link in hits:
+                    hits[r.robot_link].append(r)
+    print(f"{n} uniform configurations: base hits {base_hits / n:.3f}; arm link hits without the base: "
+          + ", ".join(f"{link} {len(v) / n:.3f}" for link, v in hits.items()))
+    print("| link | tree joints | " + " | ".join(f"level {level}" for level in range(3, 9)) + " |")
+    print("|---|---|" + "---|" * 6)
+    for link, reports in hits.items():
+        d = JOINTS_MOVING[link]
+        cells = []
+        for level in range(3, 9):
+            tree = SampleSpaceTree(low[:d], high[:d], level, periodic=[i == 2 for i in range(d)])
+            carver = ArmCarver(tree, (link,), ArmCarvingOptions(d, level, 0, 1))
+            keys = tree.voxel_keys(np.array([r.configuration[:d] for r in reports]))
+            lo, hi = tree.voxel_bounds(keys)
+            certified = np.mean([carver.certify(lo[i], hi[i], r.footprint)[0] > 0 for i, r in enumerate(reports)])
+            cells.append(f"{certified:.3f} ({2.0 ** (-d * level):.0e})")
+        print(f"| {link} | {d} | " + " | ".join(cells) + " |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--worlds", type=int, default=3)
+    parser.add_argument("--goals", type=int, default=5)
+    parser.add_argument("--iterations", type=int, default=1000)
+    parser.add_argument("--probes", type=int, default=100_000, help="probes per arm tree (0: none)")
+    parser.add_argument("--json", help="also write every number to this file")
+    parser.add_argument("--ceiling", type=int, default=0, help="only the certifiable-share table, from N configurations")
+    args = parser.parse_args()
+    if args.ceiling:
+        ceiling(args.ceiling)
+        return
+    worlds = [run_world(seed, args) for seed in range(1, args.worlds + 1)]
+    report(worlds)
+    if args.json:
+        atomic_write_text(args.json, json.dumps(worlds, indent=1))
+
+
+if __name__ == "__main__":
+    main()
