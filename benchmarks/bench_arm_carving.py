@@ -17,6 +17,10 @@ contact`` and ``shrink --carve arm``. Printed per world and pooled:
 - soundness probes: ``--probes`` configurations inside each arm tree's removed voxels
   (wrist roll random), each checked in a scene of its own, and the negative control.
 
+``--whole-obstacles L`` measures the ``obstacle``-style ceiling of the four-joint tree instead:
+every box's whole neighbourhood certified down to level L (see :class:`WholeObstacle`),
+preloaded into a ``--carve arm`` run of world 1.
+
 ``--ceiling N`` prints instead how much any search could learn: of N uniform configurations
 of world 1 in which an arm link hits a box and the base does not, the share whose aligned
 cell at each level of each link's tree is certified against the box it hits (the cells a
@@ -27,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
 
 import numpy as np
@@ -36,6 +41,7 @@ from shrink_sampler.experiments.paired_statistics import summarize_pairs
 from shrink_sampler.experiments.soundness_probes import probe_knowledge
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
+from shrink_sampler.tree.regions import Region
 
 SAMPLERS = (("uniform", "uniform", "contact"), ("contact", "shrink", "contact"), ("arm", "shrink", "arm"))
 VOLUME_SAMPLES = 200_000
@@ -104,7 +110,8 @@ def report(worlds: list[dict]) -> None:
               f"{w['contact']['carved_volume_sampled']:.4f} / {w['arm']['carved_volume_sampled']:.4f} | "
               + ", ".join(f"{k} {v:.1f}" for k, v in mib.items())
               + f" | {w['contact']['draw_us']:.2f} / {w['arm']['draw_us']:.2f} |")
-    per_mission = {k: np.concatenate([w[k]["rejected"] for w in worlds]).astype(float) for k in ("uniform", "contact", "arm")}
+    per_mission = {k: np.concatenate([w[k]["rejected"] for w in worlds]).astype(float)
+                   for k in ("uniform", "contact", "arm")}
     totals = {k: v.sum() for k, v in per_mission.items()}
     print(f"\npooled rejected nodes: uniform {totals['uniform']:.0f}, contact {totals['contact']:.0f} "
           f"({100 * (totals['contact'] / totals['uniform'] - 1):+.1f} %), arm {totals['arm']:.0f} "
@@ -119,6 +126,63 @@ def report(worlds: list[dict]) -> None:
         for probe in w["arm"].get("probes", []):
             print(f"world {w['seed']} probes {probe['tree']}: {probe['colliding']}/{probe['probes']} collide; "
                   f"control: {probe['control_free']}/{probe['control']} free")
+
+
+class WholeObstacle(Region):
+    """Region of a four-joint arm tree: every cell down to ``level`` certified against one box.
+
+    A cell is split while its optimistic score (the radii counted in its favour) is positive,
+    which every certified sub-cell needs; at ``level`` splitting stops.
+    """
+
+    def __init__(self, carver, footprint, level: int) -> None:
+        self.carver, self.footprint, self.level = carver, footprint, level
+        tree = carver.tree
+        reach = 1.2 + float(np.hypot(*footprint.half_extents))  # no arm point is farther from the base
+        self._bounds = (np.r_[np.array(footprint.center) - reach, tree.low[2:]],
+                        np.r_[np.array(footprint.center) + reach, tree.high[2:]])
+
+    @property
+    def axes(self) -> tuple[int, ...]:
+        return (0, 1, 2, 3)
+
+    def bounds(self):
+        return self._bounds
+
+    def classify(self, lo, hi):
+        tree = self.carver.tree
+        certified = self.carver.certify(lo, hi, self.footprint) > 0
+        hopeful = self.carver.certify(lo, hi, self.footprint, optimistic=True) > 0
+        level = tree.depth - np.round(np.log2(np.maximum((hi[:, 0] - lo[:, 0]) / tree.voxel_size[0], 1)))
+        return np.where(certified, 2, np.where(hopeful & (level < self.level), 1, 0)).astype(np.int8)
+
+    def contains(self, lo, hi):
+        return self.classify(lo, hi) == 2
+
+    def intersects(self, lo, hi):
+        return self.classify(lo, hi) >= 1
+
+
+def whole_obstacles(level: int, goals: int, iterations: int, path: str) -> None:
+    from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
+    from shrink_sampler.collision.reports import ObstacleFootprint
+
+    task = TaskSpec("world1", 6, goals, 1)
+    world = task.build_world()
+    knowledge = ShrinkingSampling(world, ShrinkingSamplingOptions(carve="arm"), rng=np.random.default_rng(0))
+    carver = knowledge.arm_carvers[0]
+    began = time.process_time()
+    for box in world.boxes:
+        footprint = ObstacleFootprint(center=box.center[:2], half_extents=(box.size[0] / 2, box.size[1] / 2),
+                                      yaw=box.yaw, z_range=(box.z_min, box.z_max))
+        carver.tree.carve_region(WholeObstacle(carver, footprint, level))
+    print(f"whole neighbourhoods of {len(world.boxes)} boxes to level {level}: "
+          f"{time.process_time() - began:.1f} s CPU, {1 - carver.tree.free_fraction:.4f} of the four-joint tree")
+    knowledge.save_tree(path)
+    result = execute_run(RunSpec(task, 0, "shrink", iterations, PlannerOptions.time_limit_s, "arm"), tree=path)
+    rejected = [m.rejected_nodes for m in result.missions]
+    print(f"preloaded --carve arm: rejected {rejected} (total {sum(rejected)}), "
+          f"carved {result.strategy.carved_fraction:.4f}")
 
 
 def ceiling(n: int) -> None:
@@ -165,8 +229,15 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=1000)
     parser.add_argument("--probes", type=int, default=100_000, help="probes per arm tree (0: none)")
     parser.add_argument("--json", help="also write every number to this file")
-    parser.add_argument("--ceiling", type=int, default=0, help="only the certifiable-share table, from N configurations")
+    parser.add_argument("--ceiling", type=int, default=0, metavar="N",
+                        help="only the certifiable-share table, from N configurations")
+    parser.add_argument("--whole-obstacles", type=int, default=0, metavar="LEVEL",
+                        help="only the obstacle-style ceiling of the four-joint tree, down to LEVEL")
     args = parser.parse_args()
+    if args.whole_obstacles:
+        with tempfile.TemporaryDirectory() as folder:
+            whole_obstacles(args.whole_obstacles, args.goals, args.iterations, f"{folder}/preloaded.sst")
+        return
     if args.ceiling:
         ceiling(args.ceiling)
         return

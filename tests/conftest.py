@@ -113,9 +113,8 @@ class RobotWorldChecker:
         self.joints = [by_name[name] for name in JOINT_NAMES]
         self.boxes = []
         for box in world.boxes:
-            half = [s / 2 for s in box.size]
-            body = self.client.createMultiBody(0.0, self.client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half),
-                                               basePosition=box.center,
+            shape = self.client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[s / 2 for s in box.size])
+            body = self.client.createMultiBody(0.0, shape, basePosition=box.center,
                                                baseOrientation=self.client.getQuaternionFromEuler((0, 0, box.yaw)))
             self.boxes.append((box, body))
 

@@ -193,3 +193,27 @@ def test_a_collision_beyond_the_tree_is_skipped_not_raised(world41, arm_hits):
     outside = dataclasses.replace(report, configuration=report.configuration + np.r_[20.0, np.zeros(6)])
     assert carver.carve([outside]) == 0
     assert carver.statistics.skipped == 1 and carver.statistics.searches == 0
+
+
+def test_an_optimistic_score_is_positive_wherever_a_sub_cell_certifies(world41, arm_hits):
+    # Searches may prune cells whose optimistic score is not positive: no sub-cell of theirs
+    # can certify. Checked on parents around real hits and all their children.
+    rng = np.random.default_rng(24)
+    carver = ArmCarver(arm_tree(world41, 4, 8), ("lower_arm_link",), ArmCarvingOptions(4, 8, 16, 2))
+    low, high = carver.tree.low, carver.tree.high
+    corners = ((np.arange(16)[:, None] >> np.arange(4)) & 1)
+    certified_children = 0
+    for report in arm_hits["lower_arm_link"]:
+        center = np.clip(report.configuration[:4] + rng.normal(0, 0.01, 4) * (high - low), low, high)
+        half = 0.02 * (high - low)
+        lo, hi = np.maximum(center - half, low), np.minimum(center + half, high)
+        mid = 0.5 * (lo + hi)
+        child_lo = np.where(corners, mid, lo)
+        child_hi = np.where(corners, hi, mid)
+        children = carver.certify(child_lo, child_hi, report.footprint)
+        optimistic = carver.certify(lo, hi, report.footprint, optimistic=True)[0]
+        assert optimistic >= carver.certify(lo, hi, report.footprint)[0]
+        if (children > 0).any():
+            certified_children += 1
+            assert optimistic > 0
+    assert certified_children > 0

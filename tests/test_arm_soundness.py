@@ -53,7 +53,8 @@ def probe(knowledge, checker, n, seed):
         q = draw_removed(tree, columns, knowledge.low, knowledge.high, n, rng)
         assert knowledge.is_carved(q).all(), name
         colliding = checker.collides(q)
-        assert colliding.all(), f"{name}: {np.count_nonzero(~colliding)} of {n} probes are free, e.g. {q[~colliding][0]}"
+        free = np.count_nonzero(~colliding)
+        assert colliding.all(), f"{name}: {free} of {n} probes are free, e.g. {q[~colliding][0]}"
 
 
 def test_the_run_carved_arm_space(learned):
@@ -93,4 +94,4 @@ def test_the_probe_finds_free_configurations_right_outside_the_carved_space(lear
         near = near[~learned.is_carved(near)][:2000]
         assert len(near) > 500, name
         free = ~checker.collides(near)
-        assert free.mean() > 0.05, f"{name}: the checker found {free.mean():.1%} of {len(near)} uncarved neighbours free"
+        assert free.mean() > 0.05, f"{name}: only {free.mean():.1%} of {len(near)} uncarved neighbours are free"

@@ -80,9 +80,9 @@ import numpy as np
 
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.cell_kinematics import (
-    AXIS_POINTS, CELL_DIMENSION, CELL_JOINT_NAMES, AxisPoints, cell_point_bounds,
+    AXIS_POINTS, CELL_DIMENSION, CELL_JOINT_NAMES, cell_point_bounds,
 )
-from shrink_sampler.robot.model import configuration_bounds, link_group
+from shrink_sampler.robot.model import ARM_JOINT_INDICES, ARM_JOINT_LIMITS, link_group
 from shrink_sampler.tree.regions import Region
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
@@ -92,7 +92,6 @@ __all__ = [
     "ArmCarver",
     "CertifiedCells",
     "box_crossing_score",
-    "CELL_JOINT_NAMES",
     "MIN_ARM_TREE_DIMENSION",
     "MAX_ARM_TREE_DEPTH",
     "JOINTS_MOVING",
@@ -179,7 +178,8 @@ def box_crossing_score(center: np.ndarray, radius: np.ndarray, half_extents: np.
     center, radius : (3, m, n) float arrays
         Enclosures of the axis points in the box's frame (``cell_point_bounds``).
     half_extents : (3,) or (3, n) float array
-        The box's half extents minus the safety margin (``h'``), all positive.
+        The box's half extents minus the safety margin (``h'``; where one is not positive,
+        nothing certifies).
     link_starts : (links,) int array
         Index of each link's first point along axis 1 (points grouped link by link).
 
@@ -221,6 +221,9 @@ class CertifiedCells(Region):
     """
 
     def __init__(self, tree: SampleSpaceTree, levels: np.ndarray, keys: np.ndarray) -> None:
+        if tree.depth > MAX_ARM_TREE_DEPTH:
+            raise ValueError(f"cells of a tree of depth {tree.depth} do not pack into int64 keys "
+                             f"(at most depth {MAX_ARM_TREE_DEPTH})")
         self._low = np.asarray(tree.low, dtype=float)
         self._voxel = np.asarray(tree.voxel_size, dtype=float)
         self._depth = int(tree.depth)
@@ -353,9 +356,9 @@ class ArmCarver:
         self.statistics = ArmCarvingStatistics()
         self._link_starts = self.points.link_starts
         self._offsets = _corner_offsets(tree.d)
-        # The joints a cell of this tree leaves free span their whole range.
-        low, high = configuration_bounds((0.0, 1.0, 0.0, 1.0))
-        self._free_low, self._free_high = low[tree.d:CELL_DIMENSION], high[tree.d:CELL_DIMENSION]
+        # The joints a cell of this tree leaves free (arm joints: d >= 4) span their limits.
+        free = ARM_JOINT_LIMITS[[ARM_JOINT_INDICES.index(j) for j in range(tree.d, CELL_DIMENSION)]]
+        self._free_low, self._free_high = free[:, 0], free[:, 1]
         self._pending: list[tuple[np.ndarray, ObstacleFootprint]] = []
 
     @property
@@ -419,21 +422,29 @@ class ArmCarver:
         self.statistics.voxels_removed += removed
         return removed
 
-    def certify(self, lo: np.ndarray, hi: np.ndarray, footprint: ObstacleFootprint) -> np.ndarray:
-        """The certificate's score (n,) of cells ``lo``, ``hi`` (n, d) against one box; > 0: certified."""
+    def certify(self, lo: np.ndarray, hi: np.ndarray, footprint: ObstacleFootprint, *,
+                optimistic: bool = False) -> np.ndarray:
+        """The certificate's score (n,) of cells ``lo``, ``hi`` (n, d) against one box; > 0: certified.
+
+        ``optimistic`` counts the enclosures' radii in the cell's favour instead: a score that
+        every certified sub-cell's needs to be positive (for pruning searches).
+        """
         lo, hi = np.atleast_2d(lo), np.atleast_2d(hi)
         center, yaw, half = _box_frame([footprint], self.safety_margin)
-        return self._scores(lo, hi, center[[0] * lo.shape[0]], yaw[[0] * lo.shape[0]], half[[0] * lo.shape[0]])
+        every = [0] * lo.shape[0]
+        return self._scores(lo, hi, center[every], yaw[every], half[every], -1.0 if optimistic else 1.0)
 
     # -- the search ----------------------------------------------------------------------------
 
     def _scores(self, lo: np.ndarray, hi: np.ndarray, centers: np.ndarray, yaws: np.ndarray,
-                halves: np.ndarray) -> np.ndarray:
+                halves: np.ndarray, radius_sign: float = 1.0) -> np.ndarray:
         n = lo.shape[0]
         if self.tree.d < CELL_DIMENSION:
             lo = np.hstack([lo, np.broadcast_to(self._free_low, (n, self._free_low.size))])
             hi = np.hstack([hi, np.broadcast_to(self._free_high, (n, self._free_high.size))])
         center, radius = cell_point_bounds(lo, hi, centers, yaws, self.points)
+        if radius_sign < 0:
+            radius = -radius
         return box_crossing_score(center, radius, halves.T, self._link_starts)
 
     def _cell_bounds(self, level: int, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -52,10 +52,10 @@ TRACE_EVERY = 25
 #: in :meth:`ShrinkingSampling.draw_gaussian`).
 GAUSSIAN_TRIES = 100
 
-#: The arm rule's trees: the lower arm learnt over (x, y, yaw, shoulder), where one collision
-#: certifies cells of real volume; forearm and wrist link over all six joints, where cells
-#: small enough to certify hold little volume, so their search is kept short
-#: (``docs/performance.md``, arm carving).
+#: The arm rule's trees: the lower arm learnt over (x, y, yaw, shoulder), where cells coarse
+#: enough to hold volume certify (searched from level 3 of 8); forearm and wrist link over all
+#: six joints, where only cells of ~1e-11 of the space certify, so only the 64 finest cells
+#: around each hit are tried (``docs/performance.md``, arm carving, has the measurements).
 ARM_TREES = (
     ArmCarvingOptions(dimension=4, depth=8, budget=160, levels=6),
     ArmCarvingOptions(dimension=6, depth=6, budget=0, levels=1),
@@ -196,15 +196,16 @@ class ShrinkingSampling:
         self._untracked = np.empty((0, STATE_DIMENSION))
         self._next = 0
         tracked = list(self.options.tracked)
-        self.carver = BaseCarver(self.tree, (tracked.index("base_x"), tracked.index("base_y")),
-                                 BaseCarvingOptions(mode=self.options.base_carve, safety_margin=self.options.safety_margin))
+        base_options = BaseCarvingOptions(mode=self.options.base_carve, safety_margin=self.options.safety_margin)
+        self.carver = BaseCarver(self.tree, (tracked.index("base_x"), tracked.index("base_y")), base_options)
         arm_options = self.options.active_arm_trees
         links = arm_tree_links(tuple(t.dimension for t in arm_options))
         self.arm_carvers = [ArmCarver(tree, group, t, self.options.safety_margin)
                             for tree, group, t in zip(self.arm_trees, links, arm_options)]
         self._membership = [(self.tree, self.tracked_dimensions)] + [
             (tree, np.arange(tree.d)) for tree in self.arm_trees]
-        self._free_draws = _FreeDraws(self._propose, self._membership, self.options.batch_size) if self.arm_trees else None
+        self._free_draws = (_FreeDraws(self._propose, self._membership, self.options.batch_size)
+                            if self.arm_trees else None)
         self._estimate: tuple[tuple[int, ...], float] | None = None
 
     @classmethod
@@ -409,8 +410,8 @@ class ShrinkingSampling:
         Base rules: exactly the base tree's removed share. Arm rule: one minus the base tree's
         free share times the share of its proposals that no arm tree has carved, the latter
         estimated from ``ESTIMATE_SAMPLES`` proposals of a random stream of its own (standard
-        error below 0.008 for any share; re-estimated after an arm tree changed, not after
-        each base carve, which moves it far less).
+        error at most 0.011, about 0.002 at the shares seen; re-estimated after an arm tree
+        changed, not after each base carve, which moves it far less).
         """
         if not self.arm_trees:
             return 1.0 - float(self.tree.free_fraction)
@@ -508,8 +509,9 @@ class ShrinkingSampling:
         save_trees(path, self.signature(), self._named_trees())
 
     def _named_trees(self) -> list[NamedTree]:
+        arm = zip(self.options.active_arm_trees, self.arm_trees)
         return [NamedTree(BASE_TREE_NAME, tuple(self.options.tracked), self.tree)] + [
-            NamedTree(_arm_tree_name(t), t.joints, tree) for t, tree in zip(self.options.active_arm_trees, self.arm_trees)]
+            NamedTree(_arm_tree_name(t), t.joints, tree) for t, tree in arm]
 
     def load_tree(self, path: str | os.PathLike) -> None:
         """Replace the trees by those saved for this very world, robot, resolution and rule.

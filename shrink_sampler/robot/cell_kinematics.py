@@ -244,7 +244,8 @@ def cell_point_bounds(lo: NDArray[np.float64], hi: NDArray[np.float64], box_cent
     fy += np.abs(bc4 * cp) * h4
     fz = np.abs(b * s4) * h4
     # Elbow: d(a, b)/dq5 = (b - b0, -a); wrist pitch: (a6, b6). Skipped for points they do not move.
-    for (da, db), joint_half, moves in (((b - b0, -a), h5, points.moved_by_elbow), ((a6, b6), h6, points.moved_by_wrist)):
+    for (da, db), joint_half, moves in (((b - b0, -a), h5, points.moved_by_elbow),
+                                        ((a6, b6), h6, points.moved_by_wrist)):
         if not moves:
             continue
         dh2 = -db * s4
