@@ -216,8 +216,9 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                         help=f"RRT* range in OMPL's metric (default OMPL's own: {OMPL_DEFAULT_RANGE_HELP})")
     # No default here, so that a --carve the uniform sampler would ignore can be refused.
     parser.add_argument("--carve", choices=CARVE_MODES,
-                        help=f"what a base collision removes (default {ShrinkingSamplingOptions.carve}); "
-                             "not for the uniform sampler")
+                        help=f"what a collision removes (default {ShrinkingSamplingOptions.carve}): contact (the "
+                             "paper's) or obstacle for the base; arm: the base by contact and the arm links' "
+                             "collisions too. Not for the uniform sampler")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
                         help="folder for pictures (created)")
     if not demo:
