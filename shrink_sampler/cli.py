@@ -1,4 +1,4 @@
-"""Command line: ``shrink-sampler world | plan | demo | bench``.
+"""Command line: ``shrink-sampler world | plan | demo | scenario | bench``.
 
 Bad arguments exit with code 2 and a message that names what was wrong, before any long work:
 every output path is checked first, and options that would be ignored are refused. Progress
@@ -31,6 +31,7 @@ from shrink_sampler.atomic_files import atomic_write_text, check_writable, check
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.planning.missions import mission_number
+from shrink_sampler.scenarios import SCENARIOS
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.planning.runs import (
     LEARNING_SAMPLERS, SAMPLERS, TREE_SAMPLERS, RunResult, RunSpec, TaskSpec, execute_run, make_world,
@@ -251,6 +252,14 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--width", type=_positive_float, default=10.0)
     demo.add_argument("--length", type=_positive_float, default=6.0)
     _add_plan_arguments(demo, demo=True)
+
+    scenario = commands.add_parser("scenario", help="run a ready-made problem of the drop-in API and print its numbers")
+    scenario.add_argument("name", choices=sorted(SCENARIOS), metavar="NAME",
+                          help=f"one of {', '.join(sorted(SCENARIOS))} (see scenarios/*.md)")
+    scenario.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform")
+    scenario.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
+    scenario.add_argument("--seed", type=_int, help="seed of the scenario's world and missions (its own default)")
+    scenario.add_argument("--json", action="store_true", help="print one JSON document on stdout")
 
     bench = commands.add_parser("bench", help="run (or resume) a paired benchmark suite and report it")
     bench.add_argument("--suite", type=Path, default=Path("scenarios/bench_suite.json"), help="suite JSON")
@@ -531,13 +540,35 @@ def _demo_summary(uniform: list[dict], shrink: list[dict]) -> str:
             f"planning time: uniform {tu:.1f} s, shrink {ts:.1f} s ({ts / tu if tu else float('nan'):.2f}x)")
 
 
+def command_scenario(args) -> int:
+    from shrink_sampler.scenarios import scenario_runner
+
+    run = scenario_runner(args.name)
+    seed = {} if args.seed is None else {"seed": args.seed}
+    document = run(sampler=args.sampler, goals=args.goals, **seed)
+    if args.json:
+        json.dump(document, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(f"scenario {args.name}, sampler {args.sampler}, seed {document['seed']}")
+    rows = [[str(mission_number(k)), str(m["solved"]), str(m["rejected_nodes"]), str(m["iterations"]),
+             f"{m['planning_cpu_s']:.2f}"] for k, m in enumerate(document["missions"])]
+    header = ["mission", "solved", "rejected", "iters", "cpu s"]
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    print("  ".join(h.rjust(w) for h, w in zip(header, widths)))
+    for row in rows:
+        print("  ".join(c.rjust(w) for c, w in zip(row, widths)))
+    return 0
+
+
 def command_bench(args) -> int:
     from shrink_sampler.experiments.runner import command_bench as run_bench
 
     return run_bench(args)
 
 
-COMMANDS = {"world": command_world, "plan": command_plan, "demo": command_demo, "bench": command_bench}
+COMMANDS = {"world": command_world, "plan": command_plan, "demo": command_demo, "scenario": command_scenario,
+            "bench": command_bench}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -115,3 +115,26 @@ def test_bad_arguments_exit_2_with_a_message(args, needle):
     assert result.returncode == 2
     assert needle in result.stderr.lower()
     assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("name", ["point-2d", "rooms", "arm-shelf"])
+def test_scenario_command_plans_with_both_samplers(name):
+    """``shrink-sampler scenario NAME``: each ready-made problem plans with either sampler."""
+    documents = {}
+    for sampler in ("uniform", "shrink"):
+        done = subprocess.run([sys.executable, "-m", "shrink_sampler.cli", "scenario", name, "--sampler", sampler,
+                               "--goals", "1", "--json"], capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr
+        documents[sampler] = json.loads(done.stdout)
+    for sampler, document in documents.items():
+        assert document["scenario"] == name and document["sampler"] == sampler
+        (mission,) = document["missions"]
+        assert mission["iterations"] > 0 and 0 <= mission["rejected_nodes"] <= mission["iterations"]
+    # Same seed, same missions: the two samplers plan the same problem.
+    assert documents["uniform"]["seed"] == documents["shrink"]["seed"]
+
+
+def test_scenario_command_refuses_unknown_names():
+    done = subprocess.run([sys.executable, "-m", "shrink_sampler.cli", "scenario", "moon"], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2 and "moon" in done.stderr
