@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
-from shrink_sampler.robot.model import JOINT_NAMES, check_urdf, urdf_path
+from shrink_sampler.robot.model import JOINT_NAMES, ROBOT_LINK_NAMES, check_urdf, urdf_path
 from shrink_sampler.world import World
 
 _WALL_RGBA = {"wall": (0.75, 0.72, 0.65, 1.0), "perimeter": (0.55, 0.55, 0.6, 1.0),
@@ -195,6 +195,9 @@ class BulletScene:
         self._map_robot_joints()
         self._filter_neighbour_links()
         self.robot_copies: list[int] = []
+        self._obstacles_body: int | None = None
+        self._link_index = {name: j for j, name in self.link_names.items() if name in ROBOT_LINK_NAMES}
+        self._link_slot = {self._link_index[name]: k for k, name in enumerate(ROBOT_LINK_NAMES)}
 
     @property
     def client_id(self) -> int:
@@ -380,6 +383,73 @@ class BulletScene:
     def in_collision(self, q: np.ndarray) -> bool:
         """True when q (7,) collides; cheaper than :meth:`collisions` on free configurations."""
         return bool(self.collisions(q))
+
+    # -- clearances (the certified motion check's queries) ---------------------------------------
+
+    def link_clearances(self, q, cap: float) -> np.ndarray:
+        """Distance from each robot link to the nearest world box at q, at most ``cap``.
+
+        Returns a (5,) float array in :data:`~shrink_sampler.robot.model.ROBOT_LINK_NAMES`
+        order: pybullet's signed distance of each link's shape to the closest box (negative
+        when they penetrate), or ``cap`` for a link farther than ``cap`` from every box. One
+        ``getClosestPoints`` query of the whole robot against :attr:`obstacles_body`, which
+        answers exactly as the boxes one by one (tested) at a fraction of the cost.
+        """
+        client_id = self._client_id
+        self.set_configuration(q)
+        out = np.full(len(self._link_slot), float(cap))
+        slot = self._link_slot
+        for point in pybullet.getClosestPoints(self.robot, self.obstacles_body, float(cap),
+                                               physicsClientId=client_id):
+            k = slot.get(point[3])
+            if k is not None and point[8] < out[k]:
+                out[k] = point[8]
+        return out
+
+    def link_pair_clearances(self, pairs: Sequence[tuple[str, str]], cap: float) -> np.ndarray:
+        """Distance between the shapes of each pair of robot links at the current configuration.
+
+        ``pairs`` names links of ``ROBOT_LINK_NAMES``; the configuration is the one the last
+        :meth:`set_configuration` (or :meth:`link_clearances`) put the robot in. Returns a
+        (len(pairs),) array, ``cap`` for a pair farther apart than ``cap``.
+        """
+        client_id = self._client_id
+        robot = self.robot
+        index = self._link_index
+        out = np.full(len(pairs), float(cap))
+        for k, (a, b) in enumerate(pairs):
+            for point in pybullet.getClosestPoints(robot, robot, float(cap), index[a], index[b],
+                                                   physicsClientId=client_id):
+                if point[8] < out[k]:
+                    out[k] = point[8]
+        return out
+
+    @property
+    def obstacles_body(self) -> int:
+        """Every world box again, as the links of one pybullet body, for :meth:`link_clearances`.
+
+        Built on first use. Its collision filter is off, so ``performCollisionDetection`` (and
+        so :meth:`collisions`) never sees it; ``getClosestPoints`` ignores filters.
+        """
+        if self._obstacles_body is None:
+            client_id = self._client_id
+            boxes = self.world.boxes
+            shapes = [pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[0.5 * float(v) for v in box.size],
+                                                    physicsClientId=client_id) for box in boxes]
+            count = len(shapes)
+            body = pybullet.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=-1, basePosition=[0.0, 0.0, 0.0],
+                linkMasses=[0.0] * count, linkCollisionShapeIndices=shapes, linkVisualShapeIndices=[-1] * count,
+                linkPositions=[[float(c) for c in box.center] for box in boxes],
+                linkOrientations=[pybullet.getQuaternionFromEuler((0.0, 0.0, float(box.yaw))) for box in boxes],
+                linkInertialFramePositions=[[0.0, 0.0, 0.0]] * count,
+                linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * count,
+                linkParentIndices=[0] * count, linkJointTypes=[pybullet.JOINT_FIXED] * count,
+                linkJointAxis=[[0.0, 0.0, 1.0]] * count, physicsClientId=client_id)
+            for link in range(-1, count):
+                pybullet.setCollisionFilterGroupMask(body, link, 0, 0, physicsClientId=client_id)
+            self._obstacles_body = body
+        return self._obstacles_body
 
     def _report(self, q, body_b, link_a, link_b, points) -> CollisionReport:
         if body_b == self.robot:

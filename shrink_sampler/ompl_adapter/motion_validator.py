@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 from shrink_sampler.collision.reports import CollisionReport
 from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
 from shrink_sampler.ompl_adapter.state_space import state_to_list
 from shrink_sampler.robot.model import link_group
 
@@ -81,12 +82,17 @@ class InstrumentedMotionValidator(ob.MotionValidator):
         How many state checks the validity checker has made so far.
     last_reports : callable () -> list of CollisionReport
         The reports of the checker's last state check.
+    certified : CertifiedMotionValidator or None
+        Check motions with it instead of ``ob.DiscreteMotionValidator``; its
+        ``end_state_collided`` then tells a rejected new state from a rejected motion.
     """
 
     def __init__(self, space_information: ob.SpaceInformation, state_checks: Callable[[], int],
-                 last_reports: Callable[[], list[CollisionReport]]) -> None:
+                 last_reports: Callable[[], list[CollisionReport]],
+                 certified: CertifiedMotionValidator | None = None) -> None:
         super().__init__(space_information)
-        self._discrete = ob.DiscreteMotionValidator(space_information)
+        self._discrete = certified if certified is not None else ob.DiscreteMotionValidator(space_information)
+        self._certified = certified
         self._state_checks = state_checks
         self._last_reports = last_reports
         self.counters = MotionCheckCounters()
@@ -99,8 +105,10 @@ class InstrumentedMotionValidator(ob.MotionValidator):
         self._new_state = None
 
     def reset(self) -> None:
-        """Zero the counters (a new mission)."""
+        """Zero the counters (a new mission), the certified validator's statistics too."""
         self.counters = MotionCheckCounters()
+        if self._certified is not None:
+            self._certified.reset()
         self.begin_iteration()
 
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
@@ -112,7 +120,8 @@ class InstrumentedMotionValidator(ob.MotionValidator):
             valid = self._check(s1, s2, last_valid)
             if valid:
                 self._new_state = state_to_list(s2)
-            elif self._state_checks() - checks_before == 1:
+            elif (self._certified.end_state_collided if self._certified is not None
+                  else self._state_checks() - checks_before == 1):
                 counters.extensions_rejected_state += 1
                 groups = sorted({link_group(r.robot_link) for r in self._last_reports()},
                                 key=("base", "arm", "hand").index)

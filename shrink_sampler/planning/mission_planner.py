@@ -58,6 +58,7 @@ from shrink_sampler.ompl_adapter.state_space import (
     make_state_space,
     state_to_array,
 )
+from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
 from shrink_sampler.ompl_adapter.motion_validator import InstrumentedMotionValidator
 from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
@@ -196,8 +197,12 @@ class MissionPlanner:
         if strategy is not None:
             self.checker.add_collision_listener(strategy.on_collision)
         self.space_information.setStateValidityChecker(self.checker)
+        #: The certified motion check when ``options.motion_check`` asks for it (its statistics).
+        self.certified_validator = (CertifiedMotionValidator(self.space_information, self.scene, self.checker)
+                                    if self.options.motion_check == "certified" else None)
         self.motion_validator = InstrumentedMotionValidator(
-            self.space_information, lambda: self.checker.counters.checks, lambda: self.checker.last_reports)
+            self.space_information, lambda: self.checker.counters.checks, lambda: self.checker.last_reports,
+            self.certified_validator)
         self.space_information.setMotionValidator(self.motion_validator)
         self.space_information.setup()
         self.missions_planned = 0

@@ -14,9 +14,10 @@ import numpy as np
 
 PLANNERS = ("RRTstar", "RRT", "RRTConnect")
 
-#: How a motion is checked: ``discrete`` = OMPL's own, every state at the space's resolution
-#: (issue 11 adds ``certified``).
-MOTION_CHECKS = ("discrete",)
+#: How a motion is checked: ``discrete`` = OMPL's own, every state at the space's resolution;
+#: ``certified`` = stretches proven free by clearance certificates, discrete where the clearance
+#: is too low (:mod:`shrink_sampler.ompl_adapter.certified_motion_validator`).
+MOTION_CHECKS = ("discrete", "certified")
 
 
 @dataclass(frozen=True)

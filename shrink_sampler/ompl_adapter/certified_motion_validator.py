@@ -1,0 +1,275 @@
+"""A motion check that proves stretches of a motion free with one clearance query each.
+
+OMPL's ``DiscreteMotionValidator`` checks the states of a motion one by one at the space's
+resolution (0.04 in its metric). :class:`CertifiedMotionValidator` asks pybullet instead how
+far each robot link is from the world at a state, and from that distance concludes that a
+whole stretch of the motion around the state is free (a *certificate*), then asks again where
+the stretch ends. Where the clearance is too small to cover one resolution step it checks the
+states of that stretch one by one as OMPL does (with the validity checker, so the shrinking
+sampler still learns every collision found).
+
+The walk. A motion s1 -> s2 is ``q(t) = q1 + t * delta``, t in [0, 1], ``delta`` the
+difference with angles taken the short way round (OMPL's SO(2) interpolation; OMPL computes
+the states, this module only reads them). Link L moves at speed ``v_L = sum_i lever[L, i]
+|delta_i|`` metres per unit of t at most (:data:`~shrink_sampler.robot.lever_arms.LINK_LEVER_ARMS`),
+a pair of links relative to each other at ``v_P`` (:func:`~shrink_sampler.robot.lever_arms.pair_lever_arms`).
+A query at t measures every link's clearance D_L to the world boxes and D_P of the
+self-collision pairs that can touch (:data:`~shrink_sampler.robot.lever_arms.SELF_COLLISION_PAIRS`;
+the others are proven apart) and certifies ``[t - r, t + r]`` with
+``r = min(min_L (D_L - margin) / v_L, min_P (D_P - margin) / v_P)``. Below a floor, one
+resolution step (``r < 1 / n`` with n OMPL's ``validSegmentCount``), or when a clearance is below
+the margin, the state is checked by the validity checker instead and the walk moves to the
+next resolution state. Without a ``lastValid`` argument the end state is queried first, as
+OMPL does (a rejected extension usually fails there).
+
+Soundness: every configuration on a certified stretch is free (not only sampled ones).
+Let a query at t report D_L >= margin + r v_L for every link (the same for pairs), and let
+|t' - t| <= r.
+
+1. *Points move less than the clearance.* Going from q(t) to q(t') joint by joint, no point of
+   link L moves more than ``sum_i lever[L, i] |t' - t| |delta_i| = |t' - t| v_L <= D_L - margin``
+   (proof of the lever-arm bound in :mod:`~shrink_sampler.robot.lever_arms`; the bound is on
+   the URDF shapes, and pybullet's shapes lie inside them, see 3). So every point of L at q(t')
+   is within D_L - margin of a point of L at q(t), whose distance to every box is at least the
+   true distance D*_L of the two shapes: L at q(t') keeps a distance of at least
+   ``D*_L - (D_L - margin)`` from every box. Two links of a pair: a joint moving both moves
+   them rigidly together, every other joint moves one of them, so their points come closer by
+   at most ``|t' - t| v_P``.
+2. *pybullet's distance is the true one up to eps.* For the convex primitives here (boxes,
+   cylinders) ``getClosestPoints`` is exact up to GJK's tolerance: measured below 1e-8 m for
+   faces (``tests/test_certified_motion_validator.py``), so D*_L >= D_L - eps and the moved
+   link stays at least ``margin - eps > 0`` away.
+3. *Shape margins.* pybullet keeps each box's and cylinder's 1 mm collision margin inside the
+   declared shape, rounding its edges: its shapes lie inside the URDF's (so the lever arms
+   bound their points too), and its distances exceed the URDF shapes' by at most
+   ``2 (sqrt 3 - 1) 1 mm = 1.5 mm`` (corner to corner; measured: 1.46 mm box-box, 0.83 mm
+   cylinder rim to box edge). The default margin, 5 mm as for the base carver, covers that
+   and eps, so certified configurations are free for the URDF's shapes as well as for
+   pybullet's, and float rounding of the interpolated states (1e-15 m) with room to spare.
+4. *Cover.* The walk returns True only when [0, 1] is the union of certified stretches and
+   gaps between consecutive resolution states whose states the checker found free. So on a
+   valid motion every resolution state OMPL would check is either certified free or checked
+   exactly as OMPL checks it: whenever the discrete check says invalid, so does this one. On
+   the certified stretches it is stronger: no configuration of them collides, where the
+   discrete check can tunnel between two resolution states.
+
+:class:`CertifiedMotionStatistics` reports the share of accepted motion length that was
+certified (the rest was checked discretely).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from shrink_sampler.collision.bullet_scene import BulletScene
+from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.ompl_adapter.state_space import state_to_list
+from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
+from shrink_sampler.robot.lever_arms import LINK_LEVER_ARMS, SELF_COLLISION_PAIRS, pair_lever_arms
+from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, wrap_angle
+
+__all__ = ["CertifiedMotionOptions", "CertifiedMotionStatistics", "CertifiedMotionValidator"]
+
+_PAIR_LEVER_ARMS = np.stack([pair_lever_arms(a, b) for a, b in SELF_COLLISION_PAIRS])
+
+
+@dataclass(frozen=True)
+class CertifiedMotionOptions:
+    """Options of :class:`CertifiedMotionValidator`.
+
+    Attributes
+    ----------
+    margin : float
+        Metres of every clearance kept back (module docstring, 3); > 0.
+    max_cap : float
+        Largest clearance asked of pybullet, metres: its query costs more the farther it
+        looks (about 25 us at 0.1 m, 90 us at 3 m), and a motion rarely needs more.
+    """
+
+    margin: float = 0.005
+    max_cap: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (self.margin > 0 and math.isfinite(self.margin)):
+            raise ValueError(f"margin must be a positive number of metres, got {self.margin}")
+        if not (self.max_cap > self.margin and math.isfinite(self.max_cap)):
+            raise ValueError(f"max_cap must be a finite number of metres above the margin {self.margin}, "
+                             f"got {self.max_cap}")
+
+
+@dataclass
+class CertifiedMotionStatistics:
+    """What the certified checks cost and covered.
+
+    Attributes
+    ----------
+    motions : int
+        Calls of ``checkMotion``.
+    clearance_queries : int
+        States whose clearance was measured (one robot-vs-world ``getClosestPoints`` each).
+    pair_queries : int
+        ``getClosestPoints`` calls between two robot links.
+    state_checks : int
+        States handed to the validity checker (low clearance).
+    accepted_length, certified_length : float
+        OMPL-metric length of the motions found valid, and the part of it on certified stretches.
+    """
+
+    motions: int = 0
+    clearance_queries: int = 0
+    pair_queries: int = 0
+    state_checks: int = 0
+    accepted_length: float = 0.0
+    certified_length: float = 0.0
+
+    @property
+    def pybullet_queries(self) -> int:
+        """Clearance and pair queries plus state checks (each at least one pybullet query)."""
+        return self.clearance_queries + self.pair_queries + self.state_checks
+
+    @property
+    def certified_share(self) -> float:
+        """Certified part of the accepted motion length (nan before any accepted motion)."""
+        return self.certified_length / self.accepted_length if self.accepted_length > 0 else math.nan
+
+    def to_dict(self) -> dict[str, float]:
+        out: dict[str, float] = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["pybullet_queries"] = self.pybullet_queries
+        out["certified_share"] = self.certified_share
+        return out
+
+
+class CertifiedMotionValidator(ob.MotionValidator):
+    """An ``ob.MotionValidator`` walking each motion by clearance certificates (module docstring).
+
+    Parameters
+    ----------
+    space_information : ob.SpaceInformation
+        Set this validator on it with ``setMotionValidator`` (then call ``setup`` again).
+    scene : BulletScene
+        The world and robot to measure (not owned).
+    checker : PybulletValidityChecker
+        Checks the states of low clearance, so its listeners hear of every collision found.
+    options : CertifiedMotionOptions, optional
+    """
+
+    def __init__(self, space_information: ob.SpaceInformation, scene: BulletScene,
+                 checker: PybulletValidityChecker, options: CertifiedMotionOptions | None = None) -> None:
+        super().__init__(space_information)
+        self.options = options or CertifiedMotionOptions()
+        self._space = space_information.getStateSpace()
+        self._scene = scene
+        self._checker = checker
+        self._scratch_state = ob.State(self._space)
+        self._scratch = self._scratch_state()  # the raw state pointer, as OMPL passes states
+        self._self_pairs = SELF_COLLISION_PAIRS if scene.options.self_collisions else ()
+        self.statistics = CertifiedMotionStatistics()
+        #: Whether the last rejected motion failed at its end state (checked first).
+        self.end_state_collided = False
+
+    def reset(self) -> None:
+        """Zero the statistics."""
+        self.statistics = CertifiedMotionStatistics()
+
+    def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
+        valid, reached = self._walk(s1, s2, end_first=not last_valid)
+        if not valid and last_valid:
+            pair = last_valid[0]
+            pair.second = reached
+            if pair.first is not None:
+                self._space.interpolate(s1, s2, reached, pair.first)
+        return valid
+
+    # -- the walk -----------------------------------------------------------------------------
+
+    def _walk(self, s1, s2, end_first: bool) -> tuple[bool, float]:
+        """(valid, t): t is where the free prefix [0, t] that the walk established ends."""
+        stats = self.statistics
+        stats.motions += 1
+        self.end_state_collided = False
+        q1 = np.array(state_to_list(s1))
+        delta = np.array(state_to_list(s2)) - q1
+        for i in CONTINUOUS_JOINT_INDICES:
+            delta[i] = wrap_angle(delta[i])
+        speed = np.abs(delta)
+        link_speed = LINK_LEVER_ARMS @ speed
+        pair_speed = _PAIR_LEVER_ARMS[:len(self._self_pairs)] @ speed
+        top_speed = float(max(link_speed.max(), pair_speed.max(initial=0.0)))
+        n = max(int(self._space.validSegmentCount(s1, s2)), 1)
+        step = 1.0 / n
+        margin = self.options.margin
+
+        def radius(t: float, reach: float) -> float:
+            """Certified half-width around q(t), or -1 for a state to check discretely."""
+            self._space.interpolate(s1, s2, t, self._scratch)
+            q = state_to_list(self._scratch)
+            cap = min(self.options.max_cap, margin + top_speed * reach)
+            stats.clearance_queries += 1
+            clearance = self._scene.link_clearances(q, cap)
+            r = _half_width(clearance, link_speed, margin)
+            if self._self_pairs and r >= step:
+                stats.pair_queries += len(self._self_pairs)
+                r = min(r, _half_width(self._scene.link_pair_clearances(self._self_pairs, cap), pair_speed, margin))
+            if r >= step:
+                return r
+            stats.state_checks += 1
+            return -1.0 if self._checker.check_configuration(q) else math.nan
+
+        end_low = 1.0
+        end_checked = False
+        if end_first:
+            r = radius(1.0, 1.0)
+            if math.isnan(r):
+                self.end_state_collided = True
+                return False, 0.0
+            end_low, end_checked = (1.0 - r, False) if r > 0 else (1.0, True)
+        r = radius(0.0, end_low)
+        # s1 is valid by OMPL's contract; a low-clearance start only means walking discretely.
+        covered, guess = (r, r) if r > 0 else (0.0, 0.0)
+        discrete = 0.0
+        pending: list[tuple[float, float]] = []
+        while covered < end_low:
+            if guess >= step:
+                t = min(covered + guess, end_low)
+            else:  # the next resolution state not yet covered
+                k = math.floor(covered * n) + 1
+                if k / n <= covered:  # covered * n rounded down past a whole number
+                    k += 1
+                t = min(k / n, 1.0)
+                if t == 1.0 and end_checked:
+                    discrete += 1.0 - covered
+                    break
+            r = radius(t, max(t - covered, end_low - t))
+            if math.isnan(r):
+                return False, covered
+            if r < 0:
+                if guess < step:  # t is a resolution state: the gap before it holds none
+                    discrete += t - covered
+                    covered = t
+                guess = 0.0
+            elif t - r <= covered:
+                covered, guess = t + r, r
+            else:
+                pending.append((t - r, t + r))
+                guess = min(r, 0.5 * guess)
+            pending.sort()
+            while pending and pending[0][0] <= covered:
+                covered = max(covered, pending.pop(0)[1])
+        length = float(self._space.distance(s1, s2))
+        stats.accepted_length += length
+        stats.certified_length += length * max(0.0, 1.0 - discrete)
+        return True, 1.0
+
+
+def _half_width(clearance: np.ndarray, speed: np.ndarray, margin: float) -> float:
+    """min over entries of (clearance - margin) / speed; -inf when a clearance is below the margin."""
+    spare = clearance - margin
+    if (spare < 0).any():
+        return -math.inf
+    moving = speed > 0
+    if not moving.any():
+        return math.inf
+    return float(np.min(spare[moving] / speed[moving]))
