@@ -31,7 +31,7 @@ from shrink_sampler.atomic_files import atomic_write_text, check_writable, check
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.planning.missions import mission_number
-from shrink_sampler.planning.planner_options import PlannerOptions
+from shrink_sampler.planning.planner_options import MOTION_CHECKS, PlannerOptions
 from shrink_sampler.planning.runs import (
     LEARNING_SAMPLERS, SAMPLERS, TREE_SAMPLERS, RunResult, RunSpec, TaskSpec, execute_run, make_world,
 )
@@ -214,6 +214,10 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
     parser.add_argument("--planner", choices=("RRTstar", "RRT"), default="RRTstar")
     parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
                         help=f"RRT* range in OMPL's metric (default OMPL's own: {OMPL_DEFAULT_RANGE_HELP})")
+    parser.add_argument("--motion-check", choices=MOTION_CHECKS, default=PlannerOptions.motion_check,
+                        dest="motion_check",
+                        help=f"how motions are checked (default {PlannerOptions.motion_check}): discrete = OMPL's, "
+                             "every state at the resolution; certified = stretches proven free by clearance")
     # No default here, so that a --carve the uniform sampler would ignore can be refused.
     parser.add_argument("--carve", choices=CARVE_MODES,
                         help=f"what a base collision removes (default {ShrinkingSamplingOptions.carve}); "
@@ -306,7 +310,8 @@ def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
     task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
     carve = args.carve if args.carve is not None else ShrinkingSamplingOptions.carve
     return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
-                   planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget)
+                   planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
+                   motion_check=args.motion_check)
 
 
 def plan_iterations(args: argparse.Namespace) -> int | None:

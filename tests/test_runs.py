@@ -97,7 +97,7 @@ def test_older_run_specs_no_longer_match():
     ({"sampler": "gauss"}, "sampler"), ({"carve": "melt"}, "carve"), ({"planner": "PRM"}, "planner"),
     ({"max_distance": 0.0}, "max_distance"), ({"iterations": 0}, "iterations"), ({"seed": -1}, "seed"),
     ({"time_budget_s": -1.0}, "time_budget_s"), ({"time_limit_s": 0.0}, "time_limit_s"),
-    ({"motion_check": "certified"}, "motion_check"), ({"iterations": None}, "budget"),
+    ({"motion_check": "continuous"}, "motion_check"), ({"iterations": None}, "budget"),
     ({"sampler": "oracle", "time_budget_s": 4.0}, "time_budget_s"),
     ({"seed": True}, "seed"), ({"task": {"id": "t"}}, "task"),
 ])
