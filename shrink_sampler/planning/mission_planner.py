@@ -362,7 +362,9 @@ class MissionPlanner:
             first_solution_cpu_s=first_solution[2] if first_solution else None,
             range=self.planner_range,
             **self.motion_validator.counters.to_dict(),
-            extra=self.strategy.mission_metrics() if self.strategy is not None else {},
+            extra={**(self.strategy.mission_metrics() if self.strategy is not None else {}),
+                   **({f"certified_{k}": v for k, v in self.certified_validator.statistics.to_dict().items()}
+                      if self.certified_validator is not None else {})},
         )
         self.missions_planned += 1
         return result
