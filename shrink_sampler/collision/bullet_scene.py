@@ -98,6 +98,14 @@ with c_output_silenced(1, 2):
     import pybullet
 
 
+def contact_point_fields(points: Sequence[tuple]) -> dict[str, np.ndarray]:
+    """A :class:`CollisionReport`'s point fields from pybullet's closest-point tuples of (A = a
+    robot link, B = what it touches): position on A (index 5), on B (6), signed distance (8)."""
+    return {"points_on_obstacle": np.array([p[6] for p in points], dtype=float),
+            "points_on_robot": np.array([p[5] for p in points], dtype=float),
+            "distances": np.array([p[8] for p in points], dtype=float)}
+
+
 def connect_direct() -> int:
     """Connect a private pybullet DIRECT client (never the global one) quietly; its client id.
 
@@ -462,9 +470,7 @@ class BulletScene:
             configuration=np.array(q, dtype=float),
             robot_link=self.link_names[link_a],
             obstacle=obstacle,
-            points_on_obstacle=np.array([p[6] for p in points], dtype=float),
-            points_on_robot=np.array([p[5] for p in points], dtype=float),
-            distances=np.array([p[8] for p in points], dtype=float),
+            **contact_point_fields(points),
             footprint=footprint,
         )
 

@@ -29,7 +29,7 @@ import numpy as np
 import pybullet
 from pybullet_utils import bullet_client
 
-from shrink_sampler.collision.bullet_scene import c_output_silenced
+from shrink_sampler.collision.bullet_scene import c_output_silenced, contact_point_fields
 from shrink_sampler.collision.reports import RobotCollisionReport
 
 __all__ = ["RobotCheckerOptions", "RobotCollisionChecker", "CollisionListener"]
@@ -321,9 +321,7 @@ class RobotCollisionChecker:
             configuration=np.array(q, dtype=float),
             robot_link=self.link_names[link],
             obstacle=obstacle,
-            points_on_obstacle=np.array([p[6] for p in points], dtype=float),
-            points_on_robot=np.array([p[5] for p in points], dtype=float),
-            distances=np.array([p[8] for p in points], dtype=float),
+            **contact_point_fields(points),
             obstacle_body=body,
             obstacle_link=obstacle_link,
             obstacle_link_name=obstacle_link_name,
