@@ -454,6 +454,10 @@ def run_suite(suite: BenchSuite, out: str | os.PathLike, options: EngineOptions 
     return outcome
 
 
+#: Loggers of distributed (children of "distributed") that report a stopped sweep's lost workers.
+_DISTRIBUTED_LOGGERS = ("batched", "comm", "core", "nanny", "scheduler", "worker", "client", "deploy")
+
+
 def command_bench(args: Any) -> int:
     """``shrink-sampler bench``: run (or resume) a suite, then write tables, plots and logs.
 
@@ -485,7 +489,12 @@ def _bench(args: Any) -> int:
     options = EngineOptions(workers=args.workers, scheduler=args.scheduler)
     # Errors only from distributed in this process, also once a local cluster is closed (its
     # workers' exits are reported then): the bench reports every run itself.
-    logging.getLogger("distributed").setLevel(logging.ERROR)
+    import distributed  # noqa: F401 - importing it configures its loggers; the levels go after that
+
+    # The children too: a closing local cluster restores the parent's level, and at an interrupt
+    # its scheduler logs the comms it loses (with a traceback) at INFO level.
+    for name in ("distributed", *(f"distributed.{child}" for child in _DISTRIBUTED_LOGGERS)):
+        logging.getLogger(name).setLevel(logging.ERROR)
 
     def progress(message: str) -> None:
         tqdm.write(message, file=sys.stderr)
