@@ -109,27 +109,8 @@ def _points_in_voxels(grid: VoxelGrid, codes: np.ndarray, rng: np.random.Generat
 
 
 def sample(grid: VoxelGrid, pool: NodePool, n: int, rng: np.random.Generator) -> np.ndarray:
-    """Points drawn independently and exactly uniformly from the free volume.
-
-    Descends from the root choosing children in proportion to their free voxel counts
-    (one integer rank per sample), then draws uniformly inside the voxel reached.
-
-    Parameters
-    ----------
-    grid, pool : VoxelGrid, NodePool
-        The tree's voxels and nodes.
-    n : int >= 0
-    rng : numpy.random.Generator
-
-    Returns
-    -------
-    points : (n, d) float ndarray
-
-    Raises
-    ------
-    NoFreeSpaceError
-        If no voxel is free.
-    """
+    """The body of :meth:`SampleSpaceTree.sample`, documented there (``grid``, ``pool``: the tree's
+    voxels and nodes)."""
     n = int(n)
     if n < 0:
         raise ValueError(f"n must be >= 0, got {n}")
@@ -207,31 +188,8 @@ def sample_near(
     n: int,
     rng: np.random.Generator,
 ) -> np.ndarray:
-    """Points uniform over the free part of the box ``[center - distance, center + distance]``.
-
-    On non-periodic axes the box is clipped to the tree; on periodic axes it wraps (and
-    covers the whole axis once ``2 * distance`` reaches the period).  The neighbourhood is
-    not voxel-aligned: partly covered free voxels count with the covered volume only, so
-    the result is exactly uniform over (free voxels) intersected with the box.
-
-    Parameters
-    ----------
-    grid, pool : VoxelGrid, NodePool
-        The tree's voxels and nodes.
-    center : (d,) array of float
-    distance : float or (d,) array of float, > 0 (inf allowed)
-    n : int >= 0
-    rng : numpy.random.Generator
-
-    Returns
-    -------
-    points : (n, d) float ndarray
-
-    Raises
-    ------
-    NoFreeSpaceError
-        If the neighbourhood holds no free volume.
-    """
+    """The body of :meth:`SampleSpaceTree.sample_near`, documented there (``grid``, ``pool``: the tree's
+    voxels and nodes)."""
     center = np.asarray(center, dtype=float).reshape(-1)
     if center.shape != (grid.d,) or not np.isfinite(center).all():
         raise ValueError(f"center must be {grid.d} finite numbers, got {center.tolist()}")
