@@ -120,7 +120,7 @@ def test_bundled_study_suites_meet_the_issue():
     ranges = load_suite(SCENARIOS / "range_study.json")
     assert {0.5, 1.5, None} <= set(ranges.ranges) and max(r for r in ranges.ranges if r) >= extent  # no clipping
     assert set(ranges.samplers) == {"uniform", "shrink", "oracle", "arm-oracle", "valid-oracle"}
-    assert set(ranges.carves) == {"contact", "obstacle"} and set(ranges.tasks) < set(full.tasks)
+    assert set(ranges.carves) == {"contact", "obstacle", "arm"} and set(ranges.tasks) < set(full.tasks)
     timed = load_suite(SCENARIOS / "equal_time.json")
     assert timed.iterations is None and timed.time_budgets_s and set(timed.samplers) == {"uniform", "shrink"}
     paper = load_suite(SCENARIOS / "paper_setting.json")
