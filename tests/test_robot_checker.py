@@ -186,3 +186,42 @@ def test_bad_input_is_refused(scene):
         RobotCollisionChecker(client, robot, JOINT_NAMES, RobotCheckerOptions(allowed_pairs=(("hand", "lbr_iiwa_link_1"),)))
     with pytest.raises(ValueError, match="pairs of link names"):
         RobotCheckerOptions(allowed_pairs=(("a",),))
+
+
+def test_contacts_broad_phase_finds_the_same_pairs_and_points_as_aabb():
+    """The rooms robot (mass on every link with geometry, loaded with self-collisions) among
+    boxes in a user's client: both broad phases give the same reports, pair for pair; aabb is
+    checked against brute force above."""
+    from shrink_sampler.robot.model import JOINT_NAMES as ROOMS_JOINTS
+    from shrink_sampler.robot.model import urdf_path
+
+    client = connect_client()
+    try:
+        robot = client.loadURDF(str(urdf_path()), useFixedBase=True, flags=client.URDF_USE_SELF_COLLISION)
+        rng = np.random.default_rng(5)
+        centers = np.column_stack([rng.uniform(-2, 2, (12, 2)), rng.uniform(0.2, 1.5, 12)])
+        boxes = add_static_boxes(client, centers, rng.uniform(0.05, 0.4, (12, 3)))
+        options = {"obstacles": (boxes,)}
+        aabb = RobotCollisionChecker(client, robot, ROOMS_JOINTS, RobotCheckerOptions(**options))
+        contacts = RobotCollisionChecker(client, robot, ROOMS_JOINTS,
+                                         RobotCheckerOptions(**options, broad_phase="contacts"))
+        low = np.array([-2.5, -2.5, -np.pi, -np.pi, -2.6, -2.6, -2.6])
+        kinds = set()
+        for q in rng.uniform(low, -low, size=(400, 7)):
+            def answer(checker):
+                return {(r.robot_link, r.obstacle): (r.points_on_robot.round(9).tolist(), r.distances.round(9).tolist())
+                        for r in checker.collisions(q)}
+            got = answer(contacts)
+            assert got == answer(aabb), q
+            kinds |= {"self" if name.startswith("self:") else "box" for _, name in got} or {"free"}
+        assert kinds == {"free", "box", "self"}  # every kind of answer was compared
+    finally:
+        client.disconnect()
+
+
+def test_contacts_broad_phase_refuses_a_massless_link(scene):
+    client, robot, _ = scene  # the iiwa's fixed base link has collision geometry and no mass
+    with pytest.raises(ValueError, match=r"massless: \['lbr_iiwa_link_0'\]"):
+        RobotCollisionChecker(client, robot, JOINT_NAMES, RobotCheckerOptions(broad_phase="contacts"))
+    with pytest.raises(ValueError, match="broad_phase must be one of"):
+        RobotCheckerOptions(broad_phase="sweep")

@@ -1,32 +1,36 @@
 """The world and the robot in a private pybullet DIRECT client, checked one configuration at a time.
 
-Collision rule: a configuration collides when a robot link penetrates a world box
-(signed distance < 0) or two robot links that are not neighbours in the chain penetrate each
-other. The floor is not a collision body, so standing on it never counts. Links joined only
-through geometry-less dummy links (the planar base joints) count as neighbours.
+The checking is one use of :class:`~shrink_sampler.collision.robot_checker.RobotCollisionChecker`
+(the checker for any URDF robot): the scene loads the world's boxes and the packaged robot
+into a client of its own, declares the robot's joints in ``JOINT_NAMES`` order, and turns the
+checker's reports into the rooms' own (``"box:<index>"`` and the box's footprint, which the
+base carver needs).
 
-Why two passes: ``performCollisionDetection`` reuses bullet's persistent contact manifolds, so
-a point cached from an earlier, nearby query can survive into the next one. It is the cheap
-broad test (about 30 us). Only when it reports a penetration are the suspect pairs measured
-again with ``getClosestPoints``, which starts from scratch; that second answer is final. A
-result therefore never depends on what was asked before.
+Collision rule (the checker's): a configuration collides when a robot link penetrates a world
+box (signed distance < 0) or two robot links that are not neighbours in the chain penetrate
+each other. The floor is not a collision body, so standing on it never counts. Links joined
+only through geometry-less dummy links (the planar base joints) count as neighbours.
+
+Broad phase: the checker's ``"contacts"`` one (``performCollisionDetection``, about 20 us on a
+free configuration, a third of what the link boxes cost), which is sound here because the
+scene loads the robot with ``URDF_USE_SELF_COLLISION`` and every robot link with geometry has
+mass; each suspect pair is then measured from scratch with ``getClosestPoints``, so a result
+never depends on what was asked before.
 """
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import math
-import os
-import sys
 import weakref
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from shrink_sampler.collision.pybullet_client import connect_direct, pybullet
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
+from shrink_sampler.collision.robot_checker import RobotCheckerOptions, RobotCollisionChecker
 from shrink_sampler.robot.model import JOINT_NAMES, ROBOT_LINK_NAMES, check_urdf, urdf_path
 from shrink_sampler.world import World
 
@@ -51,75 +55,6 @@ class BulletSceneOptions:
     urdf: Path | None = None
     self_collisions: bool = True
     visual_floor: bool = False
-
-
-def _flush_c_stdio() -> None:
-    """Flush C's stdio buffers: printf output sits there, not yet in file descriptor 1."""
-    try:
-        ctypes.CDLL(None).fflush(None)
-    except (OSError, AttributeError):  # no C library to ask: nothing buffered we could reach
-        pass
-
-
-@contextlib.contextmanager
-def c_output_silenced(*descriptors: int) -> Iterator[None]:
-    """Discard what C code writes to the file ``descriptors`` (1, 2) for the duration of the block.
-
-    pybullet prints its build time when imported (on stdout when that is a terminal, else on
-    stderr) and ``argv[0]=`` on connect, with printf; on stdout they would corrupt the
-    ``--json`` document, and they say nothing a user needs. printf to a pipe only fills C's
-    buffer, which would reach the pipe after the descriptor is restored: C's buffers are
-    flushed on both sides of the redirection.
-    """
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = {}
-    try:
-        for descriptor in descriptors:
-            saved[descriptor] = os.dup(descriptor)
-    except OSError:  # no real stdout or stderr (e.g. a closed descriptor): nothing to protect
-        pass
-    _flush_c_stdio()
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        for descriptor in saved:
-            os.dup2(devnull, descriptor)
-        yield
-    finally:
-        _flush_c_stdio()
-        for descriptor, copy in saved.items():
-            os.dup2(copy, descriptor)
-            os.close(copy)
-        os.close(devnull)
-
-
-# pybullet's banner is no warning or error: nothing on stderr is lost by silencing it too.
-with c_output_silenced(1, 2):
-    import pybullet
-
-
-def contact_point_fields(points: Sequence[tuple]) -> dict[str, np.ndarray]:
-    """A :class:`CollisionReport`'s point fields from pybullet's closest-point tuples of (A = a
-    robot link, B = what it touches): position on A (index 5), on B (6), signed distance (8)."""
-    return {"points_on_obstacle": np.array([p[6] for p in points], dtype=float),
-            "points_on_robot": np.array([p[5] for p in points], dtype=float),
-            "distances": np.array([p[8] for p in points], dtype=float)}
-
-
-def connect_direct() -> int:
-    """Connect a private pybullet DIRECT client (never the global one) quietly; its client id.
-
-    The id is what every pybullet function takes as ``physicsClientId``. The scene owns it
-    rather than wrapping it in ``pybullet_utils.bullet_client.BulletClient``: that wrapper
-    keeps the id only in a private attribute (``_client``), and its per-call
-    ``functools.partial`` costs a few microseconds, which the collision check, called tens of
-    thousands of times a mission, does not pay.
-    """
-    with c_output_silenced(1):
-        client_id = pybullet.connect(pybullet.DIRECT)
-    if client_id < 0:
-        raise RuntimeError("pybullet could not start a DIRECT physics client")
-    return client_id
 
 
 @dataclass(frozen=True)
@@ -200,8 +135,20 @@ class BulletScene:
                                            physicsClientId=self._client_id)
         except pybullet.error as error:
             raise ValueError(f"pybullet could not load the robot URDF {urdf}: {error}") from None
-        self._map_robot_joints()
-        self._filter_neighbour_links()
+        joints = {pybullet.getJointInfo(self.robot, j, physicsClientId=self._client_id)[1].decode()
+                  for j in range(pybullet.getNumJoints(self.robot, physicsClientId=self._client_id))}
+        missing = [name for name in JOINT_NAMES if name not in joints]
+        if missing:
+            raise ValueError(f"robot URDF lacks the joints {missing}")
+        #: The generic checker doing the work, over the world's boxes only (robot copies and
+        #: :attr:`obstacles_body` are never obstacles).
+        self.checker = RobotCollisionChecker(self._client_id, self.robot, JOINT_NAMES, RobotCheckerOptions(
+            obstacles=tuple(self.box_body_ids), self_collisions=self.options.self_collisions,
+            broad_phase="contacts"))
+        self.link_names: dict[int, str] = self.checker.link_names
+        self.joint_indices: list[int] = self.checker.joint_indices
+        self.geometry_links: list[int] = self.checker.geometry_links
+        self.neighbour_pairs: frozenset[tuple[int, int]] = self.checker.neighbour_pairs
         self.robot_copies: list[int] = []
         self._obstacles_body: int | None = None
         self._link_index = {name: j for j, name in self.link_names.items() if name in ROBOT_LINK_NAMES}
@@ -251,44 +198,11 @@ class BulletScene:
                                  basePosition=[0.5 * (xmin + xmax), 0.5 * (ymin + ymax), -0.005],
                                  physicsClientId=self._client_id)
 
-    def _map_robot_joints(self) -> None:
-        client_id = self._client_id
-        by_name: dict[str, int] = {}
-        self.link_names: dict[int, str] = {-1: pybullet.getBodyInfo(self.robot, physicsClientId=client_id)[0].decode()}
-        self._parent_of: dict[int, int] = {}
-        for j in range(pybullet.getNumJoints(self.robot, physicsClientId=client_id)):
-            info = pybullet.getJointInfo(self.robot, j, physicsClientId=client_id)
-            by_name[info[1].decode()] = j
-            self.link_names[j] = info[12].decode()
-            self._parent_of[j] = info[16]
-        missing = [name for name in JOINT_NAMES if name not in by_name]
-        if missing:
-            raise ValueError(f"robot URDF lacks the joints {missing}")
-        self.joint_indices = [by_name[name] for name in JOINT_NAMES]
-
-    def _has_geometry(self, link: int) -> bool:
-        return len(pybullet.getCollisionShapeData(self.robot, link, physicsClientId=self._client_id)) > 0
-
-    def _filter_neighbour_links(self) -> None:
-        """Switch off self-collision between links that are neighbours through dummy links."""
-        self.geometry_links = [link for link in self.link_names if self._has_geometry(link)]
-        self.neighbour_pairs: set[tuple[int, int]] = set()
-        for link in self.geometry_links:
-            parent = self._parent_of.get(link, -1)
-            while parent != -1 and not self._has_geometry(parent):
-                parent = self._parent_of.get(parent, -1)
-            if parent in self.geometry_links or (parent == -1 and self._has_geometry(-1)):
-                self.neighbour_pairs.add((min(link, parent), max(link, parent)))
-        for a, b in self.neighbour_pairs:
-            pybullet.setCollisionFilterPair(self.robot, self.robot, a, b, 0, physicsClientId=self._client_id)
-
     # -- queries ------------------------------------------------------------------------------
 
     def set_configuration(self, q) -> None:
         """Put the robot at q, 7 numbers in ``JOINT_NAMES`` order (no validation: the hot path)."""
-        pybullet.resetJointStatesMultiDof(self.robot, self.joint_indices,
-                                          targetValues=[[float(v)] for v in q],
-                                          physicsClientId=self._client_id)
+        self.checker.set_configuration(q)
 
     def add_robot_copy(self, q: Sequence[float] | np.ndarray, rgba: Sequence[float] | None = None) -> int:
         """Add one more robot standing at configuration q, for pictures; returns its body id.
@@ -365,28 +279,11 @@ class BulletScene:
     def collisions(self, q) -> list[CollisionReport]:
         """Every penetrating (robot link, obstacle) pair at configuration q (7 numbers).
 
-        Returns an empty list for a collision-free configuration.
+        Returns an empty list for a collision-free configuration; otherwise the reports in
+        (box, robot link) order, self-collisions last (the robot's body id follows the boxes').
         """
-        client_id = self._client_id
-        robot = self.robot
-        self.set_configuration(q)
-        pybullet.performCollisionDetection(physicsClientId=client_id)
-        contacts = pybullet.getContactPoints(bodyA=robot, physicsClientId=client_id)
-        if not contacts:
-            return []
-        suspects = {(c[1], c[2], c[3], c[4]) for c in contacts if c[8] < 0.0}
-        if not suspects:
-            return []
-        reports = []
-        for body_a, body_b, link_a, link_b in sorted(suspects):
-            # Self contacts are listed twice (A-B and B-A); keep one.
-            if body_b == robot and link_b < link_a:
-                continue
-            points = [p for p in pybullet.getClosestPoints(body_a, body_b, 0.0, link_a, link_b,
-                                                           physicsClientId=client_id) if p[8] < 0.0]
-            if points:
-                reports.append(self._report(q, body_b, link_a, link_b, points))
-        return reports
+        reports = self.checker.collisions(q)
+        return [self._rooms_report(report) for report in reports] if reports else reports
 
     def in_collision(self, q: np.ndarray) -> bool:
         """True when q (7,) collides; cheaper than :meth:`collisions` on free configurations."""
@@ -459,20 +356,16 @@ class BulletScene:
             self._obstacles_body = body
         return self._obstacles_body
 
-    def _report(self, q, body_b, link_a, link_b, points) -> CollisionReport:
-        if body_b == self.robot:
-            obstacle = f"self:{self.link_names[link_b]}"
-            footprint = None
+    def _rooms_report(self, report) -> CollisionReport:
+        """The checker's report with the rooms' names: ``box:<index>`` and the box's footprint."""
+        if report.obstacle_body == self.robot:
+            obstacle, footprint = report.obstacle, None
         else:
-            obstacle = f"box:{self._body_to_box[body_b]}"
-            footprint = self._footprints.get(body_b)
-        return CollisionReport(
-            configuration=np.array(q, dtype=float),
-            robot_link=self.link_names[link_a],
-            obstacle=obstacle,
-            **contact_point_fields(points),
-            footprint=footprint,
-        )
+            obstacle = f"box:{self._body_to_box[report.obstacle_body]}"
+            footprint = self._footprints.get(report.obstacle_body)
+        return CollisionReport(configuration=report.configuration, robot_link=report.robot_link, obstacle=obstacle,
+                               points_on_obstacle=report.points_on_obstacle, points_on_robot=report.points_on_robot,
+                               distances=report.distances, footprint=footprint)
 
     def render(self, width: int = 800, height: int = 600, *, target=None, distance: float | None = None,
                yaw: float = 20.0, pitch: float = -62.0) -> np.ndarray:

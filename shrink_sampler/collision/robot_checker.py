@@ -11,30 +11,46 @@ that are neither neighbours nor an allowed pair penetrate each other. Neighbours
 and child links, counting links without collision geometry as transparent (as in
 :mod:`shrink_sampler.collision.bullet_scene`).
 
-How: the axis-aligned boxes of the robot's links (``getAABB``, current after every joint
-reset) are compared with those of the obstacle links (read once: obstacles are static; call
-:meth:`RobotCollisionChecker.refresh_obstacles` after moving one), and only the pairs whose
-boxes overlap are measured with ``getClosestPoints``, which starts from scratch every time, so a
-result never depends on earlier queries. ``getClosestPoints`` works for every pair of bodies;
-``performCollisionDetection`` would skip pairs of static (mass 0) bodies, such as a massless
-robot link and a fixed obstacle.
+How: a broad phase picks the candidate pairs, and only those are measured with
+``getClosestPoints``, which starts from scratch every time; its answer is final, so a result
+never depends on earlier queries. Two broad phases (``RobotCheckerOptions.broad_phase``):
+
+- ``"aabb"`` (default, works in every scene): the axis-aligned boxes of the robot's links
+  (``getAABB``, current after every joint reset) against those of the obstacle links (read
+  once: obstacles are static; call :meth:`RobotCollisionChecker.refresh_obstacles` after moving
+  one) and against each other.
+- ``"contacts"``: pybullet's own ``performCollisionDetection``, whose contact points name the
+  pairs (about 3x faster on free configurations: five ``getAABB`` calls cost more than one
+  collision pass). Its persistent manifolds may keep a stale point, which the final
+  ``getClosestPoints`` discards; but pybullet generates no contacts between two static
+  (mass 0) bodies, and none between links of one body unless it was loaded with
+  ``URDF_USE_SELF_COLLISION`` (setting a collision filter pair does not switch it on: tried).
+  So this broad phase refuses a robot with a massless link that has collision geometry, and
+  with self-collisions on it needs the robot loaded with that flag, which pybullet cannot be
+  asked about: the caller vouches for it. The rooms scene
+  (:mod:`shrink_sampler.collision.bullet_scene`) loads its robot so and uses it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pybullet
-from pybullet_utils import bullet_client
 
-from shrink_sampler.collision.bullet_scene import c_output_silenced, contact_point_fields
+from shrink_sampler.collision.pybullet_client import c_output_silenced, contact_point_fields, pybullet
 from shrink_sampler.collision.reports import RobotCollisionReport
 
-__all__ = ["RobotCheckerOptions", "RobotCollisionChecker", "CollisionListener"]
+if TYPE_CHECKING:  # importing it loads pybullet, whose banner pybullet_client silences
+    from pybullet_utils import bullet_client
+
+__all__ = ["RobotCheckerOptions", "RobotCollisionChecker", "CollisionListener", "BROAD_PHASES"]
 
 CollisionListener = Callable[[list[RobotCollisionReport]], None]
+
+#: The broad phases of :class:`RobotCheckerOptions` (module docstring).
+BROAD_PHASES = ("aabb", "contacts")
 
 #: Shape types that bullet always handles as one convex shape (a plane is a half-space).
 _CONVEX_TYPES = frozenset({pybullet.GEOM_SPHERE, pybullet.GEOM_BOX, pybullet.GEOM_CYLINDER,
@@ -57,12 +73,17 @@ class RobotCheckerOptions:
         The first three configuration values set the base: world x and y of the root link's
         frame, and its yaw about the vertical, from the orientation it had at construction
         (its height and tilt are kept).
+    broad_phase : {"aabb", "contacts"}
+        How candidate pairs are found (module docstring): ``"aabb"`` works in every scene;
+        ``"contacts"`` is faster and needs every robot link with collision geometry to have
+        mass, and, with ``self_collisions``, the robot loaded with ``URDF_USE_SELF_COLLISION``.
     """
 
     obstacles: tuple[int, ...] | None = None
     self_collisions: bool = True
     allowed_pairs: tuple[tuple[str, str], ...] = ()
     planar_base: bool = False
+    broad_phase: str = "aabb"
 
     def __post_init__(self) -> None:
         if self.obstacles is not None:
@@ -71,6 +92,8 @@ class RobotCheckerOptions:
         if any(len(pair) != 2 or not all(isinstance(n, str) for n in pair) for pair in pairs):
             raise ValueError(f"allowed_pairs must be pairs of link names, got {self.allowed_pairs!r}")
         object.__setattr__(self, "allowed_pairs", pairs)
+        if self.broad_phase not in BROAD_PHASES:
+            raise ValueError(f"broad_phase must be one of {BROAD_PHASES}, got {self.broad_phase!r}")
 
 
 class RobotCollisionChecker:
@@ -96,7 +119,8 @@ class RobotCollisionChecker:
     def __init__(self, client: int | bullet_client.BulletClient, robot: int, joint_names: Sequence[str],
                  options: RobotCheckerOptions | None = None) -> None:
         self.options = options or RobotCheckerOptions()
-        self.client_id = int(client._client) if isinstance(client, bullet_client.BulletClient) else int(client)
+        # A BulletClient keeps its id only in a private attribute.
+        self.client_id = int(getattr(client, "_client", client))
         cid = self.client_id
         if not pybullet.isConnected(physicsClientId=cid):
             raise ValueError(f"pybullet client {cid} is not connected")
@@ -120,6 +144,8 @@ class RobotCollisionChecker:
         self.obstacle_bodies = tuple(obstacles)
         self.refresh_obstacles()
         self._self_pairs()
+        if self.options.broad_phase == "contacts":
+            self._prepare_contacts()
         self.checks = 0
         self.collisions_found = 0
         self._listeners: list[CollisionListener] = []
@@ -210,6 +236,7 @@ class RobotCollisionChecker:
                 lows.append(low)
                 highs.append(high)
         self._obstacle_links = links
+        self._obstacle_column = {pair: column for column, pair in enumerate(links)}
         self._obstacle_names = names
         self._obstacle_convex = convex
         self._obstacle_low = np.array(lows, dtype=float).reshape(-1, 3)
@@ -244,6 +271,24 @@ class RobotCollisionChecker:
         position = {link: k for k, link in enumerate(self.geometry_links)}
         self._pair_rows = np.array([[position[a], position[b]] for a, b in pairs], dtype=int).reshape(-1, 2)
 
+    def _prepare_contacts(self) -> None:
+        """Check that pybullet generates the contacts the ``"contacts"`` broad phase relies on;
+        switch off the self pairs that are never checked, so pybullet does not compute them."""
+        cid, robot = self.client_id, self.robot
+        static = [self.link_names[link] for link in self.geometry_links
+                  if pybullet.getDynamicsInfo(robot, link, physicsClientId=cid)[0] <= 0.0]
+        if static:
+            raise ValueError(f"broad_phase 'contacts' needs mass on every robot link with collision geometry "
+                             f"(pybullet generates no contacts between static bodies); massless: {static}. "
+                             f"Use broad_phase='aabb'")
+        checked = set(self.self_pairs)
+        links = sorted(self.geometry_links)
+        for k, a in enumerate(links):
+            for b in links[k + 1:]:
+                if (a, b) not in checked:
+                    pybullet.setCollisionFilterPair(robot, robot, a, b, 0, physicsClientId=cid)
+        self._self_pair_set = frozenset(checked)
+
     # -- queries ------------------------------------------------------------------------------
 
     def set_configuration(self, q) -> None:
@@ -261,37 +306,62 @@ class RobotCollisionChecker:
                                               physicsClientId=cid)
 
     def collisions(self, q) -> list[RobotCollisionReport]:
-        """Every penetrating (robot link, obstacle link or robot link) pair at q; [] when free."""
-        cid, robot = self.client_id, self.robot
+        """Every penetrating (robot link, obstacle link or robot link) pair at q; [] when free.
+
+        With the ``"contacts"`` broad phase the reports come in (other body id, robot link,
+        other link) order; with ``"aabb"``, obstacles in (robot link, obstacle) order, then self pairs.
+        """
         self.set_configuration(q)
+        if self.options.broad_phase == "contacts":
+            return self._contact_collisions(q)
+        return self._aabb_collisions(q)
+
+    def _measured(self, q, link: int, body: int, other_link: int) -> RobotCollisionReport | None:
+        """The final, from-scratch answer for one candidate pair: its report, or None when apart."""
+        cid, robot = self.client_id, self.robot
+        points = [p for p in pybullet.getClosestPoints(robot, body, 0.0, link, other_link, physicsClientId=cid)
+                  if p[8] < 0.0]
+        if not points:
+            return None
+        if body == robot:
+            name = self.link_names[other_link]
+            return self._report(q, link, points, robot, other_link, f"self:{name}", name,
+                                self._convex[link] and self._convex[other_link])
+        column = self._obstacle_column[(body, other_link)]
+        return self._report(q, link, points, body, other_link, f"body:{body}:{other_link}",
+                            self._obstacle_names[column], self._convex[link] and self._obstacle_convex[column])
+
+    def _contact_collisions(self, q) -> list[RobotCollisionReport]:
+        cid, robot = self.client_id, self.robot
+        pybullet.performCollisionDetection(physicsClientId=cid)
+        contacts = pybullet.getContactPoints(bodyA=robot, physicsClientId=cid)
+        if not contacts:
+            return []
+        obstacles, self_pairs = self._obstacle_column, self._self_pair_set
+        # A contact point: (flag, body A = robot, body B, link A, link B, ..., distance at 8).
+        # Self contacts come twice (A-B and B-A); the pair set keeps the (low, high) one.
+        suspects = sorted({(c[2], c[3], c[4]) for c in contacts if c[8] < 0.0
+                           and (((c[3], c[4]) in self_pairs) if c[2] == robot else ((c[2], c[4]) in obstacles))})
+        reports = [self._measured(q, link, body, other_link) for body, link, other_link in suspects]
+        return [report for report in reports if report is not None]
+
+    def _aabb_collisions(self, q) -> list[RobotCollisionReport]:
+        cid, robot = self.client_id, self.robot
         boxes = [pybullet.getAABB(robot, link, physicsClientId=cid) for link in self.geometry_links]
         low = np.array([b[0] for b in boxes])
         high = np.array([b[1] for b in boxes])
-        reports: list[RobotCollisionReport] = []
+        candidates = []
         if len(self._obstacle_links):
             overlap = ((low[:, None, :] <= self._obstacle_high[None])
                        & (self._obstacle_low[None] <= high[:, None, :])).all(-1)
-            for row, column in zip(*np.nonzero(overlap)):
-                link = self.geometry_links[row]
-                body, obstacle_link = self._obstacle_links[column]
-                points = [p for p in pybullet.getClosestPoints(robot, body, 0.0, link, obstacle_link,
-                                                               physicsClientId=cid) if p[8] < 0.0]
-                if points:
-                    reports.append(self._report(q, link, points, body, obstacle_link, f"body:{body}:{obstacle_link}",
-                                                self._obstacle_names[column],
-                                                self._convex[link] and self._obstacle_convex[column]))
+            candidates += [(self.geometry_links[row], *self._obstacle_links[column])
+                           for row, column in zip(*np.nonzero(overlap))]
         if len(self._pair_rows):
             a, b = self._pair_rows[:, 0], self._pair_rows[:, 1]
             overlap = ((low[a] <= high[b]) & (low[b] <= high[a])).all(-1)
-            for k in np.nonzero(overlap)[0]:
-                link_a, link_b = self.self_pairs[k]
-                points = [p for p in pybullet.getClosestPoints(robot, robot, 0.0, link_a, link_b, physicsClientId=cid)
-                          if p[8] < 0.0]
-                if points:
-                    name_b = self.link_names[link_b]
-                    reports.append(self._report(q, link_a, points, robot, link_b, f"self:{name_b}", name_b,
-                                                self._convex[link_a] and self._convex[link_b]))
-        return reports
+            candidates += [(self.self_pairs[k][0], robot, self.self_pairs[k][1]) for k in np.nonzero(overlap)[0]]
+        reports = [self._measured(q, link, body, other_link) for link, body, other_link in candidates]
+        return [report for report in reports if report is not None]
 
     def in_collision(self, q) -> bool:
         """True when q collides (no listeners, no counters)."""

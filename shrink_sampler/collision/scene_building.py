@@ -8,19 +8,23 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pybullet
 import pybullet_data
-from pybullet_utils import bullet_client
 
-from shrink_sampler.collision.bullet_scene import c_output_silenced
+from shrink_sampler.collision.pybullet_client import c_output_silenced, pybullet
+
+if TYPE_CHECKING:  # importing it loads pybullet, whose banner pybullet_client silences
+    from pybullet_utils import bullet_client
 
 __all__ = ["connect_client", "pybullet_data_path", "load_robot", "add_static_boxes", "inverse_kinematics"]
 
 
 def connect_client() -> bullet_client.BulletClient:
     """A private DIRECT client as users usually hold one (a ``BulletClient``), connected quietly."""
+    from pybullet_utils import bullet_client
+
     with c_output_silenced(1):
         return bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
 
