@@ -31,16 +31,26 @@ from shrink_sampler.atomic_files import atomic_write_text, check_writable, check
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.planning.missions import mission_number
-from shrink_sampler.scenarios import SCENARIOS
 from shrink_sampler.planning.planner_options import MOTION_CHECKS, PlannerOptions
 from shrink_sampler.planning.runs import (
-    LEARNING_SAMPLERS, SAMPLERS, TREE_SAMPLERS, RunResult, RunSpec, TaskSpec, execute_run, make_world,
+    LEARNING_SAMPLERS,
+    SAMPLERS,
+    TREE_SAMPLERS,
+    RunResult,
+    RunSpec,
+    TaskSpec,
+    execute_run,
+    make_world,
 )
+from shrink_sampler.scenarios import SCENARIOS
 
 EXIT_USAGE = 2
 
 #: What OMPL's default range is, for ``--help`` (a test checks the number against OMPL).
 OMPL_DEFAULT_RANGE_HELP = "0.2 x the state space's maximum extent, 4.36 on the default 10 x 6 m floor"
+
+MOTION_CHECK_HELP = (f"how motions are checked (default {PlannerOptions.motion_check}): discrete = OMPL's, every state "
+                     "at the resolution; certified = stretches proven free by clearance")
 
 #: Run seed of ``plan`` and ``demo``: ``plan --seed S`` is the bench's run (world seed S, run seed 0).
 PLAN_RUN_SEED = 0
@@ -217,8 +227,7 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                         help=f"RRT* range in OMPL's metric (default OMPL's own: {OMPL_DEFAULT_RANGE_HELP})")
     parser.add_argument("--motion-check", choices=MOTION_CHECKS, default=PlannerOptions.motion_check,
                         dest="motion_check",
-                        help=f"how motions are checked (default {PlannerOptions.motion_check}): discrete = OMPL's, "
-                             "every state at the resolution; certified = stretches proven free by clearance")
+                        help=MOTION_CHECK_HELP)
     # No default here, so that a --carve the uniform sampler would ignore can be refused.
     parser.add_argument("--carve", choices=CARVE_MODES,
                         help=f"what a collision removes (default {ShrinkingSamplingOptions.carve}): contact (the "
@@ -263,6 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
     scenario.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform")
     scenario.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
     scenario.add_argument("--seed", type=_int, help="seed of the scenario's world and missions (its own default)")
+    scenario.add_argument("--motion-check", choices=MOTION_CHECKS, default=PlannerOptions.motion_check,
+                          dest="motion_check", help=MOTION_CHECK_HELP + " (not for point-2d: no pybullet scene)")
     scenario.add_argument("--json", action="store_true", help="print one JSON document on stdout")
 
     bench = commands.add_parser("bench", help="run (or resume) a paired benchmark suite and report it")
@@ -550,12 +561,12 @@ def command_scenario(args) -> int:
 
     run = scenario_runner(args.name)
     seed = {} if args.seed is None else {"seed": args.seed}
-    document = run(sampler=args.sampler, goals=args.goals, **seed)
+    document = run(sampler=args.sampler, goals=args.goals, motion_check=args.motion_check, **seed)
     if args.json:
         json.dump(document, sys.stdout)
         sys.stdout.write("\n")
         return 0
-    print(f"scenario {args.name}, sampler {args.sampler}, seed {document['seed']}")
+    print(f"scenario {args.name}, sampler {args.sampler}, motion check {args.motion_check}, seed {document['seed']}")
     rows = [[str(mission_number(k)), str(m["solved"]), str(m["rejected_nodes"]), str(m["iterations"]),
              f"{m['planning_cpu_s']:.2f}"] for k, m in enumerate(document["missions"])]
     header = ["mission", "solved", "rejected", "iters", "cpu s"]

@@ -6,10 +6,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from conftest import RobotWorldChecker
+
 from shrink_sampler.carving.arm_carving import (
-    ArmCarver, ArmCarvingOptions, CertifiedCells, arm_tree_links, box_crossing_score,
+    ArmCarver,
+    ArmCarvingOptions,
+    CertifiedCells,
+    arm_tree_links,
+    box_crossing_score,
 )
 from shrink_sampler.collision.reports import ObstacleFootprint
 from shrink_sampler.robot.model import configuration_bounds

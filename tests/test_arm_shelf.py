@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from shrink_sampler.carving.penetration_certificate import PenetrationCertificate, boxes_within_bounds
-from shrink_sampler.collision.scene_building import connect_client
-from shrink_sampler.collision.scene_building import add_static_boxes, load_robot
+from shrink_sampler.collision.scene_building import add_static_boxes, connect_client, load_robot
 from shrink_sampler.scenarios import arm_shelf
 from shrink_sampler.scenarios.arm_shelf import (
     FLANGE_LINK,

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import RobotWorldChecker
+
 from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
 from shrink_sampler.experiments.soundness_probes import draw_removed, removed_blocks
 from shrink_sampler.planning.mission_planner import MissionPlanner

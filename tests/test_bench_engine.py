@@ -26,8 +26,15 @@ from distributed import Client, LocalCluster
 
 from shrink_sampler.cli import main
 from shrink_sampler.experiments.run_files import load_run, run_path
-from shrink_sampler.experiments.runner import (FAILED_RUNS_FILE, LOCAL_CLUSTER_CONFIG, EngineOptions, dask_client,
-                                               execute_run_document, run_suite, task_key)
+from shrink_sampler.experiments.runner import (
+    FAILED_RUNS_FILE,
+    LOCAL_CLUSTER_CONFIG,
+    EngineOptions,
+    dask_client,
+    execute_run_document,
+    run_suite,
+    task_key,
+)
 from shrink_sampler.experiments.suite import suite_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]

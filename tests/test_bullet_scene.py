@@ -8,12 +8,11 @@ import math
 import numpy as np
 import pybullet
 import pytest
+from conftest import random_configurations
 
 from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
-from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.ompl_adapter.state_space import array_to_state
-
-from conftest import random_configurations
+from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 
 
 def _upright_at(x: float, y: float) -> np.ndarray:

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import random_configurations
 
 from shrink_sampler.carving.knowledge import GAUSSIAN_TRIES
 from shrink_sampler.cli import main
@@ -16,15 +17,16 @@ from shrink_sampler.collision.bullet_scene import BulletScene
 from shrink_sampler.collision.reports import CollisionReport
 from shrink_sampler.experiments.run_files import load_run, run_document, run_path
 from shrink_sampler.planning.ceiling_samplers import (
-    CEILING_RULES, CeilingSampling, CeilingSamplingOptions, NoAcceptableStateError,
+    CEILING_RULES,
+    CeilingSampling,
+    CeilingSamplingOptions,
+    NoAcceptableStateError,
 )
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.planning.missions import mission_configurations
 from shrink_sampler.planning.runs import SAMPLERS, TREE_SAMPLERS, RunSpec, TaskSpec, execute_run, sampling_strategy
 from shrink_sampler.robot.model import JOINT_NAMES, configuration_bounds, urdf_path
 from shrink_sampler.world import Box, World, WorldOptions, generate_world
-
-from conftest import random_configurations
 
 #: A range at or above the space's maximum extent (21.8 on the 10 x 6 m floor): RRT* never
 #: clips, so each new state is the sample itself (or the goal).

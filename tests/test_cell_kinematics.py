@@ -12,7 +12,11 @@ import numpy as np
 import pytest
 
 from shrink_sampler.robot.cell_kinematics import (
-    ARM_AXIS_LINKS, AXIS_POINTS, CELL_DIMENSION, AxisPoints, cell_point_bounds,
+    ARM_AXIS_LINKS,
+    AXIS_POINTS,
+    CELL_DIMENSION,
+    AxisPoints,
+    cell_point_bounds,
 )
 from shrink_sampler.robot.model import ARM_JOINT_LIMITS, forward_kinematics, link_frames
 

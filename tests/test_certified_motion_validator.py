@@ -15,6 +15,7 @@ from shrink_sampler.ompl_adapter.certified_motion_validator import (
     CertifiedMotionOptions,
     CertifiedMotionValidator,
 )
+from shrink_sampler.ompl_adapter.motion_clearances import RoomsClearances
 from shrink_sampler.ompl_adapter.state_space import (
     StateSpaceOptions,
     array_to_state,
@@ -44,7 +45,7 @@ class _Setup:
         self.si = ob.SpaceInformation(self.space)
         self.checker = PybulletValidityChecker(self.si, self.scene)
         self.si.setStateValidityChecker(self.checker)
-        self.certified = CertifiedMotionValidator(self.si, self.scene, self.checker)
+        self.certified = CertifiedMotionValidator(self.si, RoomsClearances(self.scene, self.checker))
         self.discrete = ob.DiscreteMotionValidator(self.si)
         self.si.setup()
         self.scratch = ob.State(self.space)

@@ -138,3 +138,23 @@ def test_scenario_command_refuses_unknown_names():
     done = subprocess.run([sys.executable, "-m", "shrink_sampler.cli", "scenario", "moon"], capture_output=True,
                           text=True, timeout=60)
     assert done.returncode == 2 and "moon" in done.stderr
+
+
+@pytest.mark.parametrize("name", ["rooms", "arm-shelf"])
+def test_scenario_command_checks_motions_by_certificates(name):
+    done = subprocess.run([sys.executable, "-m", "shrink_sampler.cli", "scenario", name, "--sampler", "shrink",
+                           "--goals", "1", "--motion-check", "certified", "--json"], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr
+    document = json.loads(done.stdout)
+    (mission,) = document["missions"]
+    assert document["motion_check"] == "certified"
+    # The certified validator did the motion checks: its queries and certified share are reported.
+    assert mission["certified_pybullet_queries"] > 0 and 0.5 < mission["certified_certified_share"] <= 1.0
+
+
+def test_scenario_command_refuses_certified_checks_without_a_scene():
+    done = subprocess.run([sys.executable, "-m", "shrink_sampler.cli", "scenario", "point-2d", "--motion-check",
+                           "certified"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "point-2d checks motions discretely only" in done.stderr
+    assert "Traceback" not in done.stderr

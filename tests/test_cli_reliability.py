@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shrink_sampler.cli import SignalStop, Interruption, build_parser, main, mission_table
+from shrink_sampler.cli import Interruption, SignalStop, build_parser, main, mission_table
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -16,9 +16,9 @@ import pytest
 from scipy import stats
 
 from shrink_sampler import ShrinkingSampler
+from shrink_sampler.carving.base_regions import DiscRegion
 from shrink_sampler.ompl_adapter import ob, ou
 from shrink_sampler.ompl_adapter.real_layout import QUATERNION, REAL_VECTOR, SO2_ANGLE, real_layout
-from shrink_sampler.carving.base_regions import DiscRegion
 
 
 def real_vector_space(dimension: int, low: float, high: float) -> ob.RealVectorStateSpace:

@@ -9,13 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from shrink_sampler.experiments.benchmark_log import read_benchmark_log
 from shrink_sampler.cli import main
+from shrink_sampler.experiments.benchmark_log import read_benchmark_log
+from shrink_sampler.experiments.results_report import BEGIN_MARK
 from shrink_sampler.experiments.run_files import load_run, run_path
 from shrink_sampler.experiments.runner import EngineOptions, run_suite
 from shrink_sampler.experiments.suite import load_suite, suite_from_dict
 from shrink_sampler.planning.runs import RunSpec, TaskSpec
-from shrink_sampler.experiments.results_report import BEGIN_MARK
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 

@@ -13,9 +13,8 @@ import pybullet
 import pytest
 
 from shrink_sampler.carving.penetration_certificate import motion_bound
-from shrink_sampler.collision.scene_building import connect_client
 from shrink_sampler.collision.robot_checker import RobotCheckerOptions, RobotCollisionChecker
-from shrink_sampler.collision.scene_building import load_robot, pybullet_data_path
+from shrink_sampler.collision.scene_building import connect_client, load_robot, pybullet_data_path
 from shrink_sampler.robot.kinematic_chain import ChainJoint, KinematicChain, LinkGeometry
 from shrink_sampler.robot.model import JOINT_NAMES, urdf_path
 

@@ -9,13 +9,13 @@ import textwrap
 
 import numpy as np
 import pytest
+from conftest import BaseOnlyChecker, removed_configurations
 from scipy import stats
 
-from conftest import BaseOnlyChecker, removed_configurations
+from shrink_sampler.carving.base_regions import DiscRegion
 from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
 from shrink_sampler.collision.reports import BASE_LINK, CollisionReport
 from shrink_sampler.robot.model import BASE_RADIUS
-from shrink_sampler.carving.base_regions import DiscRegion
 from shrink_sampler.world import generate_world
 
 

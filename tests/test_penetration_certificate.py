@@ -21,10 +21,9 @@ from shrink_sampler.carving.penetration_certificate import (
     equal_share_half_widths,
     motion_bound,
 )
-from shrink_sampler.collision.scene_building import connect_client
 from shrink_sampler.collision.reports import RobotCollisionReport
 from shrink_sampler.collision.robot_checker import RobotCheckerOptions, RobotCollisionChecker
-from shrink_sampler.collision.scene_building import add_static_boxes, load_robot, pybullet_data_path
+from shrink_sampler.collision.scene_building import add_static_boxes, connect_client, load_robot, pybullet_data_path
 from shrink_sampler.robot.kinematic_chain import KinematicChain
 from shrink_sampler.robot.model import JOINT_NAMES as ROOMS_JOINTS
 from shrink_sampler.robot.model import urdf_path

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from shrink_sampler.ompl_adapter.bindings import ob
-from shrink_sampler.ompl_adapter.state_space import state_to_array
 from shrink_sampler.ompl_adapter.seeding import mission_seed
-from shrink_sampler.planning.missions import mission_configurations, mission_number
+from shrink_sampler.ompl_adapter.state_space import state_to_array
 from shrink_sampler.planning.mission_planner import MissionInterrupted, MissionPlanner, PlannerOptions
+from shrink_sampler.planning.missions import mission_configurations, mission_number
 from shrink_sampler.robot.model import ARM_JOINT_LIMITS
 
 #: The missions below (one solved in 300 iterations through several states, one unsolved) were

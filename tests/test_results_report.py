@@ -17,6 +17,7 @@ from shrink_sampler.experiments.results_report import (
     BEGIN_MARK,
     Arm,
     Condition,
+    ReportOptions,
     RunIndex,
     attribution_rows,
     build_markdown,
@@ -28,7 +29,6 @@ from shrink_sampler.experiments.results_report import (
     suite_tables,
     tables_csv,
     write_report,
-    ReportOptions,
 )
 from shrink_sampler.experiments.run_files import load_run, run_path
 from shrink_sampler.experiments.runner import run_suite
@@ -178,7 +178,7 @@ def test_csv_holds_the_same_numbers(index):
             uniform["state_base_involved"]) == ("480", "320", "120", "220")
     missions = files["results_missions.csv"].splitlines()
     assert len(missions) == 1 + sum(len(d["missions"]) for d in synthetic_documents())
-    assert missions[0].startswith("task,seed,sampler,carve,spec_range,iteration_budget,time_budget_s,goal")
+    assert missions[0].startswith("task,seed,sampler,carve,motion_check,spec_range,iteration_budget,time_budget_s,goal")
 
 
 def test_tables_by_hand():
@@ -297,3 +297,33 @@ def test_bench_quick_report_matches_its_run_files(quick):
     budgets = {p.common["time_budget_s"] for t in suite.tasks
                for p in read_benchmark_log(out / "logs" / f"{t.id}.log").planners}
     assert budgets == {"none", json.dumps(suite.time_budgets_s[0])}
+
+
+def test_motion_checks_pair_every_arm_with_uniform_checked_the_first_way():
+    suite = suite_from_dict({
+        "name": "checks", "iterations": None, "time_limit_s": 30, "seeds": [0, 1], "time_budgets_s": [4],
+        "motion_checks": ["discrete", "certified"], "tasks": [{"id": "t1", "rooms": 4, "goals": 2, "world_seed": 100}]})
+    runs = suite.runs()
+    assert len(runs) == 8 and {(r.sampler, r.motion_check) for r in runs} == {
+        (s, m) for s in ("uniform", "shrink") for m in ("discrete", "certified")}
+    docs = []
+    # First solution CPU s per (sampler, motion check), the same on both seeds and missions.
+    first = {("uniform", "discrete"): 2.0, ("uniform", "certified"): 1.0, ("shrink", "discrete"): 3.0,
+             ("shrink", "certified"): 0.5}
+    for (sampler, check), cpu in first.items():
+        for seed in (0, 1):
+            spec = RunSpec(suite.tasks[0], seed, sampler, None, 30.0, "contact", time_budget_s=4.0, motion_check=check)
+            docs.append({"spec": spec.to_dict(), "key": spec.key, "wall_time_s": 1.0, "finished_at": "x",
+                         "missions": [mission(k, 10, first_solution_cpu_s=cpu, planning_cpu_s=4.1) for k in range(2)]})
+    index = RunIndex(suite, docs)
+    rows = {(r.arm, r.task): r for r in suite_tables(index).equal_time}
+    assert index.uniform == Arm("uniform", "contact", "discrete")
+    # Against uniform with discrete checks: 1/2 - 1 = -50 %, 3/2 - 1 = +50 %, 0.5/2 - 1 = -75 %.
+    assert rows[(Arm("uniform", "contact", "certified"), "all")].first_cpu.median == pytest.approx(-50.0)
+    assert rows[(Arm("shrink", "contact", "discrete"), "all")].first_cpu.median == pytest.approx(50.0)
+    assert rows[(Arm("shrink", "contact", "certified"), "all")].first_cpu.median == pytest.approx(-75.0)
+    assert (Arm("uniform", "contact", "discrete"), "all") not in rows
+    assert Arm("shrink", "contact", "certified").label(suite) == "shrink (certified)"
+    with pytest.raises(ValueError, match=r"suite.motion_checks must be names from"):
+        suite_from_dict({"seeds": [0], "motion_checks": ["exact"], "tasks": [{"id": "t", "rooms": 4, "goals": 1,
+                                                                               "world_seed": 1}]})

@@ -9,10 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shrink_sampler.collision.scene_building import connect_client
 from shrink_sampler.collision.reports import RobotCollisionReport
 from shrink_sampler.collision.robot_checker import RobotCheckerOptions, RobotCollisionChecker
-from shrink_sampler.collision.scene_building import add_static_boxes, load_robot, pybullet_data_path
+from shrink_sampler.collision.scene_building import add_static_boxes, connect_client, load_robot, pybullet_data_path
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.ompl_adapter.robot_validity_checker import RobotValidityChecker
 from shrink_sampler.scenarios.arm_shelf import JOINT_NAMES, ROBOT_URDF, shelf_boxes

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from shrink_sampler.ompl_adapter.bindings import ob, og, ou
-from shrink_sampler.ompl_adapter.state_space import array_to_state, state_to_list
 from shrink_sampler.ompl_adapter.seeding import seed_ompl
+from shrink_sampler.ompl_adapter.state_space import array_to_state, state_to_list
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.planning.missions import mission_configurations
 from shrink_sampler.world import generate_world

@@ -2,14 +2,14 @@
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from dense_tree_model import DenseModel
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from shrink_sampler import SampleSpaceTree
 from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
 from shrink_sampler.tree.regions import BoxRegion, Region
 from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError
-
-from dense_tree_model import DenseModel
 
 DEPTHS = {1: 5, 2: 4, 3: 3, 4: 2}
 

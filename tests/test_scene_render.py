@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 
 from shrink_sampler.drawing.scene_render import (
-    configurations_along, render_run, save_path_animation, save_run_render,
+    configurations_along,
+    render_run,
+    save_path_animation,
+    save_run_render,
 )
 from shrink_sampler.drawing.world_drawing import mission_colour
 from shrink_sampler.robot.model import wrap_angle

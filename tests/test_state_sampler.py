@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import BaseOnlyChecker, removed_configurations
+
+from shrink_sampler.carving.base_regions import DiscRegion
 from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler, state_sampler_allocator
 from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, array_to_state, make_state_space, state_to_array
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.planning.missions import mission_configurations
-from shrink_sampler.carving.base_regions import DiscRegion
 
 
 def _plan(world, knowledge, planner_name="RRTstar", goals=2, iterations=300, seed=41):

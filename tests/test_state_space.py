@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import random_configurations
 
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.ompl_adapter.state_space import (
@@ -16,8 +17,6 @@ from shrink_sampler.ompl_adapter.state_space import (
     state_to_array,
 )
 from shrink_sampler.robot.model import configuration_bounds, wrap_angle
-
-from conftest import random_configurations
 
 
 @pytest.fixture(scope="module")

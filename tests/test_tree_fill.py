@@ -4,10 +4,9 @@ from collections import deque
 
 import numpy as np
 import pytest
+from dense_tree_model import DenseModel
 
 from shrink_sampler import SampleSpaceTree
-
-from dense_tree_model import DenseModel
 
 
 def naive_component(removed, start, periodic):

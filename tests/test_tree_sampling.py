@@ -2,13 +2,12 @@
 
 import numpy as np
 import pytest
+from dense_tree_model import DenseModel
 from scipy import stats
 
 from shrink_sampler import SampleSpaceTree
 from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
 from shrink_sampler.tree.sample_space_tree import BufferedSampler, NoFreeSpaceError
-
-from dense_tree_model import DenseModel
 
 P_MIN = 0.001
 

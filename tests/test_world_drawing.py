@@ -13,8 +13,8 @@ from matplotlib.figure import Figure
 from matplotlib.image import imread
 from matplotlib.patches import Polygon
 
-from shrink_sampler.world import World, generate_world
 from shrink_sampler.drawing.world_drawing import draw_world_top_down, save_world_figure
+from shrink_sampler.world import World, generate_world
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

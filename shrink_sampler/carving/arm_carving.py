@@ -80,7 +80,10 @@ import numpy as np
 
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.cell_kinematics import (
-    AXIS_POINTS, CELL_DIMENSION, CELL_JOINT_NAMES, cell_point_bounds,
+    AXIS_POINTS,
+    CELL_DIMENSION,
+    CELL_JOINT_NAMES,
+    cell_point_bounds,
 )
 from shrink_sampler.robot.model import ARM_JOINT_INDICES, ARM_JOINT_LIMITS, link_group
 from shrink_sampler.tree.regions import Region

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
+from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 

@@ -40,7 +40,12 @@ from shrink_sampler.carving.base_carving import CARVE_MODES, BaseCarver, BaseCar
 from shrink_sampler.carving.knowledge_files import NamedTree, is_knowledge_file, load_trees, save_trees
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.model import (
-    CONTINUOUS_JOINT_INDICES, JOINT_NAMES, STATE_DIMENSION, configuration_bounds, urdf_path, wrap_angle,
+    CONTINUOUS_JOINT_INDICES,
+    JOINT_NAMES,
+    STATE_DIMENSION,
+    configuration_bounds,
+    urdf_path,
+    wrap_angle,
 )
 from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError, SampleSpaceTree
 from shrink_sampler.world import World, base_obstacle_boxes

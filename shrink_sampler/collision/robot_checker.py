@@ -164,6 +164,7 @@ class RobotCollisionChecker:
             self._joint_info[info[1].decode()] = info
         self.link_index = {name: index for index, name in self.link_names.items()}
         self.geometry_links = [link for link in self.link_names if self._shapes(robot, link)]
+        self._geometry_slot = {link: k for k, link in enumerate(self.geometry_links)}
         self._convex = {link: self._is_convex(robot, link) for link in self.geometry_links}
 
     def _map_joints(self, names: list[str]) -> None:
@@ -362,6 +363,44 @@ class RobotCollisionChecker:
             candidates += [(self.self_pairs[k][0], robot, self.self_pairs[k][1]) for k in np.nonzero(overlap)[0]]
         reports = [self._measured(q, link, body, other_link) for link, body, other_link in candidates]
         return [report for report in reports if report is not None]
+
+    # -- clearances (the certified motion check's queries) ---------------------------------------
+
+    @property
+    def non_convex_links(self) -> list[str]:
+        """Robot links and obstacle links with a shape pybullet does not handle as convex."""
+        return ([self.link_names[link] for link in self.geometry_links if not self._convex[link]]
+                + [name for name, convex in zip(self._obstacle_names, self._obstacle_convex) if not convex])
+
+    def link_clearances(self, q, cap: float) -> np.ndarray:
+        """Distance from each robot link to the nearest obstacle link at q, at most ``cap``.
+
+        Returns a (len(geometry_links),) array in :attr:`geometry_links` order: pybullet's signed
+        distance of the link's shapes to the closest obstacle shape (negative when they
+        penetrate), or ``cap`` for a link farther than ``cap`` from every obstacle. One
+        ``getClosestPoints`` query of the whole robot per obstacle body.
+        """
+        cid, robot = self.client_id, self.robot
+        self.set_configuration(q)
+        out = np.full(len(self.geometry_links), float(cap))
+        slot, obstacles = self._geometry_slot, self._obstacle_column
+        for body in self.obstacle_bodies:
+            for point in pybullet.getClosestPoints(robot, body, float(cap), physicsClientId=cid):
+                k = slot.get(point[3])
+                if k is not None and (body, point[4]) in obstacles and point[8] < out[k]:
+                    out[k] = point[8]
+        return out
+
+    def self_pair_clearances(self, cap: float) -> np.ndarray:
+        """Distance between the links of each of :attr:`self_pairs` at the current configuration
+        (the one the last query put the robot in), at most ``cap``; a (len(self_pairs),) array."""
+        cid, robot = self.client_id, self.robot
+        out = np.full(len(self.self_pairs), float(cap))
+        for k, (a, b) in enumerate(self.self_pairs):
+            for point in pybullet.getClosestPoints(robot, robot, float(cap), a, b, physicsClientId=cid):
+                if point[8] < out[k]:
+                    out[k] = point[8]
+        return out
 
     def in_collision(self, q) -> bool:
         """True when q collides (no listeners, no counters)."""

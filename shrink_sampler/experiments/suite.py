@@ -26,7 +26,7 @@ import numpy as np
 
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
-from shrink_sampler.planning.planner_options import PlannerOptions
+from shrink_sampler.planning.planner_options import MOTION_CHECKS, PlannerOptions
 from shrink_sampler.planning.runs import ID_PATTERN, SAMPLERS, TIME_BUDGET_SAMPLERS, RunSpec, TaskSpec
 
 #: The pair every suite compares: the baseline and the sampler under study.
@@ -36,7 +36,7 @@ PAIR = ("uniform", "shrink")
 DEFAULT_RANGE = "default"
 
 _SUITE_KEYS = {"name", "description", "iterations", "time_limit_s", "carves", "seeds", "samplers",
-               "sampler_seeds", "ranges", "time_budgets_s", "world", "tasks"}
+               "sampler_seeds", "ranges", "time_budgets_s", "motion_checks", "world", "tasks"}
 _TASK_KEYS = {"id", "rooms", "goals", "world_seed"}
 _WORLD_KEYS = {"width", "length"}
 
@@ -65,6 +65,10 @@ class BenchSuite:
     sampler_seeds : dict of str to tuple of int
         Seeds a sampler (not uniform, the baseline of every comparison) runs on, where fewer
         than ``seeds``: a ceiling may be spent on fewer seeds.
+    motion_checks : tuple of str
+        How motions are checked (``MOTION_CHECKS``): uniform and shrink run with each; the
+        ceilings with the first only. The first is the baseline's (uniform with it is what
+        every sampler is paired with).
     """
 
     name: str
@@ -78,6 +82,7 @@ class BenchSuite:
     time_budgets_s: tuple[float, ...] = ()
     sampler_seeds: Mapping[str, tuple[int, ...]] = field(default_factory=dict)
     description: str = ""
+    motion_checks: tuple[str, ...] = (PlannerOptions.motion_check,)
 
     def seeds_of(self, sampler: str) -> tuple[int, ...]:
         return self.sampler_seeds.get(sampler, self.seeds)
@@ -85,6 +90,10 @@ class BenchSuite:
     def carves_of(self, sampler: str) -> tuple[str, ...]:
         """The carve rules ``sampler`` runs with (one, ignored, for uniform)."""
         return self.carves if sampler == "shrink" else self.carves[:1]
+
+    def motion_checks_of(self, sampler: str) -> tuple[str, ...]:
+        """The motion checks ``sampler`` runs with (every one for the pair, the first for the ceilings)."""
+        return self.motion_checks if sampler in PAIR else self.motion_checks[:1]
 
     def runs(self) -> list[RunSpec]:
         """Every run of the suite, in execution order.
@@ -95,9 +104,11 @@ class BenchSuite:
         """
         def specs(samplers: tuple[str, ...], iterations: int | None, budget: float | None) -> list[RunSpec]:
             return [RunSpec(task, seed, sampler, iterations, self.time_limit_s, carve,
-                            max_distance=max_distance, time_budget_s=budget)
+                            max_distance=max_distance, time_budget_s=budget, motion_check=motion_check)
                     for seed in self.seeds for task in self.tasks for max_distance in self.ranges
+                    for motion_check in self.motion_checks
                     for sampler in samplers if seed in self.seeds_of(sampler)
+                    if motion_check in self.motion_checks_of(sampler)
                     for carve in self.carves_of(sampler)]
 
         ceilings = tuple(s for s in self.samplers if s not in PAIR)
@@ -183,6 +194,9 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     - ``time_budgets_s``: distinct CPU-time budgets per mission; uniform and shrink run once
       per budget with no iteration budget (the oracles never do: they run on iteration budgets
       only).
+    - ``motion_checks``: distinct names from ``MOTION_CHECKS`` (default ``["discrete"]``);
+      uniform and shrink run with each, the ceilings with the first; every sampler is paired
+      with uniform checked the first way.
     - ``time_limit_s``: wall-time cap per mission (default 120 s).
     - ``name`` (1-64 letters, digits, ``_``, ``-``), ``description``.
 
@@ -253,6 +267,11 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     if len(set(time_budgets)) != len(time_budgets):
         raise ValueError(f"{where}.time_budgets_s repeat: {list(time_budgets)}")
 
+    motion_checks = tuple(_distinct_list(data, "motion_checks", [PlannerOptions.motion_check], where))
+    bad = [m for m in motion_checks if m not in MOTION_CHECKS]
+    if bad:
+        raise ValueError(f"{where}.motion_checks must be names from {MOTION_CHECKS}, got {bad!r}")
+
     iterations = data.get("iterations", PlannerOptions.iterations)
     if iterations is not None:
         iterations = _int_field(iterations, f"{where}.iterations", 1)
@@ -275,7 +294,7 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
         name=name, tasks=tuple(tasks), seeds=seeds, iterations=iterations,
         time_limit_s=_positive_number(data.get("time_limit_s", PlannerOptions.time_limit_s), f"{where}.time_limit_s"),
         carves=carves, samplers=samplers, ranges=tuple(ranges), time_budgets_s=time_budgets,
-        sampler_seeds=sampler_seeds, description=description)
+        sampler_seeds=sampler_seeds, description=description, motion_checks=motion_checks)
     suite.runs()  # every combination is a valid run (RunSpec raises naming the field otherwise)
     return suite
 

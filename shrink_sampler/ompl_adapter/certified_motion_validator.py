@@ -11,11 +11,14 @@ sampler still learns every collision found).
 The walk. A motion s1 -> s2 is ``q(t) = q1 + t * delta``, t in [0, 1], ``delta`` the
 difference with angles taken the short way round (OMPL's SO(2) interpolation; OMPL computes
 the states, this module only reads them). Link L moves at speed ``v_L = sum_i lever[L, i]
-|delta_i|`` metres per unit of t at most (:data:`~shrink_sampler.robot.lever_arms.LINK_LEVER_ARMS`),
-a pair of links relative to each other at ``v_P`` (:func:`~shrink_sampler.robot.lever_arms.pair_lever_arms`).
-A query at t measures every link's clearance D_L to the world boxes and D_P of the
-self-collision pairs that can touch (:data:`~shrink_sampler.robot.lever_arms.SELF_COLLISION_PAIRS`;
-the others are proven apart) and certifies ``[t - r, t + r]`` with
+|delta_i|`` metres per unit of t at most, a pair of links relative to each other at ``v_P``.
+The robot and its world come in as :class:`~shrink_sampler.ompl_adapter.motion_clearances.MotionClearances`:
+for the rooms robot (:class:`~shrink_sampler.ompl_adapter.motion_clearances.RoomsClearances`) the
+lever arms of :data:`~shrink_sampler.robot.lever_arms.LINK_LEVER_ARMS` and the self pairs that can
+touch (the others are proven apart); for any robot of the generic checker
+(:class:`~shrink_sampler.ompl_adapter.motion_clearances.RobotClearances`) those its URDF gives,
+and every self pair it checks. A query at t measures every link's clearance D_L to the world
+and D_P of the self pairs, and certifies ``[t - r, t + r]`` with
 ``r = min(min_L (D_L - margin) / v_L, min_P (D_P - margin) / v_P)``. Below a floor, one
 resolution step (``r < 1 / n`` with n OMPL's ``validSegmentCount``), or when a clearance is below
 the margin, the state is checked by the validity checker instead and the walk moves to the
@@ -28,17 +31,20 @@ Let a query at t report D_L >= margin + r v_L for every link (the same for pairs
 
 1. *Points move less than the clearance.* Going from q(t) to q(t') joint by joint, no point of
    link L moves more than ``sum_i lever[L, i] |t' - t| |delta_i| = |t' - t| v_L <= D_L - margin``
-   (proof of the lever-arm bound in :mod:`~shrink_sampler.robot.lever_arms`; the bound is on
-   the URDF shapes, and pybullet's shapes lie inside them, see 3). So every point of L at q(t')
+   (proof of the lever-arm bound in :mod:`~shrink_sampler.robot.lever_arms`, and for any URDF
+   in :mod:`~shrink_sampler.robot.kinematic_chain`; the bound is on the URDF shapes, and
+   pybullet's shapes lie inside them, see 3, or within the generic ``shape_allowance`` of them
+   for grown hulls). So every point of L at q(t')
    is within D_L - margin of a point of L at q(t), whose distance to every box is at least the
    true distance D*_L of the two shapes: L at q(t') keeps a distance of at least
    ``D*_L - (D_L - margin)`` from every box. Two links of a pair: a joint moving both moves
    them rigidly together, every other joint moves one of them, so their points come closer by
    at most ``|t' - t| v_P``.
-2. *pybullet's distance is the true one up to eps.* For the convex primitives here (boxes,
-   cylinders) ``getClosestPoints`` is exact up to GJK's tolerance: measured below 1e-8 m for
-   faces (``tests/test_certified_motion_validator.py``), so D*_L >= D_L - eps and the moved
-   link stays at least ``margin - eps > 0`` away.
+2. *pybullet's distance is the true one up to eps.* For convex shapes (the rooms' boxes and
+   cylinders; the generic clearances refuse anything else) ``getClosestPoints`` is exact up to
+   GJK's tolerance: measured below 1e-8 m for faces (``tests/test_certified_motion_validator.py``),
+   so D*_L >= D_L - eps and the moved link stays at least ``margin - eps > 0`` away. A hull
+   grown by its margin is measured from its grown surface: its distances are smaller, never larger.
 3. *Shape margins.* pybullet keeps each box's and cylinder's 1 mm collision margin inside the
    declared shape, rounding its edges: its shapes lie inside the URDF's (so the lever arms
    bound their points too), and its distances exceed the URDF shapes' by at most
@@ -46,7 +52,12 @@ Let a query at t report D_L >= margin + r v_L for every link (the same for pairs
    cylinder rim to box edge). The default margin, 5 mm as for the base carver, covers that
    and eps, so certified configurations are free for the URDF's shapes as well as for
    pybullet's, and float rounding of the interpolated states (1e-15 m) with room to spare.
-4. *Cover.* The walk returns True only when [0, 1] is the union of certified stretches and
+4. *Links that do not move.* A link with v_L = 0 (no value of the motion moves it; the same
+   for a pair with v_P = 0) is where it is at s1 for the whole motion, and s1 is valid (the
+   contract of ``checkMotion``: OMPL's discrete check never checks s1 either), so its
+   clearance bounds nothing and is not asked to exceed the margin (a fixed base standing on
+   its table would otherwise force every state to a discrete check).
+5. *Cover.* The walk returns True only when [0, 1] is the union of certified stretches and
    gaps between consecutive resolution states whose states the checker found free. So on a
    valid motion every resolution state OMPL would check is either certified free or checked
    exactly as OMPL checks it: whenever the discrete check says invalid, so does this one. On
@@ -64,16 +75,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from shrink_sampler.collision.bullet_scene import BulletScene
 from shrink_sampler.ompl_adapter.bindings import ob
-from shrink_sampler.ompl_adapter.state_space import state_to_list
-from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
-from shrink_sampler.robot.lever_arms import LINK_LEVER_ARMS, SELF_COLLISION_PAIRS, pair_lever_arms
-from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, wrap_angle
+from shrink_sampler.ompl_adapter.motion_clearances import MotionClearances
+from shrink_sampler.robot.model import wrap_angle
 
 __all__ = ["CertifiedMotionOptions", "CertifiedMotionStatistics", "CertifiedMotionValidator"]
-
-_PAIR_LEVER_ARMS = np.stack([pair_lever_arms(a, b) for a, b in SELF_COLLISION_PAIRS])
 
 
 @dataclass(frozen=True)
@@ -149,23 +155,22 @@ class CertifiedMotionValidator(ob.MotionValidator):
     ----------
     space_information : ob.SpaceInformation
         Set this validator on it with ``setMotionValidator`` (then call ``setup`` again).
-    scene : BulletScene
-        The world and robot to measure (not owned).
-    checker : PybulletValidityChecker
-        Checks the states of low clearance, so its listeners hear of every collision found.
+    clearances : MotionClearances
+        The robot and world to measure: ``RoomsClearances(scene, checker)`` for the rooms robot,
+        ``RobotClearances(si, validity_checker, chain)`` for any robot of the generic checker.
+        States of low clearance go to its ``check``, so the checker's listeners hear of every
+        collision found.
     options : CertifiedMotionOptions, optional
     """
 
-    def __init__(self, space_information: ob.SpaceInformation, scene: BulletScene,
-                 checker: PybulletValidityChecker, options: CertifiedMotionOptions | None = None) -> None:
+    def __init__(self, space_information: ob.SpaceInformation, clearances: MotionClearances,
+                 options: CertifiedMotionOptions | None = None) -> None:
         super().__init__(space_information)
         self.options = options or CertifiedMotionOptions()
         self._space = space_information.getStateSpace()
-        self._scene = scene
-        self._checker = checker
+        self.clearances = clearances
         self._scratch_state = ob.State(self._space)
         self._scratch = self._scratch_state()  # the raw state pointer, as OMPL passes states
-        self._self_pairs = SELF_COLLISION_PAIRS if scene.options.self_collisions else ()
         self.statistics = CertifiedMotionStatistics()
         #: Whether the last rejected motion failed at its end state (checked first).
         self.end_state_collided = False
@@ -190,13 +195,13 @@ class CertifiedMotionValidator(ob.MotionValidator):
         stats = self.statistics
         stats.motions += 1
         self.end_state_collided = False
-        q1 = np.array(state_to_list(s1))
-        delta = np.array(state_to_list(s2)) - q1
-        for i in CONTINUOUS_JOINT_INDICES:
-            delta[i] = wrap_angle(delta[i])
+        model = self.clearances
+        q1 = np.array(model.configuration(s1))
+        delta = np.array(model.configuration(s2)) - q1
+        delta[model.periodic] = wrap_angle(delta[model.periodic])
         speed = np.abs(delta)
-        link_speed = LINK_LEVER_ARMS @ speed
-        pair_speed = _PAIR_LEVER_ARMS[:len(self._self_pairs)] @ speed
+        link_speed = model.link_levers @ speed
+        pair_speed = model.pair_levers @ speed
         top_speed = float(max(link_speed.max(), pair_speed.max(initial=0.0)))
         n = max(int(self._space.validSegmentCount(s1, s2)), 1)
         step = 1.0 / n
@@ -205,18 +210,17 @@ class CertifiedMotionValidator(ob.MotionValidator):
         def radius(t: float, reach: float) -> float:
             """Certified half-width around q(t), or -1 for a state to check discretely."""
             self._space.interpolate(s1, s2, t, self._scratch)
-            q = state_to_list(self._scratch)
+            q = model.configuration(self._scratch)
             cap = min(self.options.max_cap, margin + top_speed * reach)
             stats.clearance_queries += 1
-            clearance = self._scene.link_clearances(q, cap)
-            r = _half_width(clearance, link_speed, margin)
-            if self._self_pairs and r >= step:
-                stats.pair_queries += len(self._self_pairs)
-                r = min(r, _half_width(self._scene.link_pair_clearances(self._self_pairs, cap), pair_speed, margin))
+            r = _half_width(model.link_clearances(q, cap), link_speed, margin)
+            if len(pair_speed) and r >= step:
+                stats.pair_queries += len(pair_speed)
+                r = min(r, _half_width(model.pair_clearances(cap), pair_speed, margin))
             if r >= step:
                 return r
             stats.state_checks += 1
-            return -1.0 if self._checker.check_configuration(q) else math.nan
+            return -1.0 if model.check(q) else math.nan
 
         end_low = 1.0
         end_checked = False
@@ -265,11 +269,15 @@ class CertifiedMotionValidator(ob.MotionValidator):
 
 
 def _half_width(clearance: np.ndarray, speed: np.ndarray, margin: float) -> float:
-    """min over entries of (clearance - margin) / speed; -inf when a clearance is below the margin."""
-    spare = clearance - margin
-    if (spare < 0).any():
-        return -math.inf
+    """min over moving entries of (clearance - margin) / speed; -inf when one of them is below the margin.
+
+    An entry that does not move (speed 0: no value of the motion moves that link, or that pair
+    relative to each other) keeps the distance it has at s1, which is valid: it bounds nothing.
+    """
     moving = speed > 0
     if not moving.any():
         return math.inf
-    return float(np.min(spare[moving] / speed[moving]))
+    spare = clearance[moving] - margin
+    if (spare < 0).any():
+        return -math.inf
+    return float(np.min(spare / speed[moving]))

@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 
-
 from shrink_sampler.collision.bullet_scene import BulletScene
 from shrink_sampler.collision.reports import CollisionReport
 from shrink_sampler.ompl_adapter.bindings import ob

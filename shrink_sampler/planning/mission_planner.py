@@ -51,6 +51,10 @@ import numpy as np
 from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
 from shrink_sampler.collision.reports import CollisionReport
 from shrink_sampler.ompl_adapter.bindings import ob, og
+from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
+from shrink_sampler.ompl_adapter.motion_clearances import RoomsClearances
+from shrink_sampler.ompl_adapter.motion_validator import InstrumentedMotionValidator
+from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 from shrink_sampler.ompl_adapter.state_sampler import SamplingKnowledge, state_sampler_allocator
 from shrink_sampler.ompl_adapter.state_space import (
     StateSpaceOptions,
@@ -58,9 +62,6 @@ from shrink_sampler.ompl_adapter.state_space import (
     make_state_space,
     state_to_array,
 )
-from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
-from shrink_sampler.ompl_adapter.motion_validator import InstrumentedMotionValidator
-from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
 from shrink_sampler.planning.missions import mission_number
 from shrink_sampler.planning.planner_options import PlannerOptions
@@ -198,7 +199,8 @@ class MissionPlanner:
             self.checker.add_collision_listener(strategy.on_collision)
         self.space_information.setStateValidityChecker(self.checker)
         #: The certified motion check when ``options.motion_check`` asks for it (its statistics).
-        self.certified_validator = (CertifiedMotionValidator(self.space_information, self.scene, self.checker)
+        self.certified_validator = (CertifiedMotionValidator(self.space_information,
+                                                             RoomsClearances(self.scene, self.checker))
                                     if self.options.motion_check == "certified" else None)
         self.motion_validator = InstrumentedMotionValidator(
             self.space_information, lambda: self.checker.counters.checks, lambda: self.checker.last_reports,

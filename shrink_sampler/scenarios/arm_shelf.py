@@ -41,13 +41,20 @@ from shrink_sampler.carving.penetration_certificate import (
 from shrink_sampler.collision.reports import RobotCollisionReport
 from shrink_sampler.collision.robot_checker import RobotCollisionChecker
 from shrink_sampler.collision.scene_building import (
-    add_static_boxes, connect_client, inverse_kinematics, load_robot, pybullet_data_path,
+    add_static_boxes,
+    connect_client,
+    inverse_kinematics,
+    load_robot,
+    pybullet_data_path,
 )
 from shrink_sampler.ompl_adapter.bindings import ob, og
+from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
+from shrink_sampler.ompl_adapter.drop_in_sampler import ShrinkingSampler
+from shrink_sampler.ompl_adapter.motion_clearances import RobotClearances
 from shrink_sampler.ompl_adapter.robot_validity_checker import RobotValidityChecker
 from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
+from shrink_sampler.planning.planner_options import MOTION_CHECKS
 from shrink_sampler.robot.kinematic_chain import KinematicChain
-from shrink_sampler.ompl_adapter.drop_in_sampler import ShrinkingSampler
 from shrink_sampler.tree.regions import Region
 
 __all__ = ["ROBOT_URDF", "JOINT_NAMES", "SAMPLERS", "HOME", "ArmShelfOptions", "ArmShelfScene", "shelf_boxes",
@@ -227,7 +234,8 @@ def _state(space: ob.StateSpace, q: np.ndarray) -> ob.State:
 
 
 def run(sampler: str = "shrink", goals: int = 3, seed: int = 0, iterations: int = 3000,
-        options: ArmShelfOptions | None = None, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+        options: ArmShelfOptions | None = None, progress: Callable[[str], None] | None = None,
+        motion_check: str = "discrete") -> dict[str, Any]:
     """Plan the missions of one seed with one sampler; a JSON-ready summary.
 
     Parameters
@@ -242,6 +250,9 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0, iterations: int 
     options : ArmShelfOptions, optional
     progress : callable, optional
         Receives one line per finished mission.
+    motion_check : {"discrete", "certified"}
+        OMPL's discrete motion check, or the certified one over the iiwa's URDF lever arms
+        (:class:`~shrink_sampler.ompl_adapter.motion_clearances.RobotClearances`).
 
     Returns
     -------
@@ -253,8 +264,11 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0, iterations: int 
         ``certified_boxes`` (boxes the certificate proved during the mission), ``carves`` (those
         holding a whole voxel, carved: see :func:`voxel_aligned_box`), ``free_fraction`` (of the
         tracked box, after the mission; 1.0 for uniform), ``first_solution_iteration``,
-        ``path_length``, ``start`` and ``goal``.
+        ``path_length``, ``start`` and ``goal``; with certified motion checks also the
+        validator's statistics as ``certified_*`` (queries, certified share).
     """
+    if motion_check not in MOTION_CHECKS:
+        raise ValueError(f"motion_check must be one of {MOTION_CHECKS}, got {motion_check!r}")
     if sampler not in SAMPLERS:
         raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
@@ -273,12 +287,21 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0, iterations: int 
         space_information = ob.SpaceInformation(space)
         validity = RobotValidityChecker(space_information, scene.checker)
         space_information.setStateValidityChecker(validity)
+        certified = None
+        if motion_check == "certified":
+            certified = CertifiedMotionValidator(space_information,
+                                                 RobotClearances(space_information, validity, scene.chain))
+            space_information.setMotionValidator(certified)
         space_information.setup()
         missions = []
         for k in range(goals):
+            if certified is not None:
+                certified.reset()
             mission = _plan(space_information, space, configurations[k], configurations[k + 1],
                             mission_seed(seed, k), iterations, options, scene.checker, carving)
             mission["mission"] = k
+            if certified is not None:
+                mission.update({f"certified_{key}": value for key, value in certified.statistics.to_dict().items()})
             missions.append(mission)
             if progress is not None:
                 progress(f"arm-shelf {sampler} seed {seed}: mission {k + 1}/{goals} "
@@ -289,6 +312,7 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0, iterations: int 
         "sampler": sampler,
         "seed": seed,
         "iterations": iterations,
+        "motion_check": motion_check,
         "options": asdict(options),
         "tracked_joints": [JOINT_NAMES[i] for i in options.tracked],
         "missions": missions,

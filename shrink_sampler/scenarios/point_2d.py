@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 from shrink_sampler.ompl_adapter import ob, og
 from shrink_sampler.ompl_adapter.drop_in_sampler import ShrinkingSampler
+from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 
 NAME = "point-2d"
 SAMPLERS = ("uniform", "shrink")
@@ -111,7 +111,7 @@ def make_waypoints(boxes: np.ndarray, goals: int, rng: np.random.Generator) -> n
 
 
 def run(sampler: str = "shrink", goals: int = 3, seed: int = 0,
-        options: Point2dOptions | None = None) -> dict[str, Any]:
+        options: Point2dOptions | None = None, motion_check: str = "discrete") -> dict[str, Any]:
     """Plan ``goals`` successive missions in the world of ``seed`` with one sampler.
 
     Parameters
@@ -123,6 +123,9 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0,
         Fixes the boxes, the start and goals (the same for both samplers) and the planners'
         randomness.
     options : Point2dOptions, optional
+    motion_check : {"discrete"}
+        Only OMPL's discrete check: the validity function is plain Python, with no clearance
+        to ask (certified checks need a pybullet scene).
 
     Returns
     -------
@@ -138,6 +141,9 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0,
         raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
     if isinstance(goals, bool) or not isinstance(goals, int) or goals < 1:
         raise ValueError(f"goals must be a positive integer, got {goals!r}")
+    if motion_check != "discrete":
+        raise ValueError(f"point-2d checks motions discretely only (its validity function is plain Python, with no "
+                         f"clearance to ask), got motion_check {motion_check!r}")
     options = options or Point2dOptions()
     rng = np.random.default_rng([int(seed), 2])
     boxes = make_boxes(options, rng)
