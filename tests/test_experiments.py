@@ -123,6 +123,7 @@ def test_bundled_study_suites_meet_the_issue():
     assert set(ranges.carves) == {"contact", "obstacle", "arm"} and set(ranges.tasks) < set(full.tasks)
     timed = load_suite(SCENARIOS / "equal_time.json")
     assert timed.iterations is None and timed.time_budgets_s and set(timed.samplers) == {"uniform", "shrink"}
+    assert timed.motion_checks == ("discrete", "certified")  # the baseline checks discretely
     paper = load_suite(SCENARIOS / "paper_setting.json")
     assert paper.ranges[0] >= extent and paper.tasks == full.tasks and paper.seeds == full.seeds
     quick = load_suite(SCENARIOS / "bench_quick.json")
