@@ -1150,8 +1150,9 @@ def suite_summary(suite: BenchSuite) -> str:
     return (f"Suite `{suite.name}`: {len(suite.tasks)} tasks ({min(t.rooms for t in suite.tasks)} to "
             f"{max(t.rooms for t in suite.tasks)} rooms, {min(t.goals for t in suite.tasks)} to "
             f"{max(t.goals for t in suite.tasks)} goals), seeds {list(suite.seeds)}, samplers {list(suite.samplers)}"
-            f"{seeds}; carve rules {list(suite.carves)}; RRT* ranges {ranges}; budgets: {'; '.join(budgets)}; "
-            f"wall-time cap {suite.time_limit_s:g} s per mission."
+            f"{seeds}; carve rules {list(suite.carves)}; motion checks {list(suite.motion_checks)} (uniform with "
+            f"{suite.motion_checks[0]} checks is every arm's baseline); RRT* ranges {ranges}; budgets: "
+            f"{'; '.join(budgets)}; wall-time cap {suite.time_limit_s:g} s per mission."
             + (f" {suite.description}" if suite.description else ""))
 
 
