@@ -1,7 +1,8 @@
 """Certified vs discrete motion checks in RRT*: pybullet queries and CPU per iteration, and equal time.
 
 Usage: python benchmarks/bench_motion_check.py [--worlds 3] [--goals 3] [--iterations 300]
-                                               [--time-budget 4] [--first-world 1]
+                                               [--time-budget 4] [--first-world 1] [--cache-size N]
+                                               [--skip-equal-time]
 
 Part 1, per iteration (iteration budget, paired: the same runs with the same seeds, only the
 motion check differs), for the uniform and the shrinking sampler at OMPL's default range:
@@ -9,7 +10,8 @@ planning CPU per iteration and pybullet queries per iteration (discrete: the val
 checker's state checks; certified: clearance queries + link-pair queries + state checks).
 Part 2, equal time (``--time-budget`` CPU seconds per mission): solved missions, time to
 first solution (paired geometric mean over missions both solved) and best cost (path length),
-certified vs uniform-with-discrete checking.
+certified vs uniform-with-discrete checking. ``--cache-size`` sets the certified validator's
+end-state cache (``CertifiedMotionOptions.cache_size``; 0 turns it off) for this process.
 """
 
 from __future__ import annotations
@@ -41,7 +43,15 @@ def main() -> None:
     parser.add_argument("--goals", type=int, default=3)
     parser.add_argument("--iterations", type=int, default=300)
     parser.add_argument("--time-budget", type=float, default=4.0)
+    parser.add_argument("--cache-size", type=int, default=None)
+    parser.add_argument("--skip-equal-time", action="store_true")
     args = parser.parse_args()
+    if args.cache_size is not None:
+        from shrink_sampler.ompl_adapter import certified_motion_validator
+
+        # The planner builds its validator with default options; a benchmark may change the default.
+        options = certified_motion_validator.CertifiedMotionOptions(cache_size=args.cache_size)
+        certified_motion_validator.CertifiedMotionOptions = lambda: options
     seeds = range(args.first_world, args.first_world + args.worlds)
     print(f"Part 1: {args.worlds} worlds x {args.goals} missions x {args.iterations} iterations, RRT*, default range")
     print(f"{'sampler':>8} {'check':>10} {'cpu us/it':>10} {'queries/it':>11} {'certified %':>12}")
@@ -65,6 +75,8 @@ def main() -> None:
         print(f"{sampler:>8} {'ratio':>10} {per['certified'][0] / per['discrete'][0]:10.2f} "
               f"{per['certified'][1] / per['discrete'][1]:11.2f}")
 
+    if args.skip_equal_time:
+        return
     print(f"\nPart 2: equal time, {args.time_budget} CPU s per mission")
     print(f"{'sampler':>8} {'check':>10} {'solved':>7} {'first s (gm)':>13} {'vs uniform+discrete':>20} {'best cost':>10}")
     results = {}

@@ -109,6 +109,40 @@ def test_certified_motions_are_free_and_never_weaker_than_discrete(world_seed):
         setup.close()
 
 
+def test_cached_end_states_keep_motions_sound_and_save_queries():
+    """Rewiring-like motions: many share an end state. With the cache every verdict is still
+    sound (dense check) and never weaker than discrete; the cache answers part of the queries."""
+    setup = _Setup(404)
+    uncached = CertifiedMotionValidator(setup.si, RoomsClearances(setup.scene, setup.checker),
+                                        CertifiedMotionOptions(cache_size=0))
+    small = CertifiedMotionValidator(setup.si, RoomsClearances(setup.scene, setup.checker),
+                                     CertifiedMotionOptions(cache_size=3))
+    rng = np.random.default_rng(5)
+    try:
+        valid = 0
+        for _ in range(25):
+            hub, _ = setup.random_motion(rng)
+            for _ in range(8):
+                _, spoke = setup.random_motion(rng)
+                for a, b in ((hub, spoke), (spoke, hub)):
+                    discrete = setup.discrete.checkMotion(a(), b())
+                    for validator in (setup.certified, uncached, small):
+                        verdict = validator.checkMotion(a(), b())
+                        if verdict:
+                            assert not setup.dense_collision(a, b)
+                        if not discrete:
+                            assert not verdict
+                    valid += discrete
+        cached, plain = setup.certified.statistics, uncached.statistics
+        assert valid > 50 and plain.cache_hits == 0 and len(small._cache) <= 3
+        assert cached.cache_hits > 100 and cached.clearance_queries < plain.clearance_queries
+        assert cached.clearance_queries + cached.cache_hits >= plain.clearance_queries - plain.motions
+        setup.certified.clear_cache()
+        assert not setup.certified._cache
+    finally:
+        setup.close()
+
+
 def test_last_valid_is_a_free_prefix_and_reported_as_ompl_does():
     setup = _Setup(303)
     rng = np.random.default_rng(11)
@@ -216,3 +250,5 @@ def test_options_refuse_bad_values():
         CertifiedMotionOptions(margin=0.0)
     with pytest.raises(ValueError, match="max_cap"):
         CertifiedMotionOptions(max_cap=0.001)
+    with pytest.raises(ValueError, match="cache_size must be an integer >= 0"):
+        CertifiedMotionOptions(cache_size=-1)

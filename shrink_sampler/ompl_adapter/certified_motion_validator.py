@@ -64,13 +64,25 @@ Let a query at t report D_L >= margin + r v_L for every link (the same for pairs
    the certified stretches it is stronger: no configuration of them collides, where the
    discrete check can tunnel between two resolution states.
 
+The endpoint cache. RRT* checks many motions that share an end: every rewiring motion starts
+at the new state, and every motion ends at a vertex of the tree (or at the new state). A
+query's clearances depend only on the configuration, so the validator keeps those of the
+motions' end states (s1 and s2 as OMPL passes them, measured there and not at an interpolated
+t = 0 or 1) in a bounded least-recently-used table, keyed by the configuration's exact bits:
+together with the sampler's carved space the knowledge is three-valued (certainly colliding,
+certainly free around a cached state, unknown). A value measured with cap c is exact below c
+and a lower bound at c, so it serves any query with a cap up to c; a query with a larger cap
+measures again. The world is static for the validator's life (it belongs to one scene); build
+a new validator, or call :meth:`CertifiedMotionValidator.clear_cache`, when the world changes.
+
 :class:`CertifiedMotionStatistics` reports the share of accepted motion length that was
-certified (the rest was checked discretely).
+certified (the rest was checked discretely) and how many queries the cache answered.
 """
 
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -93,10 +105,13 @@ class CertifiedMotionOptions:
     max_cap : float
         Largest clearance asked of pybullet, metres: its query costs more the farther it
         looks (about 25 us at 0.1 m, 90 us at 3 m), and a motion rarely needs more.
+    cache_size : int
+        End states whose clearances are kept (module docstring); 0 keeps none.
     """
 
     margin: float = 0.005
     max_cap: float = 1.0
+    cache_size: int = 20000
 
     def __post_init__(self) -> None:
         if not (self.margin > 0 and math.isfinite(self.margin)):
@@ -104,6 +119,8 @@ class CertifiedMotionOptions:
         if not (self.max_cap > self.margin and math.isfinite(self.max_cap)):
             raise ValueError(f"max_cap must be a finite number of metres above the margin {self.margin}, "
                              f"got {self.max_cap}")
+        if isinstance(self.cache_size, bool) or not isinstance(self.cache_size, int) or self.cache_size < 0:
+            raise ValueError(f"cache_size must be an integer >= 0, got {self.cache_size!r}")
 
 
 @dataclass
@@ -120,6 +137,8 @@ class CertifiedMotionStatistics:
         ``getClosestPoints`` calls between two robot links.
     state_checks : int
         States handed to the validity checker (low clearance).
+    cache_hits : int
+        Clearance queries of end states answered by the cache (not counted in ``clearance_queries``).
     accepted_length, certified_length : float
         OMPL-metric length of the motions found valid, and the part of it on certified stretches.
     """
@@ -128,6 +147,7 @@ class CertifiedMotionStatistics:
     clearance_queries: int = 0
     pair_queries: int = 0
     state_checks: int = 0
+    cache_hits: int = 0
     accepted_length: float = 0.0
     certified_length: float = 0.0
 
@@ -174,10 +194,16 @@ class CertifiedMotionValidator(ob.MotionValidator):
         self.statistics = CertifiedMotionStatistics()
         #: Whether the last rejected motion failed at its end state (checked first).
         self.end_state_collided = False
+        #: configuration bits -> (cap, link clearances, pair clearances or None), oldest first.
+        self._cache: OrderedDict[bytes, tuple[float, np.ndarray, np.ndarray | None]] = OrderedDict()
 
     def reset(self) -> None:
-        """Zero the statistics."""
+        """Zero the statistics (the cache stays: the world has not changed)."""
         self.statistics = CertifiedMotionStatistics()
+
+    def clear_cache(self) -> None:
+        """Forget every cached clearance (after the world changed)."""
+        self._cache.clear()
 
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
         valid, reached = self._walk(s1, s2, end_first=not last_valid)
@@ -207,16 +233,43 @@ class CertifiedMotionValidator(ob.MotionValidator):
         step = 1.0 / n
         margin = self.options.margin
 
-        def radius(t: float, reach: float) -> float:
-            """Certified half-width around q(t), or -1 for a state to check discretely."""
-            self._space.interpolate(s1, s2, t, self._scratch)
-            q = model.configuration(self._scratch)
+        cache, cache_size = self._cache, self.options.cache_size
+
+        def radius(t: float, reach: float, end=None) -> float:
+            """Certified half-width around q(t), or -1 for a state to check discretely.
+
+            ``end``: the OMPL state at t (s1 or s2), measured itself and cached.
+            """
+            if end is None:
+                self._space.interpolate(s1, s2, t, self._scratch)
+                q = model.configuration(self._scratch)
+            else:
+                q = model.configuration(end)
             cap = min(self.options.max_cap, margin + top_speed * reach)
-            stats.clearance_queries += 1
-            r = _half_width(model.link_clearances(q, cap), link_speed, margin)
+            key = np.asarray(q, dtype=float).tobytes() if end is not None and cache_size else None
+            entry = cache.get(key) if key is not None else None
+            if entry is not None and entry[0] >= cap:
+                cache.move_to_end(key)
+                stats.cache_hits += 1
+                links, pairs, placed = entry[1], entry[2], False
+            else:
+                stats.clearance_queries += 1
+                links, pairs, placed = model.link_clearances(q, cap), None, True
+                entry = (cap, links, None)
+            r = _half_width(links, link_speed, margin)
             if len(pair_speed) and r >= step:
-                stats.pair_queries += len(pair_speed)
-                r = min(r, _half_width(model.pair_clearances(cap), pair_speed, margin))
+                if pairs is None:
+                    if not placed:
+                        model.set_configuration(q)
+                    stats.pair_queries += len(pair_speed)
+                    pairs = model.pair_clearances(entry[0])
+                    entry = (entry[0], links, pairs)
+                r = min(r, _half_width(pairs, pair_speed, margin))
+            if key is not None:
+                cache[key] = entry
+                cache.move_to_end(key)
+                if len(cache) > cache_size:
+                    cache.popitem(last=False)
             if r >= step:
                 return r
             stats.state_checks += 1
@@ -225,12 +278,12 @@ class CertifiedMotionValidator(ob.MotionValidator):
         end_low = 1.0
         end_checked = False
         if end_first:
-            r = radius(1.0, 1.0)
+            r = radius(1.0, 1.0, s2)
             if math.isnan(r):
                 self.end_state_collided = True
                 return False, 0.0
             end_low, end_checked = (1.0 - r, False) if r > 0 else (1.0, True)
-        r = radius(0.0, end_low)
+        r = radius(0.0, end_low, s1)
         # s1 is valid by OMPL's contract; a low-clearance start only means walking discretely.
         covered, guess = (r, r) if r > 0 else (0.0, 0.0)
         discrete = 0.0
@@ -246,7 +299,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
                 if t == 1.0 and end_checked:
                     discrete += 1.0 - covered
                     break
-            r = radius(t, max(t - covered, end_low - t))
+            r = radius(t, max(t - covered, end_low - t), s2 if t == 1.0 else None)
             if math.isnan(r):
                 return False, covered
             if r < 0:

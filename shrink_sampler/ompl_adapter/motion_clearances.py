@@ -67,7 +67,11 @@ class MotionClearances(Protocol):
         """(L,) distances of each link to the world at q, at most ``cap`` (negative: penetration)."""
 
     def pair_clearances(self, cap: float) -> np.ndarray:
-        """(P,) distances within each self pair, at the configuration of the last ``link_clearances``."""
+        """(P,) distances within each self pair, at the configuration of the last ``link_clearances``
+        or ``set_configuration``."""
+
+    def set_configuration(self, q) -> None:
+        """Put the robot at q (for ``pair_clearances`` after a cached ``link_clearances``)."""
 
     def check(self, q) -> bool:
         """The validity checker's verdict on q (its listeners hear of a collision)."""
@@ -102,6 +106,9 @@ class RoomsClearances:
 
     def pair_clearances(self, cap: float) -> np.ndarray:
         return self._scene.link_pair_clearances(self._pairs, cap)
+
+    def set_configuration(self, q) -> None:
+        self._scene.set_configuration(q)
 
     def check(self, q) -> bool:
         return self._checker.check_configuration(q)
@@ -170,6 +177,9 @@ class RobotClearances:
 
     def pair_clearances(self, cap: float) -> np.ndarray:
         return self._checker.self_pair_clearances(cap)
+
+    def set_configuration(self, q) -> None:
+        self._checker.set_configuration(q)
 
     def check(self, q: Sequence[float]) -> bool:
         return self._checker.is_valid(q)
