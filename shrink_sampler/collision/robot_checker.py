@@ -393,11 +393,24 @@ class RobotCollisionChecker:
 
     def self_pair_clearances(self, cap: float) -> np.ndarray:
         """Distance between the links of each of :attr:`self_pairs` at the current configuration
-        (the one the last query put the robot in), at most ``cap``; a (len(self_pairs),) array."""
+        (the one the last query put the robot in), at most ``cap``; a (len(self_pairs),) array.
+
+        A pair whose axis-aligned boxes (``getAABB``, which contain the shapes) are at least
+        ``cap`` apart is not measured: its distance is at least that gap, so it gets ``cap``.
+        Measuring a pair of convex-hull meshes costs tens of microseconds; its boxes, a few.
+        """
         cid, robot = self.client_id, self.robot
         out = np.full(len(self.self_pairs), float(cap))
-        for k, (a, b) in enumerate(self.self_pairs):
-            for point in pybullet.getClosestPoints(robot, robot, float(cap), a, b, physicsClientId=cid):
+        if not len(self._pair_rows):
+            return out
+        boxes = [pybullet.getAABB(robot, link, physicsClientId=cid) for link in self.geometry_links]
+        low = np.array([b[0] for b in boxes])
+        high = np.array([b[1] for b in boxes])
+        a, b = self._pair_rows[:, 0], self._pair_rows[:, 1]
+        gap = np.maximum(0.0, np.maximum(low[b] - high[a], low[a] - high[b]))
+        for k in np.nonzero(np.sqrt((gap * gap).sum(axis=1)) < cap)[0]:
+            link_a, link_b = self.self_pairs[k]
+            for point in pybullet.getClosestPoints(robot, robot, float(cap), link_a, link_b, physicsClientId=cid):
                 if point[8] < out[k]:
                     out[k] = point[8]
         return out

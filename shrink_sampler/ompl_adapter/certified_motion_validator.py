@@ -134,7 +134,8 @@ class CertifiedMotionStatistics:
     clearance_queries : int
         States whose clearance was measured (one robot-vs-world ``getClosestPoints`` each).
     pair_queries : int
-        ``getClosestPoints`` calls between two robot links.
+        Clearances of pairs of robot links asked for (each at most one ``getClosestPoints``
+        call; the generic checker skips pairs whose boxes are far apart).
     state_checks : int
         States handed to the validity checker (low clearance).
     cache_hits : int
