@@ -1,7 +1,7 @@
 """The arm carve rule against the base rule and the uniform sampler: cost, memory, effect, soundness.
 
 Usage: PYTHONPATH=. python benchmarks/bench_arm_carving.py [--worlds 3] [--goals 5]
-           [--iterations 1000] [--probes 100000] [--json out.json]
+           [--iterations 1000] [--probes 100000] [--ceiling-volume 50000] [--json out.json]
 
 For each world (seeds 1..N, 6 rooms, OMPL's default range, the discrete motion validator)
 the bench's run of that world with run seed 0 (:mod:`shrink_sampler.planning.runs`) is made
@@ -12,7 +12,10 @@ contact`` and ``shrink --carve arm``. Printed per world and pooled:
 - sampling + carving time (+ the arm rule's carved-volume estimates) as a share of planning
   time, both wall clock (the knowledge's own timers against ``solve``'s);
 - the carved 7-D volume share, estimated with 200,000 uniform configurations through
-  ``is_carved`` (the base rule's is also exact);
+  ``is_carved`` (the base rule's is also exact), next to the ceilings': the base oracle's
+  (its tree, exact) and the arm-oracle's (the share of ``--ceiling-volume`` uniform
+  configurations it refuses, each checked in its own scene), and the share of the
+  arm-specific volume (arm-oracle minus base oracle) that the arm rule adds to contact's;
 - the arm trees' memory after the task, and one draw's time on the learned knowledge;
 - soundness probes: ``--probes`` configurations inside each arm tree's removed voxels
   (wrist roll random), each checked in a scene of its own, and the negative control.
@@ -65,9 +68,25 @@ def draw_time_us(knowledge) -> float:
     return 1e6 * (time.process_time() - began) / DRAWS
 
 
+def ceiling_volumes(world, n: int, rng: np.random.Generator) -> dict[str, float]:
+    """The 7-D volume shares the base oracle never draws (exact) and the arm-oracle refuses
+    (estimated from n uniform configurations, each checked in the ceiling's own scene)."""
+    from shrink_sampler.carving.knowledge import ShrinkingSampling
+    from shrink_sampler.planning.ceiling_samplers import CeilingSampling
+
+    oracle = ShrinkingSampling.oracle(world, rng=rng)
+    with CeilingSampling(world, "arm-oracle", rng=rng) as arm_oracle:
+        q = rng.uniform(oracle.low, oracle.high, size=(n, 7))
+        refused = float(np.mean([not arm_oracle.accepts(c) for c in q]))
+    return {"oracle": oracle.carved_fraction, "arm-oracle": refused, "arm-oracle_samples": n}
+
+
 def run_world(seed: int, args) -> dict:
     task = TaskSpec(f"world{seed}", 6, args.goals, seed)
     world = {"seed": seed}
+    if args.ceiling_volume:
+        world["ceiling_volume"] = ceiling_volumes(task.build_world(), args.ceiling_volume,
+                                                  np.random.default_rng([seed, 98]))
     for label, sampler, carve in SAMPLERS:
         result = execute_run(RunSpec(task, 0, sampler, args.iterations, PlannerOptions.time_limit_s, carve))
         missions = result.missions
@@ -122,6 +141,14 @@ def report(worlds: list[dict]) -> None:
               f"Wilcoxon p {summary.p_cell()})")
     overhead = sum(w["arm"]["overhead_wall_s"] for w in worlds) / sum(w["arm"]["planning_wall_s"] for w in worlds)
     print(f"arm rule: sampling + carving {100 * overhead:.1f} % of planning wall time (pooled)")
+    if all("ceiling_volume" in w for w in worlds):
+        print("\n| world | carved 7-D volume: contact | arm | base oracle | arm-oracle (refused) | "
+              "arm rule's share of the arm-specific volume |")
+        print("|---|---|---|---|---|---|")
+        for w in worlds:
+            c, a = w["contact"]["carved_volume_sampled"], w["arm"]["carved_volume_sampled"]
+            o, ao = w["ceiling_volume"]["oracle"], w["ceiling_volume"]["arm-oracle"]
+            print(f"| {w['seed']} | {c:.4f} | {a:.4f} | {o:.4f} | {ao:.4f} | {100 * (a - c) / (ao - o):.1f} % |")
     for w in worlds:
         for probe in w["arm"].get("probes", []):
             print(f"world {w['seed']} probes {probe['tree']}: {probe['colliding']}/{probe['probes']} collide; "
@@ -229,6 +256,8 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=1000)
     parser.add_argument("--probes", type=int, default=100_000, help="probes per arm tree (0: none)")
     parser.add_argument("--json", help="also write every number to this file")
+    parser.add_argument("--ceiling-volume", type=int, default=50_000, metavar="N",
+                        help="uniform configurations checked for the arm-oracle's refused volume (0: none)")
     parser.add_argument("--ceiling", type=int, default=0, metavar="N",
                         help="only the certifiable-share table, from N configurations")
     parser.add_argument("--whole-obstacles", type=int, default=0, metavar="LEVEL",

@@ -272,8 +272,11 @@ def build_parser() -> argparse.ArgumentParser:
     scenario.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform")
     scenario.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
     scenario.add_argument("--seed", type=_int, help="seed of the scenario's world and missions (its own default)")
-    scenario.add_argument("--motion-check", choices=MOTION_CHECKS, default=PlannerOptions.motion_check,
-                          dest="motion_check", help=MOTION_CHECK_HELP + " (not for point-2d: no pybullet scene)")
+    scenario.add_argument("--motion-check", choices=MOTION_CHECKS, dest="motion_check",
+                          help="how motions are checked: discrete = OMPL's, every state at the resolution; "
+                               "certified = stretches proven free by clearance (default: the scenario's own, "
+                               f"{PlannerOptions.motion_check} for rooms, discrete for arm-shelf, where it was "
+                               "measured no faster, and point-2d, which has no pybullet scene)")
     scenario.add_argument("--json", action="store_true", help="print one JSON document on stdout")
 
     bench = commands.add_parser("bench", help="run (or resume) a paired benchmark suite and report it")
@@ -561,12 +564,14 @@ def command_scenario(args) -> int:
 
     run = scenario_runner(args.name)
     seed = {} if args.seed is None else {"seed": args.seed}
-    document = run(sampler=args.sampler, goals=args.goals, motion_check=args.motion_check, **seed)
+    check = {} if args.motion_check is None else {"motion_check": args.motion_check}
+    document = run(sampler=args.sampler, goals=args.goals, **check, **seed)
     if args.json:
         json.dump(document, sys.stdout)
         sys.stdout.write("\n")
         return 0
-    print(f"scenario {args.name}, sampler {args.sampler}, motion check {args.motion_check}, seed {document['seed']}")
+    print(f"scenario {args.name}, sampler {args.sampler}, motion check {document['motion_check']}, "
+          f"seed {document['seed']}")
     rows = [[str(mission_number(k)), str(m["solved"]), str(m["rejected_nodes"]), str(m["iterations"]),
              f"{m['planning_cpu_s']:.2f}"] for k, m in enumerate(document["missions"])]
     header = ["mission", "solved", "rejected", "iters", "cpu s"]

@@ -155,7 +155,7 @@ def test_task_log_holds_every_mission():
 def test_one_planner_per_variant_with_its_settings():
     """Runs of one task that differ in carve rule, range or budget are separate planners."""
     task = {"id": "t", "rooms": 4, "goals": 1, "world_seed": 1, "width": 10.0, "length": 6.0}
-    variants = [("uniform", {}, 4.36), ("shrink", {}, 4.36), ("shrink", {"carve": "obstacle"}, 4.36),
+    variants = [("uniform", {}, 4.36), ("shrink", {}, 4.36), ("shrink", {"carve": "contact"}, 4.36),
                 ("shrink", {"max_distance": 0.5}, 0.5), ("uniform", {"iterations": None, "time_budget_s": 4.0}, 4.36)]
     documents = []
     for sampler, settings, used in variants:
@@ -166,9 +166,10 @@ def test_one_planner_per_variant_with_its_settings():
     log = task_log(task, documents, host="h", date="d")
     planners = {p.name: p.common for p in log.planners}
     assert list(planners) == ["geometric_RRTstar_uniform", "geometric_RRTstar_uniform-itnone-cpu4",
-                              "geometric_RRTstar_shrink", "geometric_RRTstar_shrink-obstacle",
+                              "geometric_RRTstar_shrink", "geometric_RRTstar_shrink-contact",
                               "geometric_RRTstar_shrink-range0.5"]
-    assert planners["geometric_RRTstar_shrink-obstacle"]["carve"] == "obstacle"
+    assert planners["geometric_RRTstar_shrink-contact"]["carve"] == "contact"
+    assert planners["geometric_RRTstar_shrink"]["carve"] == "obstacle"
     assert planners["geometric_RRTstar_uniform"]["carve"] == "none"
     assert planners["geometric_RRTstar_shrink-range0.5"]["range"] == "0.5"
     timed = planners["geometric_RRTstar_uniform-itnone-cpu4"]

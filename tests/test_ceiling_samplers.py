@@ -296,7 +296,8 @@ def test_the_ceilings_checks_are_neither_planner_checks_nor_planning_time(world1
     ceiling.scene = CountingScene(ceiling_scene, clock, tick)
     planner_scene = BulletScene(world100)
     counting = CountingScene(planner_scene)
-    planner = MissionPlanner(world100, PlannerOptions(iterations=60), ceiling, scene=counting)
+    # Discrete motion checks: every planner query is then a state check the counting scene sees.
+    planner = MissionPlanner(world100, PlannerOptions(iterations=60, motion_check="discrete"), ceiling, scene=counting)
     monkeypatch.setattr(time, "process_time", lambda: clock[0])
     monkeypatch.setattr(time, "perf_counter", lambda: clock[0])
     try:

@@ -143,7 +143,8 @@ def test_pairs_share_world_and_ompl_seed():
     # Another carve rule gets its own shrink/oracle files and shares the uniform ones.
     other = suite.with_carve("obstacle").runs()
     assert other[0].key == "t1_seed0_uniform-it60-wall30" and other[0].same_run(spec.to_dict())
-    assert other[1].key == "t1_seed0_shrink-obstacle-it60-wall30" and not other[1].same_run(runs[1].to_dict())
+    assert runs[1].key == "t1_seed0_shrink-contact-it60-wall30"
+    assert other[1].key == "t1_seed0_shrink-it60-wall30" and not other[1].same_run(runs[1].to_dict())
 
 
 def test_growing_a_suite_keeps_its_runs():
@@ -274,7 +275,8 @@ def test_cli_report_only_writes_tables_plots_and_logs(tiny_runs, tmp_path):
         log = read_benchmark_log(out / "logs" / f"{task.id}.log")
         for planner in log.planners:
             sampler = planner.common["sampler"]
-            assert planner.name == f"geometric_RRTstar_{sampler}-it60-wall30"
+            carve = "" if sampler == "uniform" else "-contact"  # the suite's rule, off the default
+            assert planner.name == f"geometric_RRTstar_{sampler}{carve}-it60-wall30"
             for run in planner.runs:
                 spec = RunSpec(task, run["seed INTEGER"], sampler, 60, 30.0, "contact")
                 mission = load_run(run_path(out, spec), spec)["missions"][run["mission INTEGER"]]

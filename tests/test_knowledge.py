@@ -190,12 +190,14 @@ def _voxels_inside_disc(knowledge: ShrinkingSampling, center: np.ndarray, radius
 
 
 def test_after_load_tree_draws_and_carves_use_the_loaded_tree(world41, tmp_path):
-    saved = ShrinkingSampling(world41, rng=np.random.default_rng(17))
+    contact_rule = ShrinkingSamplingOptions(carve="contact")  # the disc carve checked below is its
+    saved = ShrinkingSampling(world41, contact_rule, rng=np.random.default_rng(17))
     saved.tree.carve_region(DiscRegion(center=(0.0, 0.0), radius=2.0, axes=(0, 1)))
     path = tmp_path / "tree.sst"
     saved.save_tree(path)
 
-    knowledge = ShrinkingSampling(world41, ShrinkingSamplingOptions(batch_size=4096), rng=np.random.default_rng(18))
+    knowledge = ShrinkingSampling(world41, ShrinkingSamplingOptions(carve="contact", batch_size=4096),
+                                  rng=np.random.default_rng(18))
     knowledge.draw()  # a batch drawn from the empty tree, which loading must not hand out
     replaced = knowledge.tree
     knowledge.load_tree(path)
@@ -300,8 +302,8 @@ def test_a_tree_for_another_world_names_both_worlds(tmp_path, saved_for, loaded_
 
 def test_a_tree_for_another_carve_rule_names_both_rules(world41, tmp_path):
     path = tmp_path / "tree.sst"
-    ShrinkingSampling(world41, ShrinkingSamplingOptions(carve="obstacle"), rng=np.random.default_rng(1)).save_tree(path)
-    with pytest.raises(ValueError, match="saved for carve=obstacle, this sampler has carve=contact$"):
+    ShrinkingSampling(world41, ShrinkingSamplingOptions(carve="contact"), rng=np.random.default_rng(1)).save_tree(path)
+    with pytest.raises(ValueError, match="saved for carve=contact, this sampler has carve=obstacle$"):
         ShrinkingSampling(world41, rng=np.random.default_rng(1)).load_tree(path)
 
 

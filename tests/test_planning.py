@@ -92,7 +92,9 @@ def next_door(world41, configurations):
 def test_metrics_of_a_solved_mission_match_what_happened(world41, scene41, next_door, monkeypatch):
     start, goal = next_door
     recording = RecordingScene(scene41)
-    planner = MissionPlanner(world41, PlannerOptions(iterations=300, max_distance=RANGE), scene=recording)
+    # Discrete motion checks: every query of the planner is then a state check the recording sees.
+    planner = MissionPlanner(world41, PlannerOptions(iterations=300, max_distance=RANGE, motion_check="discrete"),
+                             scene=recording)
     made = []  # the OMPL planner of the mission, to read its tree afterwards
     make_planner = planner._make_planner
 

@@ -310,20 +310,21 @@ def test_motion_checks_pair_every_arm_with_uniform_checked_the_first_way():
     # First solution CPU s per (sampler, motion check), the same on both seeds and missions.
     first = {("uniform", "discrete"): 2.0, ("uniform", "certified"): 1.0, ("shrink", "discrete"): 3.0,
              ("shrink", "certified"): 0.5}
+    rule = suite.carves[0]  # the default carve rule: the suite names none
     for (sampler, check), cpu in first.items():
         for seed in (0, 1):
-            spec = RunSpec(suite.tasks[0], seed, sampler, None, 30.0, "contact", time_budget_s=4.0, motion_check=check)
+            spec = RunSpec(suite.tasks[0], seed, sampler, None, 30.0, rule, time_budget_s=4.0, motion_check=check)
             docs.append({"spec": spec.to_dict(), "key": spec.key, "wall_time_s": 1.0, "finished_at": "x",
                          "missions": [mission(k, 10, first_solution_cpu_s=cpu, planning_cpu_s=4.1) for k in range(2)]})
     index = RunIndex(suite, docs)
     rows = {(r.arm, r.task): r for r in suite_tables(index).equal_time}
-    assert index.uniform == Arm("uniform", "contact", "discrete")
+    assert index.uniform == Arm("uniform", rule, "discrete")
     # Against uniform with discrete checks: 1/2 - 1 = -50 %, 3/2 - 1 = +50 %, 0.5/2 - 1 = -75 %.
-    assert rows[(Arm("uniform", "contact", "certified"), "all")].first_cpu.median == pytest.approx(-50.0)
-    assert rows[(Arm("shrink", "contact", "discrete"), "all")].first_cpu.median == pytest.approx(50.0)
-    assert rows[(Arm("shrink", "contact", "certified"), "all")].first_cpu.median == pytest.approx(-75.0)
-    assert (Arm("uniform", "contact", "discrete"), "all") not in rows
-    assert Arm("shrink", "contact", "certified").label(suite) == "shrink (certified)"
+    assert rows[(Arm("uniform", rule, "certified"), "all")].first_cpu.median == pytest.approx(-50.0)
+    assert rows[(Arm("shrink", rule, "discrete"), "all")].first_cpu.median == pytest.approx(50.0)
+    assert rows[(Arm("shrink", rule, "certified"), "all")].first_cpu.median == pytest.approx(-75.0)
+    assert (Arm("uniform", rule, "discrete"), "all") not in rows
+    assert Arm("shrink", rule, "certified").label(suite) == "shrink (certified)"
     with pytest.raises(ValueError, match=r"suite.motion_checks must be names from"):
         suite_from_dict({"seeds": [0], "motion_checks": ["exact"], "tasks": [{"id": "t", "rooms": 4, "goals": 1,
                                                                                "world_seed": 1}]})

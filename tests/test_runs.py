@@ -28,8 +28,9 @@ def test_run_follows_the_documented_seed_convention(sampler):
     strategy = None
     if sampler != "uniform":
         rng = np.random.default_rng([100, 3, 2])
-        strategy = (ShrinkingSampling(world, ShrinkingSamplingOptions(), rng=rng) if sampler == "shrink"
-                    else ShrinkingSampling.oracle(world, ShrinkingSamplingOptions(), rng=rng))
+        options = ShrinkingSamplingOptions(carve="contact")  # the spec's rule
+        strategy = (ShrinkingSampling(world, options, rng=rng) if sampler == "shrink"
+                    else ShrinkingSampling.oracle(world, options, rng=rng))
     planner = MissionPlanner(world, PlannerOptions(iterations=60, time_limit_s=60.0), strategy)
     try:
         configurations = mission_configurations(world, 2, np.random.default_rng([100, 1]),
@@ -49,12 +50,14 @@ def test_run_follows_the_documented_seed_convention(sampler):
 def test_key_names_every_field_off_its_default():
     task = TaskSpec("task03", 6, 3, 7)
     assert RunSpec(task, 2, "shrink").key == "task03_seed2_shrink"
-    assert RunSpec(task, 2, "shrink", 1000, 120.0, "contact").key == "task03_seed2_shrink"  # the defaults spelled out
-    assert RunSpec(task, 2, "uniform", carve="obstacle").key == "task03_seed2_uniform"  # uniform carves nothing
-    assert RunSpec(task, 2, "oracle", carve="obstacle").key == "task03_seed2_oracle-obstacle"
-    every = RunSpec(task, 2, "shrink", None, 30.0, "obstacle", planner="RRT", max_distance=0.5, time_budget_s=4.0)
-    assert every.key == "task03_seed2_shrink-obstacle-RRT-range0.5-itnone-cpu4-wall30"
-    assert every.variant == "shrink-obstacle-RRT-range0.5-itnone-cpu4-wall30"
+    assert RunSpec(task, 2, "shrink", 1000, 120.0, "obstacle", motion_check="certified").key == \
+        "task03_seed2_shrink"  # the defaults spelled out
+    assert RunSpec(task, 2, "uniform", carve="contact").key == "task03_seed2_uniform"  # uniform carves nothing
+    assert RunSpec(task, 2, "oracle", carve="contact").key == "task03_seed2_oracle-contact"
+    every = RunSpec(task, 2, "shrink", None, 30.0, "contact", planner="RRT", max_distance=0.5, time_budget_s=4.0,
+                    motion_check="discrete")
+    assert every.key == "task03_seed2_shrink-contact-RRT-range0.5-itnone-cpu4-wall30-discrete"
+    assert every.variant == "shrink-contact-RRT-range0.5-itnone-cpu4-wall30-discrete"
     assert RunSpec(task, 2, "uniform", 100, max_distance=25, time_budget_s=0.25).key == \
         "task03_seed2_uniform-range25-it100-cpu0.25"
     # A number whose short form would read back as another number keeps every digit.
@@ -65,11 +68,11 @@ def test_distinct_specs_get_distinct_keys_and_equal_specs_equal_ones():
     """Every field changes the key: one spec per field value, all keys distinct."""
     task = TaskSpec("t", 4, 2, 100)
     variants = [RunSpec(task, 0, "shrink"), RunSpec(task, 1, "shrink"), RunSpec(TaskSpec("u", 4, 2, 100), 0, "shrink"),
-                RunSpec(task, 0, "uniform"), RunSpec(task, 0, "oracle"), RunSpec(task, 0, "shrink", carve="obstacle"),
+                RunSpec(task, 0, "uniform"), RunSpec(task, 0, "oracle"), RunSpec(task, 0, "shrink", carve="contact"),
                 RunSpec(task, 0, "shrink", max_distance=1.5), RunSpec(task, 0, "shrink", max_distance=1.50001),
                 RunSpec(task, 0, "shrink", 999), RunSpec(task, 0, "shrink", None, time_budget_s=4.0),
                 RunSpec(task, 0, "shrink", 1000, time_budget_s=4.0), RunSpec(task, 0, "shrink", time_limit_s=60.0),
-                RunSpec(task, 0, "shrink", planner="RRT")]
+                RunSpec(task, 0, "shrink", planner="RRT"), RunSpec(task, 0, "shrink", motion_check="discrete")]
     assert len({v.key for v in variants}) == len(variants)
     for v in variants:
         assert RunSpec.from_dict(v.to_dict()) == v and v.same_run(v.to_dict())
@@ -80,7 +83,7 @@ def test_older_run_specs_no_longer_match():
     """Specs of the range-1.5 era lack the CPU budget and the motion check: they are redone."""
     spec = RunSpec(TASK, 0, "shrink", 60, 30.0, "contact")
     written = spec.to_dict()
-    assert written["planner"] == "RRTstar" and written["max_distance"] is None and written["motion_check"] == "discrete"
+    assert written["planner"] == "RRTstar" and written["max_distance"] is None and written["motion_check"] == "certified"
     old = {k: v for k, v in written.items() if k not in ("time_budget_s", "motion_check")}
     old["max_distance"] = 1.5
     with pytest.raises(ValueError, match="lacks field"):

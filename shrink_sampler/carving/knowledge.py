@@ -81,10 +81,12 @@ class ShrinkingSamplingOptions:
 
     Attributes
     ----------
-    carve : {"contact", "obstacle", "arm"}
+    carve : {"obstacle", "contact", "arm"}
         What a collision removes: a base rule of :mod:`shrink_sampler.carving.base_carving`,
         or ``arm``: base collisions by ``contact`` and arm-link collisions in the arm trees
-        (:mod:`shrink_sampler.carving.arm_carving`).
+        (:mod:`shrink_sampler.carving.arm_carving`). The default, ``obstacle``, was chosen by
+        measurement at OMPL's default range (``docs/results.md``, "Choosing the defaults"):
+        fewer rejected nodes than ``contact`` and, at equal time, earlier first solutions.
     tracked : tuple of str
         Joint names (``JOINT_NAMES``) the tree tracks; must include base_x and base_y. The
         base's obstacle region does not depend on yaw (the base is a cylinder), so tracking
@@ -101,7 +103,7 @@ class ShrinkingSamplingOptions:
         The arm trees of the ``arm`` rule (distinct dimensions); the base rules have none.
     """
 
-    carve: str = "contact"
+    carve: str = "obstacle"
     tracked: tuple[str, ...] = ("base_x", "base_y")
     depth: int = 9
     batch_size: int = 2048

@@ -302,14 +302,14 @@ class BulletScene:
         """
         client_id = self._client_id
         self.set_configuration(q)
-        out = np.full(len(self._link_slot), float(cap))
         slot = self._link_slot
+        out = [float(cap)] * len(slot)  # a list: numpy scalars are slow in this loop
         for point in pybullet.getClosestPoints(self.robot, self.obstacles_body, float(cap),
                                                physicsClientId=client_id):
             k = slot.get(point[3])
             if k is not None and point[8] < out[k]:
                 out[k] = point[8]
-        return out
+        return np.array(out)
 
     def link_pair_clearances(self, pairs: Sequence[tuple[str, str]], cap: float) -> np.ndarray:
         """Distance between the shapes of each pair of robot links at the current configuration.

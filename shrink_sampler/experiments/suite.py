@@ -185,7 +185,7 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     - ``samplers``: distinct names from ``SAMPLERS``, holding uniform and shrink (default just
       those two); ``sampler_seeds``: ``{sampler: [seeds]}``, subsets of ``seeds`` for samplers
       other than uniform.
-    - ``carves``: distinct carve rules (default ``["contact"]``); shrink runs with each.
+    - ``carves``: distinct carve rules (default ``["obstacle"]``, the sampler's); shrink runs with each.
     - ``ranges``: distinct RRT* ranges, positive numbers or ``"default"`` (OMPL's default,
       0.2 x the space's maximum extent), default ``["default"]``.
     - ``iterations``: iteration budget per mission (default 1000), or null for no
@@ -194,7 +194,7 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     - ``time_budgets_s``: distinct CPU-time budgets per mission; uniform and shrink run once
       per budget with no iteration budget (the oracles never do: they run on iteration budgets
       only).
-    - ``motion_checks``: distinct names from ``MOTION_CHECKS`` (default ``["discrete"]``);
+    - ``motion_checks``: distinct names from ``MOTION_CHECKS`` (default ``["certified"]``, the planner's);
       uniform and shrink run with each, the ceilings with the first; every sampler is paired
       with uniform checked the first way.
     - ``time_limit_s``: wall-time cap per mission (default 120 s).

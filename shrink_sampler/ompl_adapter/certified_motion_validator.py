@@ -230,6 +230,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
         link_speed = model.link_levers @ speed
         pair_speed = model.pair_levers @ speed
         top_speed = float(max(link_speed.max(), pair_speed.max(initial=0.0)))
+        link_moving, pair_moving = _moving(link_speed), _moving(pair_speed)
         n = max(int(self._space.validSegmentCount(s1, s2)), 1)
         step = 1.0 / n
         margin = self.options.margin
@@ -257,7 +258,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
                 stats.clearance_queries += 1
                 links, pairs, placed = model.link_clearances(q, cap), None, True
                 entry = (cap, links, None)
-            r = _half_width(links, link_speed, margin)
+            r = _half_width(links, link_moving, margin)
             if len(pair_speed) and r >= step:
                 if pairs is None:
                     if not placed:
@@ -265,7 +266,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
                     stats.pair_queries += len(pair_speed)
                     pairs = model.pair_clearances(entry[0])
                     entry = (entry[0], links, pairs)
-                r = min(r, _half_width(pairs, pair_speed, margin))
+                r = min(r, _half_width(pairs, pair_moving, margin))
             if key is not None:
                 cache[key] = entry
                 cache.move_to_end(key)
@@ -322,16 +323,27 @@ class CertifiedMotionValidator(ob.MotionValidator):
         return True, 1.0
 
 
-def _half_width(clearance: np.ndarray, speed: np.ndarray, margin: float) -> float:
+def _moving(speed: np.ndarray) -> list[tuple[int, float]]:
+    """(index, speed) of the entries that move (speed > 0), for :func:`_half_width`."""
+    return [(i, v) for i, v in enumerate(speed.tolist()) if v > 0]
+
+
+def _half_width(clearance: np.ndarray, moving: list[tuple[int, float]], margin: float) -> float:
     """min over moving entries of (clearance - margin) / speed; -inf when one of them is below the margin.
 
     An entry that does not move (speed 0: no value of the motion moves that link, or that pair
     relative to each other) keeps the distance it has at s1, which is valid: it bounds nothing.
+    A loop over Python floats, not numpy: the arrays hold 3-8 entries and this runs for every
+    certificate, where numpy's per-call overhead was a fifth of the planner's CPU time (the
+    same IEEE divisions and minimum, so the same answers).
     """
-    moving = speed > 0
-    if not moving.any():
-        return math.inf
-    spare = clearance[moving] - margin
-    if (spare < 0).any():
-        return -math.inf
-    return float(np.min(spare / speed[moving]))
+    values = clearance.tolist()
+    best = math.inf
+    for i, speed in moving:
+        spare = values[i] - margin
+        if spare < 0:
+            return -math.inf
+        width = spare / speed
+        if width < best:
+            best = width
+    return best

@@ -48,7 +48,10 @@ class PlannerOptions:
     longest_valid_segment : float
         Motion-check resolution, see :class:`StateSpaceOptions`.
     motion_check : str
-        One of ``MOTION_CHECKS``.
+        One of ``MOTION_CHECKS``. The default, ``certified``, was chosen by measurement at equal
+        time (``docs/results.md``, "Choosing the defaults"): more missions solved, earlier
+        first solutions and shorter paths than OMPL's discrete check, at identical soundness
+        guarantees (stronger: no tunnelling between resolution states).
     """
 
     iterations: int | None = 1000
@@ -58,7 +61,7 @@ class PlannerOptions:
     planner: str = "RRTstar"
     longest_valid_segment: float = 0.04
     time_budget_s: float | None = None
-    motion_check: str = "discrete"
+    motion_check: str = "certified"
 
     def __post_init__(self) -> None:
         if self.iterations is not None and (isinstance(self.iterations, bool)
