@@ -3,7 +3,7 @@
 Usage: PYTHONPATH=. python benchmarks/bench_arm_carving.py [--worlds 3] [--goals 5]
            [--iterations 1000] [--probes 100000] [--ceiling-volume 50000] [--json out.json]
 
-For each world (seeds 1..N, 6 rooms, OMPL's default range, the discrete motion validator)
+For each world (seeds 1..N, 6 rooms, OMPL's default range, the default motion check)
 the bench's run of that world with run seed 0 (:mod:`shrink_sampler.planning.runs`) is made
 three times, paired (same start, goals and planner seeds): uniform, ``shrink --carve
 contact`` and ``shrink --carve arm``. Printed per world and pooled:

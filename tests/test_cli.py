@@ -10,6 +10,7 @@ from importlib import metadata
 import pytest
 
 from shrink_sampler.cli import main
+from shrink_sampler.planning.planner_options import PlannerOptions
 
 
 def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -132,6 +133,10 @@ def test_scenario_command_plans_with_both_samplers(name):
         assert mission["iterations"] > 0 and 0 <= mission["rejected_nodes"] <= mission["iterations"]
     # Same seed, same missions: the two samplers plan the same problem.
     assert documents["uniform"]["seed"] == documents["shrink"]["seed"]
+    # Without --motion-check each scenario checks motions its own way: the planner's default for
+    # rooms, OMPL's discrete check where certificates were measured no faster or have no scene.
+    default = {"rooms": PlannerOptions.motion_check, "arm-shelf": "discrete", "point-2d": "discrete"}[name]
+    assert all(document["motion_check"] == default for document in documents.values())
 
 
 def test_scenario_command_refuses_unknown_names():
