@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.cli import main
 from shrink_sampler.experiments.benchmark_log import read_benchmark_log
 from shrink_sampler.experiments.results_report import BEGIN_MARK
@@ -293,3 +294,13 @@ def test_cli_bad_suite_exits_2(tmp_path, capsys):
     bad.write_text(json.dumps({**TINY, "iterations": -5}))
     assert main(["bench", "--suite", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "iterations" in capsys.readouterr().err
+
+
+def test_tables_report_the_default_carve_rule_when_the_suite_runs_it():
+    """Tables II-IV and the plots show shrink with the sampler's default rule if the suite has it
+    (the oracles still run with the first rule, whatever it is)."""
+    assert ShrinkingSamplingOptions.carve == "obstacle"
+    assert suite_from_dict({**TINY, "carves": ["contact", "obstacle", "arm"]}).reported_carve == "obstacle"
+    assert suite_from_dict({**TINY, "carves": ["arm", "contact"]}).reported_carve == "arm"
+    runs = suite_from_dict({**TINY, "carves": ["contact", "obstacle"]}).runs()
+    assert {r.carve for r in runs if r.sampler == "oracle"} == {"contact"}

@@ -768,7 +768,7 @@ class SuiteTables:
 
 def suite_tables(index: RunIndex) -> SuiteTables:
     suite = index.suite
-    shrink = Arm("shrink", suite.carves[0], suite.motion_checks[0])
+    shrink = Arm("shrink", suite.reported_carve, suite.motion_checks[0])
     conditions, equal_time, attribution = [], [], []
     for condition in suite_conditions(suite):
         if condition.equal_time:
@@ -1027,7 +1027,7 @@ def plot_carved_fraction(index: RunIndex, condition: Condition, path: Path) -> P
     from matplotlib.figure import Figure
 
     suite = index.suite
-    shrink, oracle = (Arm("shrink", suite.carves[0], suite.motion_checks[0]),
+    shrink, oracle = (Arm("shrink", suite.reported_carve, suite.motion_checks[0]),
                       Arm("oracle", suite.carves[0], suite.motion_checks[0]))
     figure = Figure(figsize=(9, 5))
     ax = figure.subplots()
@@ -1083,7 +1083,7 @@ def plot_world_carved(index: RunIndex, condition: Condition, path: Path) -> Path
     from shrink_sampler.drawing.world_drawing import draw_world_top_down
 
     suite = index.suite
-    shrink_arm, oracle_arm = (Arm("shrink", suite.carves[0], suite.motion_checks[0]),
+    shrink_arm, oracle_arm = (Arm("shrink", suite.reported_carve, suite.motion_checks[0]),
                               Arm("oracle", suite.carves[0], suite.motion_checks[0]))
     if "oracle" not in suite.samplers:
         return None
@@ -1215,10 +1215,11 @@ def build_markdown(suite: BenchSuite, index: RunIndex, tables: SuiteTables, imag
             "states): 'base only' is what carving the base's (x, y) space can remove; 'base involved' counts every "
             "group with the base.", "",
             attribution_markdown(suite, tables.attribution), ""]
+    rule = f" (shrink with the `{suite.reported_carve}` rule)" if len(suite.carves) > 1 else ""
     for condition_tables in tables.conditions:
         condition = condition_tables.condition
         lines += [
-            f"### {condition.label[0].upper()}{condition.label[1:]}", "",
+            f"### {condition.label[0].upper()}{condition.label[1:]}{rule}", "",
             f"#### Table II: one mission (mission 1 of every run), {condition.range_text}", "",
             paired_markdown(suite, condition_tables.paired["II"]), "",
             f"#### Table III: successive missions (per pair: metric averaged over the run's missions), "

@@ -91,6 +91,14 @@ class BenchSuite:
         """The carve rules ``sampler`` runs with (one, ignored, for uniform)."""
         return self.carves if sampler == "shrink" else self.carves[:1]
 
+    @property
+    def reported_carve(self) -> str:
+        """The carve rule of the shrink runs in Tables II-IV and the plots: the sampler's default
+        rule when the suite runs it, else the first (every rule has its rows in the range
+        study and ceilings tables)."""
+        default = ShrinkingSamplingOptions.carve
+        return default if default in self.carves else self.carves[0]
+
     def motion_checks_of(self, sampler: str) -> tuple[str, ...]:
         """The motion checks ``sampler`` runs with (every one for the pair, the first for the ceilings)."""
         return self.motion_checks if sampler in PAIR else self.motion_checks[:1]
