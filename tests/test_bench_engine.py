@@ -113,7 +113,9 @@ def kill_worker_running(client: Client, key: str, stop: threading.Event, killed:
 def test_a_killed_worker_has_its_run_retried_and_a_run_killing_every_worker_is_reported(cluster, tmp_path):
     # More runs than twice the workers' threads: the scheduler queues them (root-ish tasks) and
     # hands each worker one at a time, so a worker's death hits the one run it is running.
-    suite = suite_from_dict({**SUITE, "iterations": 60, "seeds": [0, 1, 2]})
+    # Runs long enough (300 iterations, OMPL's discrete checks) that the killer, which waits 0.3 s
+    # into a run, still finds it running on a loaded machine.
+    suite = suite_from_dict({**SUITE, "iterations": 300, "motion_checks": ["discrete"], "seeds": [0, 1, 2]})
     specs = suite.runs()
     retried, doomed = specs[:2]
     stop = threading.Event()
