@@ -49,8 +49,9 @@ EXIT_USAGE = 2
 #: What OMPL's default range is, for ``--help`` (a test checks the number against OMPL).
 OMPL_DEFAULT_RANGE_HELP = "0.2 x the state space's maximum extent, 4.36 on the default 10 x 6 m floor"
 
-MOTION_CHECK_HELP = (f"how motions are checked (default {PlannerOptions.motion_check}): discrete = OMPL's, every state "
-                     "at the resolution; certified = stretches proven free by clearance")
+MOTION_CHECKS_HELP = ("discrete = OMPL's, every state at the resolution; certified = stretches proven free by "
+                      "clearance")
+MOTION_CHECK_HELP = f"how motions are checked (default {PlannerOptions.motion_check}): {MOTION_CHECKS_HELP}"
 
 #: Run seed of ``plan`` and ``demo``: ``plan --seed S`` is the bench's run (world seed S, run seed 0).
 PLAN_RUN_SEED = 0
@@ -273,8 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     scenario.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
     scenario.add_argument("--seed", type=_int, help="seed of the scenario's world and missions (its own default)")
     scenario.add_argument("--motion-check", choices=MOTION_CHECKS, dest="motion_check",
-                          help="how motions are checked: discrete = OMPL's, every state at the resolution; "
-                               "certified = stretches proven free by clearance (default: the scenario's own, "
+                          help=f"how motions are checked: {MOTION_CHECKS_HELP} (default: the scenario's own, "
                                f"{PlannerOptions.motion_check} for rooms, discrete for arm-shelf, where it was "
                                "measured no faster, and point-2d, which has no pybullet scene)")
     scenario.add_argument("--json", action="store_true", help="print one JSON document on stdout")
