@@ -144,6 +144,20 @@ def test_link_clearances_match_pybullet_link_by_link():
             for k, (a, b) in enumerate(checker.self_pairs):
                 distances = [p[8] for p in client.getClosestPoints(scene.robot, scene.robot, 0.3, a, b)]
                 assert pairs[k] == pytest.approx(min(distances, default=0.3), abs=1e-9)
+            # Some links and pairs alone, each with a cap of its own, answer as the link-pair queries.
+            links = sorted(rng.choice(len(checker.geometry_links), 3, replace=False).tolist())
+            caps = rng.uniform(0.01, 0.5, 3).tolist()
+            for k, cap, value in zip(links, caps, checker.some_link_clearances(q, links, caps)):
+                distances = [p[8] for s in range(-1, client.getNumJoints(scene.shelf))
+                             for p in client.getClosestPoints(scene.robot, scene.shelf, cap,
+                                                              checker.geometry_links[k], s)]
+                assert value == pytest.approx(min(distances, default=cap), abs=1e-9)
+            if checker.self_pairs:
+                chosen = [0, len(checker.self_pairs) - 1]
+                for k, cap, value in zip(chosen, caps, checker.some_self_pair_clearances(chosen, caps)):
+                    a, b = checker.self_pairs[k]
+                    distances = [p[8] for p in client.getClosestPoints(scene.robot, scene.robot, cap, a, b)]
+                    assert value == pytest.approx(min(distances, default=cap), abs=1e-9)
     finally:
         scene.close()
 

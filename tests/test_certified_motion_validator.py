@@ -243,6 +243,24 @@ def test_link_clearances_match_the_boxes_one_by_one():
                         expected = min(expected, point[8])
                 assert clearances[k] == pytest.approx(expected, abs=1e-9)
             assert bool((clearances < 0).any()) == any(not r.is_self_collision for r in scene.collisions(q))
+            # Some links alone, each with a cap of its own, answer as the whole query where both look.
+            links = sorted(rng.choice(len(ROBOT_LINK_NAMES), 2, replace=False).tolist())
+            caps = rng.uniform(0.05, 0.7, 2).tolist()
+            for k, cap, value in zip(links, caps, scene.some_link_clearances(q, links, caps)):
+                assert value == pytest.approx(min(cap, clearances[k]), abs=1e-9)
+
+
+def test_a_planar_translation_needs_equal_lever_arms():
+    """The walk bounds a planar slide by hypot(dx, dy): only sound where x and y move every point alike."""
+    setup = _Setup(101)
+    try:
+        clearances = RoomsClearances(setup.scene, setup.checker)
+        clearances.link_levers = clearances.link_levers.copy()
+        clearances.link_levers[2, 1] = 0.5
+        with pytest.raises(ValueError, match="planar translation's two link lever arm columns 0 and 1 differ"):
+            CertifiedMotionValidator(setup.si, clearances)
+    finally:
+        setup.close()
 
 
 def test_options_refuse_bad_values():

@@ -153,6 +153,7 @@ class BulletScene:
         self._obstacles_body: int | None = None
         self._link_index = {name: j for j, name in self.link_names.items() if name in ROBOT_LINK_NAMES}
         self._link_slot = {self._link_index[name]: k for k, name in enumerate(ROBOT_LINK_NAMES)}
+        self._link_ids = [self._link_index[name] for name in ROBOT_LINK_NAMES]
 
     @property
     def client_id(self) -> int:
@@ -310,6 +311,26 @@ class BulletScene:
             if k is not None and point[8] < out[k]:
                 out[k] = point[8]
         return np.array(out)
+
+    def some_link_clearances(self, q, links: Sequence[int], caps: Sequence[float]) -> list[float]:
+        """:meth:`link_clearances` of some links only, each with a cap of its own.
+
+        ``links`` index :data:`~shrink_sampler.robot.model.ROBOT_LINK_NAMES`; returns their
+        distances in that order. One ``getClosestPoints`` query per link: each costs a few
+        microseconds more than its share of the whole robot's query, so asking two links of
+        five costs about half of asking them all.
+        """
+        client_id, robot, body = self._client_id, self.robot, self.obstacles_body
+        self.set_configuration(q)
+        out = []
+        for k, cap in zip(links, caps):
+            best = float(cap)
+            for point in pybullet.getClosestPoints(robot, body, best, linkIndexA=self._link_ids[k],
+                                                   physicsClientId=client_id):
+                if point[8] < best:
+                    best = point[8]
+            out.append(best)
+        return out
 
     def link_pair_clearances(self, pairs: Sequence[tuple[str, str]], cap: float) -> np.ndarray:
         """Distance between the shapes of each pair of robot links at the current configuration.

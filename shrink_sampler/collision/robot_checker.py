@@ -391,6 +391,36 @@ class RobotCollisionChecker:
                     out[k] = point[8]
         return out
 
+    def some_link_clearances(self, q, links: Sequence[int], caps: Sequence[float]) -> list[float]:
+        """:meth:`link_clearances` of some links only (positions in :attr:`geometry_links`), each
+        with a cap of its own: one ``getClosestPoints`` query per link and obstacle body."""
+        cid, robot = self.client_id, self.robot
+        self.set_configuration(q)
+        obstacles = self._obstacle_column
+        out = []
+        for k, cap in zip(links, caps):
+            link, best = self.geometry_links[k], float(cap)
+            for body in self.obstacle_bodies:
+                for point in pybullet.getClosestPoints(robot, body, float(cap), linkIndexA=link, physicsClientId=cid):
+                    if (body, point[4]) in obstacles and point[8] < best:
+                        best = point[8]
+            out.append(best)
+        return out
+
+    def some_self_pair_clearances(self, pairs: Sequence[int], caps: Sequence[float]) -> list[float]:
+        """:meth:`self_pair_clearances` of some pairs only (positions in :attr:`self_pairs`), each
+        with a cap of its own, at the current configuration."""
+        cid, robot = self.client_id, self.robot
+        out = []
+        for k, cap in zip(pairs, caps):
+            link_a, link_b = self.self_pairs[k]
+            best = float(cap)
+            for point in pybullet.getClosestPoints(robot, robot, best, link_a, link_b, physicsClientId=cid):
+                if point[8] < best:
+                    best = point[8]
+            out.append(best)
+        return out
+
     def self_pair_clearances(self, cap: float) -> np.ndarray:
         """Distance between the links of each of :attr:`self_pairs` at the current configuration
         (the one the last query put the robot in), at most ``cap``; a (len(self_pairs),) array.

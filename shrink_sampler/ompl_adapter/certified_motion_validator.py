@@ -9,21 +9,32 @@ states of that stretch one by one as OMPL does (with the validity checker, so th
 sampler still learns every collision found).
 
 The walk. A motion s1 -> s2 is ``q(t) = q1 + t * delta``, t in [0, 1], ``delta`` the
-difference with angles taken the short way round (OMPL's SO(2) interpolation; OMPL computes
-the states, this module only reads them). Link L moves at speed ``v_L = sum_i lever[L, i]
-|delta_i|`` metres per unit of t at most, a pair of links relative to each other at ``v_P``.
+difference with angles taken the short way round (OMPL's SO(2) interpolation). The walk's
+queries compute q(t) from q1 and delta; the states it checks one by one are OMPL's own
+(``interpolate``), so they are the ones OMPL's discrete check would test. Link L moves at speed
+``v_L = hypot(delta_x, delta_y) + sum_i lever[L, i] |delta_i|`` metres per unit of t at most (the
+sum over the other values; a robot without a planar base has no hypot term), a pair of links
+relative to each other at ``v_P`` (a planar slide moves both alike: no hypot term).
 The robot and its world come in as :class:`~shrink_sampler.ompl_adapter.motion_clearances.MotionClearances`:
 for the rooms robot (:class:`~shrink_sampler.ompl_adapter.motion_clearances.RoomsClearances`) the
 lever arms of :data:`~shrink_sampler.robot.lever_arms.LINK_LEVER_ARMS` and the self pairs that can
 touch (the others are proven apart); for any robot of the generic checker
 (:class:`~shrink_sampler.ompl_adapter.motion_clearances.RobotClearances`) those its URDF gives,
-and every self pair it checks. A query at t measures every link's clearance D_L to the world
-and D_P of the self pairs, and certifies ``[t - r, t + r]`` with
-``r = min(min_L (D_L - margin) / v_L, min_P (D_P - margin) / v_P)``. Below a floor, one
-resolution step (``r < 1 / n`` with n OMPL's ``validSegmentCount``), or when a clearance is below
-the margin, the state is checked by the validity checker instead and the walk moves to the
-next resolution state. Without a ``lastValid`` argument the end state is queried first, as
-OMPL does (a rejected extension usually fails there).
+and every self pair it checks.
+
+Each moving link and each moving pair (an *entity* e, with clearance D_e and speed v_e) has a
+certificate of its own: a clearance measured at t certifies e on ``[t - r_e, t + r_e]`` with
+``r_e = (D_e - margin) / v_e``. The walk keeps, per entity, how far beyond the common free
+prefix [0, covered] it is certified, and at the next query point asks only the entities whose
+certificates end before the stretch ahead (one ``getClosestPoints`` per link, or one for the
+whole robot when most links are asked). The base, slow under most motions, is asked once or
+twice a motion; the hand, fast, at every step. Without a ``lastValid`` argument the end state
+comes first, as in OMPL (a rejected extension usually fails there): it is checked by the
+validity checker (a collision costs one check, a fraction of a clearance query) unless the cache
+knows it, then measured, and its certificates cover each entity's last stretch. Where an asked
+entity's certificate would not cover one resolution step (``r_e < 1 / n`` with n OMPL's
+``validSegmentCount``), or its clearance is below the margin, the state is checked by the validity
+checker instead and the walk moves on to the next resolution state.
 
 Soundness: every configuration on a certified stretch is free (not only sampled ones).
 Let a query at t report D_L >= margin + r v_L for every link (the same for pairs), and let
@@ -32,7 +43,10 @@ Let a query at t report D_L >= margin + r v_L for every link (the same for pairs
 1. *Points move less than the clearance.* Going from q(t) to q(t') joint by joint, no point of
    link L moves more than ``sum_i lever[L, i] |t' - t| |delta_i| = |t' - t| v_L <= D_L - margin``
    (proof of the lever-arm bound in :mod:`~shrink_sampler.robot.lever_arms`, and for any URDF
-   in :mod:`~shrink_sampler.robot.kinematic_chain`; the bound is on the URDF shapes, and
+   in :mod:`~shrink_sampler.robot.kinematic_chain`; a planar base's x and y move together as one
+   step, a slide by ``|t' - t| (delta_x, delta_y)`` that moves every point by exactly
+   ``|t' - t| hypot(delta_x, delta_y)``, their lever arms being 1 for every link and 0 for every
+   pair, which the validator checks; the bound is on the URDF shapes, and
    pybullet's shapes lie inside them, see 3, or within the generic ``shape_allowance`` of them
    for grown hulls). So every point of L at q(t')
    is within D_L - margin of a point of L at q(t), whose distance to every box is at least the
@@ -57,8 +71,11 @@ Let a query at t report D_L >= margin + r v_L for every link (the same for pairs
    contract of ``checkMotion``: OMPL's discrete check never checks s1 either), so its
    clearance bounds nothing and is not asked to exceed the margin (a fixed base standing on
    its table would otherwise force every state to a discrete check).
-5. *Cover.* The walk returns True only when [0, 1] is the union of certified stretches and
-   gaps between consecutive resolution states whose states the checker found free. So on a
+5. *Cover.* A configuration collides only where some entity does (a link with the world, or
+   a pair with itself; still entities stay as at s1, 4). The walk returns True only when [0, 1]
+   is the union of gaps between consecutive resolution states whose states the checker found
+   free and of stretches on which every moving entity is certified, each by certificates of its
+   own (measured at different t, joined end to end, the last one possibly the end state's). So on a
    valid motion every resolution state OMPL would check is either certified free or checked
    exactly as OMPL checks it: whenever the discrete check says invalid, so does this one. On
    the certified stretches it is stronger: no configuration of them collides, where the
@@ -132,7 +149,11 @@ class CertifiedMotionStatistics:
     motions : int
         Calls of ``checkMotion``.
     clearance_queries : int
-        States whose clearance was measured (one robot-vs-world ``getClosestPoints`` each).
+        States whose links' clearances were measured all at once (one robot-vs-world
+        ``getClosestPoints`` each).
+    link_queries : int
+        Clearances of single links measured (one ``getClosestPoints`` each): where the other
+        links' certificates still cover the stretch ahead, only the links they do not are asked.
     pair_queries : int
         Clearances of pairs of robot links asked for (each at most one ``getClosestPoints``
         call; the generic checker skips pairs whose boxes are far apart).
@@ -146,6 +167,7 @@ class CertifiedMotionStatistics:
 
     motions: int = 0
     clearance_queries: int = 0
+    link_queries: int = 0
     pair_queries: int = 0
     state_checks: int = 0
     cache_hits: int = 0
@@ -154,8 +176,8 @@ class CertifiedMotionStatistics:
 
     @property
     def pybullet_queries(self) -> int:
-        """Clearance and pair queries plus state checks (each at least one pybullet query)."""
-        return self.clearance_queries + self.pair_queries + self.state_checks
+        """Clearance, link and pair queries plus state checks (each at least one pybullet query)."""
+        return self.clearance_queries + self.link_queries + self.pair_queries + self.state_checks
 
     @property
     def certified_share(self) -> float:
@@ -189,14 +211,21 @@ class CertifiedMotionValidator(ob.MotionValidator):
         super().__init__(space_information)
         self.options = options or CertifiedMotionOptions()
         self._space = space_information.getStateSpace()
+        if clearances.translation is not None:
+            i, j = clearances.translation
+            for name, levers in (("link", clearances.link_levers), ("pair", clearances.pair_levers)):
+                if not np.array_equal(levers[:, i], levers[:, j]):
+                    raise ValueError(f"the planar translation's two {name} lever arm columns {i} and {j} differ: "
+                                     f"{levers[:, i].tolist()} and {levers[:, j].tolist()}")
         self.clearances = clearances
         self._scratch_state = ob.State(self._space)
         self._scratch = self._scratch_state()  # the raw state pointer, as OMPL passes states
         self.statistics = CertifiedMotionStatistics()
         #: Whether the last rejected motion failed at its end state (checked first).
         self.end_state_collided = False
+        self._cache_size = self.options.cache_size
         #: configuration bits -> (cap, link clearances, pair clearances or None), oldest first.
-        self._cache: OrderedDict[bytes, tuple[float, np.ndarray, np.ndarray | None]] = OrderedDict()
+        self._cache: OrderedDict[bytes, tuple[float, list[float], list[float] | None]] = OrderedDict()
 
     def reset(self) -> None:
         """Zero the statistics (the cache stays: the world has not changed)."""
@@ -223,127 +252,195 @@ class CertifiedMotionValidator(ob.MotionValidator):
         stats.motions += 1
         self.end_state_collided = False
         model = self.clearances
-        q1 = np.array(model.configuration(s1))
-        delta = np.array(model.configuration(s2)) - q1
+        q1 = model.configuration(s1)
+        q2 = model.configuration(s2)
+        delta = np.array(q2) - np.array(q1)
         delta[model.periodic] = wrap_angle(delta[model.periodic])
         speed = np.abs(delta)
-        link_speed = model.link_levers @ speed
-        pair_speed = model.pair_levers @ speed
-        top_speed = float(max(link_speed.max(), pair_speed.max(initial=0.0)))
-        link_moving, pair_moving = _moving(link_speed), _moving(pair_speed)
+        if model.translation is not None:  # one planar slide, not two (module docstring, 1)
+            i, j = model.translation
+            speed[i], speed[j] = math.hypot(delta[i], delta[j]), 0.0
+        # The entities: the moving links, then the moving pairs (a still one stays as at s1, 4).
+        links = [(k, v) for k, v in enumerate((model.link_levers @ speed).tolist()) if v > 0]
+        pairs = [(k, v) for k, v in enumerate((model.pair_levers @ speed).tolist()) if v > 0]
+        speeds = [v for _, v in links] + [v for _, v in pairs]
+        count, first_pair = len(speeds), len(links)
         n = max(int(self._space.validSegmentCount(s1, s2)), 1)
         step = 1.0 / n
-        margin = self.options.margin
+        margin, max_cap = self.options.margin, self.options.max_cap
+        whole = max(1, math.ceil(0.75 * len(model.link_levers)))  # links asked at once from here on
+        line = list(zip(q1, delta.tolist()))
 
-        cache, cache_size = self._cache, self.options.cache_size
+        def radii(clearances: list[float], entities) -> list[float]:
+            """Certified half-widths (in t) of the entities, -inf for one nearer than the margin."""
+            return [(d - margin) / speeds[e] if d >= margin else -math.inf for d, e in zip(clearances, entities)]
 
-        def radius(t: float, reach: float, end=None) -> float:
-            """Certified half-width around q(t), or -1 for a state to check discretely.
-
-            ``end``: the OMPL state at t (s1 or s2), measured itself and cached.
-            """
-            if end is None:
-                self._space.interpolate(s1, s2, t, self._scratch)
-                q = model.configuration(self._scratch)
-            else:
-                q = model.configuration(end)
-            cap = min(self.options.max_cap, margin + top_speed * reach)
-            key = np.asarray(q, dtype=float).tobytes() if end is not None and cache_size else None
-            entry = cache.get(key) if key is not None else None
+        def at_end(state, q, caps: list[float]) -> list[float]:
+            """Every entity's half-width at an end state, its link clearances through the cache."""
+            cap = max(caps[:first_pair], default=margin)
+            key = np.asarray(q, dtype=float).tobytes() if self._cache_size else None
+            entry = self._cache.get(key) if key is not None else None
             if entry is not None and entry[0] >= cap:
-                cache.move_to_end(key)
+                self._cache.move_to_end(key)
                 stats.cache_hits += 1
-                links, pairs, placed = entry[1], entry[2], False
+                placed = False
             else:
                 stats.clearance_queries += 1
-                links, pairs, placed = model.link_clearances(q, cap), None, True
-                entry = (cap, links, None)
-            r = _half_width(links, link_moving, margin)
-            if len(pair_speed) and r >= step:
-                if pairs is None:
+                entry, placed = (cap, model.link_clearances(q, cap).tolist(), None), True
+            found = radii([entry[1][k] for k, _ in links], range(first_pair))
+            if pairs and min(found, default=math.inf) >= step:
+                if entry[2] is None:
                     if not placed:
                         model.set_configuration(q)
-                    stats.pair_queries += len(pair_speed)
-                    pairs = model.pair_clearances(entry[0])
-                    entry = (entry[0], links, pairs)
-                r = min(r, _half_width(pairs, pair_moving, margin))
+                    stats.pair_queries += len(model.pair_levers)
+                    entry = (entry[0], entry[1], model.pair_clearances(entry[0]).tolist())
+                found += radii([entry[2][k] for k, _ in pairs], range(first_pair, count))
+            else:
+                found += [-math.inf] * len(pairs)
             if key is not None:
-                cache[key] = entry
-                cache.move_to_end(key)
-                if len(cache) > cache_size:
-                    cache.popitem(last=False)
-            if r >= step:
-                return r
-            stats.state_checks += 1
-            return -1.0 if model.check(q) else math.nan
+                self._cache[key] = entry
+                self._cache.move_to_end(key)
+                if len(self._cache) > self._cache_size:
+                    self._cache.popitem(last=False)
+            return found
 
-        end_low = 1.0
+        def inside(q, need: list[int], caps: list[float]) -> list[float]:
+            """The half-widths of the entities ``need`` at an interior configuration q."""
+            asked = [e for e in need if e < first_pair]
+            if len(asked) >= whole:
+                stats.clearance_queries += 1
+                measured = model.link_clearances(q, max(caps[e] for e in asked)).tolist()
+                found = [measured[links[e][0]] for e in asked]
+            elif asked:
+                stats.link_queries += len(asked)
+                found = model.some_link_clearances(q, [links[e][0] for e in asked], [caps[e] for e in asked])
+            else:
+                found = []
+                model.set_configuration(q)
+            if len(asked) < len(need):
+                others = need[len(asked):]
+                stats.pair_queries += len(others)
+                found += model.some_pair_clearances([pairs[e - first_pair][0] for e in others],
+                                                    [caps[e] for e in others])
+            return radii(found, need)
+
+        if not count:  # nothing moves: the motion stays at the valid s1
+            return self._accepted(s1, s2, 0.0)
+        # free[e]: entity e is certified on [covered, free[e]]; target[e]: from there on the end
+        # state's certificate covers it; pending[e]: its certificates not yet joined to free[e].
+        # Entities whose free[e] reached target[e] are done and leave ``active``. Plain loops
+        # over Python floats: this runs for every certificate of every motion.
+        target = [1.0] * count
+        pending: list[list[tuple[float, float]]] = [[] for _ in range(count)]
         end_checked = False
         if end_first:
-            r = radius(1.0, 1.0, s2)
-            if math.isnan(r):
-                self.end_state_collided = True
-                return False, 0.0
-            end_low, end_checked = (1.0 - r, False) if r > 0 else (1.0, True)
-        r = radius(0.0, end_low, s1)
+            caps = [min(max_cap, margin + v) for v in speeds]
+            # A new state of RRT* often collides: one check tells that for a fraction of a
+            # clearance query's cost. A cached end (a tree vertex) is known free already.
+            entry = self._cache.get(np.asarray(q2, dtype=float).tobytes()) if self._cache_size else None
+            end_checked = entry is None or entry[0] < max(caps[:first_pair], default=margin)
+            if end_checked:
+                stats.state_checks += 1
+                if not model.check(q2):
+                    self.end_state_collided = True
+                    return False, 0.0
+            found = at_end(s2, q2, caps)
+            if min(found) < step and not end_checked:
+                stats.state_checks += 1
+                if not model.check(q2):
+                    self.end_state_collided = True
+                    return False, 0.0
+            end_checked = min(found) < step
+            target = [1.0 - r if 0.0 < r < 1.0 else (0.0 if r >= 1.0 else 1.0) for r in found]
+        found = at_end(s1, q1, [min(max_cap, margin + v * target[e]) for e, v in enumerate(speeds)])
+        free = [r if r > 0.0 else 0.0 for r in found]
         # s1 is valid by OMPL's contract; a low-clearance start only means walking discretely.
-        covered, guess = (r, r) if r > 0 else (0.0, 0.0)
+        active = [e for e in range(count) if free[e] < target[e]]
+        covered = min([free[e] for e in active], default=1.0)
+        guess = covered
         discrete = 0.0
-        pending: list[tuple[float, float]] = []
-        while covered < end_low:
-            if guess >= step:
-                t = min(covered + guess, end_low)
+        while covered < 1.0:
+            on_grid = guess < step
+            if not on_grid:
+                t = covered + guess
+                for e in active:
+                    if target[e] < t:
+                        t = target[e]
             else:  # the next resolution state not yet covered
                 k = math.floor(covered * n) + 1
                 if k / n <= covered:  # covered * n rounded down past a whole number
                     k += 1
-                t = min(k / n, 1.0)
+                t = k / n if k < n else 1.0
                 if t == 1.0 and end_checked:
                     discrete += 1.0 - covered
                     break
-            r = radius(t, max(t - covered, end_low - t), s2 if t == 1.0 else None)
-            if math.isnan(r):
-                return False, covered
-            if r < 0:
-                if guess < step:  # t is a resolution state: the gap before it holds none
+            horizon = t + (guess if guess > step else step)
+            need = [e for e in active if free[e] < horizon]
+            caps = [0.0] * count
+            for e in need:
+                ahead = target[e] - t
+                behind = t - free[e]
+                cap = margin + speeds[e] * (ahead if ahead > behind else behind)
+                caps[e] = cap if cap < max_cap else max_cap
+            if t == 1.0:
+                every = at_end(s2, q2, caps)
+                found = [every[e] for e in need]
+            else:
+                found = inside([a + t * d for a, d in line], need, caps)
+            gap = False
+            smallest = math.inf
+            for e, r in zip(need, found):
+                if r < smallest:
+                    smallest = r
+                if r <= 0.0:
+                    continue
+                if t - r <= free[e]:
+                    if t + r > free[e]:
+                        free[e] = t + r
+                else:
+                    pending[e].append((t - r, t + r))
+                    gap = True
+            if smallest < step:
+                # An entity too near to certify a resolution step: check q(t) as OMPL would.
+                stats.state_checks += 1
+                if on_grid:
+                    self._space.interpolate(s1, s2, t, self._scratch)
+                    checked = model.configuration(self._scratch)
+                else:
+                    checked = [a + t * d for a, d in line]
+                if not model.check(checked):
+                    return False, covered
+                if on_grid:  # t is a resolution state: the gap before it holds none
                     discrete += t - covered
                     covered = t
+                    for e in active:
+                        if free[e] < t:
+                            free[e] = t
                 guess = 0.0
-            elif t - r <= covered:
-                covered, guess = t + r, r
             else:
-                pending.append((t - r, t + r))
-                guess = min(r, 0.5 * guess)
-            pending.sort()
-            while pending and pending[0][0] <= covered:
-                covered = max(covered, pending.pop(0)[1])
+                guess = (smallest if smallest < 0.5 * guess else 0.5 * guess) if gap else smallest
+            still = []
+            covered_now = 1.0
+            for e in active:
+                waiting = pending[e]
+                if waiting:
+                    waiting.sort()
+                    while waiting and waiting[0][0] <= free[e]:
+                        end = waiting.pop(0)[1]
+                        if end > free[e]:
+                            free[e] = end
+                if free[e] < target[e]:
+                    still.append(e)
+                    if free[e] < covered_now:
+                        covered_now = free[e]
+            active = still
+            if covered_now > covered:
+                covered = covered_now
+        return self._accepted(s1, s2, discrete)
+
+    def _accepted(self, s1, s2, discrete: float) -> tuple[bool, float]:
+        """Count a valid motion, ``discrete`` of whose parameter range was checked state by state."""
         length = float(self._space.distance(s1, s2))
-        stats.accepted_length += length
-        stats.certified_length += length * max(0.0, 1.0 - discrete)
+        self.statistics.accepted_length += length
+        self.statistics.certified_length += length * max(0.0, 1.0 - discrete)
         return True, 1.0
-
-
-def _moving(speed: np.ndarray) -> list[tuple[int, float]]:
-    """(index, speed) of the entries that move (speed > 0), for :func:`_half_width`."""
-    return [(i, v) for i, v in enumerate(speed.tolist()) if v > 0]
-
-
-def _half_width(clearance: np.ndarray, moving: list[tuple[int, float]], margin: float) -> float:
-    """min over moving entries of (clearance - margin) / speed; -inf when one of them is below the margin.
-
-    An entry that does not move (speed 0: no value of the motion moves that link, or that pair
-    relative to each other) keeps the distance it has at s1, which is valid: it bounds nothing.
-    A loop over Python floats, not numpy: the arrays hold 3-8 entries and this runs for every
-    certificate, where numpy's per-call overhead was a fifth of the planner's CPU time (the
-    same IEEE divisions and minimum, so the same answers).
-    """
-    values = clearance.tolist()
-    best = math.inf
-    for i, speed in moving:
-        spare = values[i] - margin
-        if spare < 0:
-            return -math.inf
-        width = spare / speed
-        if width < best:
-            best = width
-    return best

@@ -54,11 +54,16 @@ class MotionClearances(Protocol):
         The same for the relative motion of each self-collision pair.
     periodic : (n,) bool array
         Configuration values that OMPL interpolates the short way round (SO(2) angles).
+    translation : (int, int) or None
+        The two configuration values of a planar base's x and y, if any: sliding the base by
+        (dx, dy) moves every point by ``hypot(dx, dy)``, not ``|dx| + |dy|``, so the walk bounds
+        the two together (their lever arms must be equal in every row: 1 for links, 0 for pairs).
     """
 
     link_levers: np.ndarray
     pair_levers: np.ndarray
     periodic: np.ndarray
+    translation: tuple[int, int] | None
 
     def configuration(self, state) -> list[float]:
         """The n configuration values of an OMPL state."""
@@ -66,9 +71,17 @@ class MotionClearances(Protocol):
     def link_clearances(self, q, cap: float) -> np.ndarray:
         """(L,) distances of each link to the world at q, at most ``cap`` (negative: penetration)."""
 
+    def some_link_clearances(self, q, links: Sequence[int], caps: Sequence[float]) -> list[float]:
+        """The distances of some links (rows of ``link_levers``) to the world at q, each at most its
+        cap; the robot is left at q."""
+
     def pair_clearances(self, cap: float) -> np.ndarray:
         """(P,) distances within each self pair, at the configuration of the last ``link_clearances``
         or ``set_configuration``."""
+
+    def some_pair_clearances(self, pairs: Sequence[int], caps: Sequence[float]) -> list[float]:
+        """The distances within some self pairs (rows of ``pair_levers``), each at most its cap
+        (or more: a lower bound of the cap is all a cap promises), at the current configuration."""
 
     def set_configuration(self, q) -> None:
         """Put the robot at q (for ``pair_clearances`` after a cached ``link_clearances``)."""
@@ -97,6 +110,7 @@ class RoomsClearances:
         self.pair_levers = (np.stack([pair_lever_arms(a, b) for a, b in self._pairs]) if self._pairs
                             else np.zeros((0, len(JOINT_NAMES))))
         self.periodic = np.isin(np.arange(len(JOINT_NAMES)), CONTINUOUS_JOINT_INDICES)
+        self.translation = (JOINT_NAMES.index("base_x"), JOINT_NAMES.index("base_y"))
 
     def configuration(self, state) -> list[float]:
         return state_to_list(state)
@@ -104,8 +118,15 @@ class RoomsClearances:
     def link_clearances(self, q, cap: float) -> np.ndarray:
         return self._scene.link_clearances(q, cap)
 
+    def some_link_clearances(self, q, links: Sequence[int], caps: Sequence[float]) -> list[float]:
+        return self._scene.some_link_clearances(q, links, caps)
+
     def pair_clearances(self, cap: float) -> np.ndarray:
         return self._scene.link_pair_clearances(self._pairs, cap)
+
+    def some_pair_clearances(self, pairs: Sequence[int], caps: Sequence[float]) -> list[float]:
+        # One cap for the few pairs asked: each is its own query anyway.
+        return self._scene.link_pair_clearances([self._pairs[k] for k in pairs], max(caps)).tolist()
 
     def set_configuration(self, q) -> None:
         self._scene.set_configuration(q)
@@ -168,6 +189,7 @@ class RobotClearances:
                             else np.zeros((0, chain.dimension)))
         layout = real_layout(space_information.getStateSpace())
         self.periodic = np.array([layout[i].periodic for i in validity.order], dtype=bool)
+        self.translation = (0, 1) if planar else None
 
     def configuration(self, state) -> list[float]:
         return self._validity.configuration(state)
@@ -175,8 +197,14 @@ class RobotClearances:
     def link_clearances(self, q, cap: float) -> np.ndarray:
         return self._checker.link_clearances(q, cap)
 
+    def some_link_clearances(self, q, links: Sequence[int], caps: Sequence[float]) -> list[float]:
+        return self._checker.some_link_clearances(q, links, caps)
+
     def pair_clearances(self, cap: float) -> np.ndarray:
         return self._checker.self_pair_clearances(cap)
+
+    def some_pair_clearances(self, pairs: Sequence[int], caps: Sequence[float]) -> list[float]:
+        return self._checker.some_self_pair_clearances(pairs, caps)
 
     def set_configuration(self, q) -> None:
         self._checker.set_configuration(q)
