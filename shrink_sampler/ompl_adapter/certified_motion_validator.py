@@ -1,4 +1,4 @@
-"""A motion check that proves stretches of a motion free with one clearance query each.
+"""A motion check that proves stretches of a motion free with clearance queries, link by link.
 
 OMPL's ``DiscreteMotionValidator`` checks the states of a motion one by one at the space's
 resolution (0.04 in its metric). :class:`CertifiedMotionValidator` asks pybullet instead how
