@@ -109,6 +109,34 @@ def test_certified_motions_are_free_and_never_weaker_than_discrete(world_seed):
         setup.close()
 
 
+def test_only_links_whose_certificates_run_out_are_measured_again():
+    """Inside a motion the slow base is measured far less often than the fast hand (the end
+    states measure every link), and every verdict stays sound."""
+    setup = _Setup(303)
+    rng = np.random.default_rng(5)
+    measured = {name: 0 for name in ROBOT_LINK_NAMES}
+    clearances = setup.certified.clearances
+    some = clearances.some_link_clearances
+
+    def count_some(q, links, caps):
+        for k in links:
+            measured[ROBOT_LINK_NAMES[k]] += 1
+        return some(q, links, caps)
+
+    clearances.some_link_clearances = count_some
+    try:
+        valid = 0
+        for _ in range(150):
+            s1, s2 = setup.random_motion(rng)
+            if setup.certified.checkMotion(s1(), s2()):
+                valid += 1
+                assert not setup.dense_collision(s1, s2)
+        assert valid > 30 and setup.certified.statistics.link_queries > 0
+        assert measured["base_link"] < 0.6 * measured["hand_link"], measured
+    finally:
+        setup.close()
+
+
 def test_cached_end_states_keep_motions_sound_and_save_queries():
     """Rewiring-like motions: many share an end state. With the cache every verdict is still
     sound (dense check) and never weaker than discrete; the cache answers part of the queries."""
