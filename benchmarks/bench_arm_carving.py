@@ -6,7 +6,7 @@ Usage: PYTHONPATH=. python benchmarks/bench_arm_carving.py [--worlds 3] [--goals
 For each world (seeds 1..N, 6 rooms, OMPL's default range, the default motion check)
 the bench's run of that world with run seed 0 (:mod:`shrink_sampler.planning.runs`) is made
 three times, paired (same start, goals and planner seeds): uniform, ``shrink --carve
-contact`` and ``shrink --carve arm``. Printed per world and pooled:
+obstacle`` (the arm rule's own base rule) and ``shrink --carve arm``. Printed per world and pooled:
 
 - rejected nodes per mission and in total, and their paired % differences;
 - sampling + carving time (+ the arm rule's carved-volume estimates) as a share of planning
@@ -15,7 +15,7 @@ contact`` and ``shrink --carve arm``. Printed per world and pooled:
   ``is_carved`` (the base rule's is also exact), next to the ceilings': the base oracle's
   (its tree, exact) and the arm-oracle's (the share of ``--ceiling-volume`` uniform
   configurations it refuses, each checked in its own scene), and the share of the
-  arm-specific volume (arm-oracle minus base oracle) that the arm rule adds to contact's;
+  arm-specific volume (arm-oracle minus base oracle) that the arm rule adds to obstacle's;
 - the arm trees' memory after the task, and one draw's time on the learned knowledge;
 - soundness probes: ``--probes`` configurations inside each arm tree's removed voxels
   (wrist roll random), each checked in a scene of its own, and the negative control.
@@ -46,7 +46,7 @@ from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
 from shrink_sampler.tree.regions import Region
 
-SAMPLERS = (("uniform", "uniform", "contact"), ("contact", "shrink", "contact"), ("arm", "shrink", "arm"))
+SAMPLERS = (("uniform", "uniform", "obstacle"), ("obstacle", "shrink", "obstacle"), ("arm", "shrink", "arm"))
 VOLUME_SAMPLES = 200_000
 DRAWS = 100_000
 
@@ -118,35 +118,35 @@ def run_world(seed: int, args) -> dict:
 
 
 def report(worlds: list[dict]) -> None:
-    print("\n| world | uniform | contact | arm | arm vs contact | sampling+carving contact / arm | "
-          "carved contact / arm | arm trees MiB | draw us contact / arm |")
+    print("\n| world | uniform | obstacle | arm | arm vs obstacle | sampling+carving obstacle / arm | "
+          "carved obstacle / arm | arm trees MiB | draw us obstacle / arm |")
     print("|---|---|---|---|---|---|---|---|---|")
     for w in worlds:
-        u, c, a = (sum(w[k]["rejected"]) for k in ("uniform", "contact", "arm"))
-        share = [100 * w[k]["overhead_wall_s"] / w[k]["planning_wall_s"] for k in ("contact", "arm")]
+        u, c, a = (sum(w[k]["rejected"]) for k in ("uniform", "obstacle", "arm"))
+        share = [100 * w[k]["overhead_wall_s"] / w[k]["planning_wall_s"] for k in ("obstacle", "arm")]
         mib = {k: v / 2**20 for k, v in w["arm"]["tree_bytes"].items() if k != "base"}
         print(f"| {w['seed']} | {u} | {c} | {a} | {100 * (a - c) / c:+.1f} % | {share[0]:.1f} / {share[1]:.1f} % | "
-              f"{w['contact']['carved_volume_sampled']:.4f} / {w['arm']['carved_volume_sampled']:.4f} | "
+              f"{w['obstacle']['carved_volume_sampled']:.4f} / {w['arm']['carved_volume_sampled']:.4f} | "
               + ", ".join(f"{k} {v:.1f}" for k, v in mib.items())
-              + f" | {w['contact']['draw_us']:.2f} / {w['arm']['draw_us']:.2f} |")
+              + f" | {w['obstacle']['draw_us']:.2f} / {w['arm']['draw_us']:.2f} |")
     per_mission = {k: np.concatenate([w[k]["rejected"] for w in worlds]).astype(float)
-                   for k in ("uniform", "contact", "arm")}
+                   for k in ("uniform", "obstacle", "arm")}
     totals = {k: v.sum() for k, v in per_mission.items()}
-    print(f"\npooled rejected nodes: uniform {totals['uniform']:.0f}, contact {totals['contact']:.0f} "
-          f"({100 * (totals['contact'] / totals['uniform'] - 1):+.1f} %), arm {totals['arm']:.0f} "
+    print(f"\npooled rejected nodes: uniform {totals['uniform']:.0f}, obstacle {totals['obstacle']:.0f} "
+          f"({100 * (totals['obstacle'] / totals['uniform'] - 1):+.1f} %), arm {totals['arm']:.0f} "
           f"({100 * (totals['arm'] / totals['uniform'] - 1):+.1f} %)")
-    for mine, theirs in (("arm", "contact"), ("arm", "uniform"), ("contact", "uniform")):
+    for mine, theirs in (("arm", "obstacle"), ("arm", "uniform"), ("obstacle", "uniform")):
         summary = summarize_pairs(per_mission[mine], per_mission[theirs])
         print(f"per mission, {mine} vs {theirs}: median {summary.cell()} % (n = {summary.n}, "
               f"Wilcoxon p {summary.p_cell()})")
     overhead = sum(w["arm"]["overhead_wall_s"] for w in worlds) / sum(w["arm"]["planning_wall_s"] for w in worlds)
     print(f"arm rule: sampling + carving {100 * overhead:.1f} % of planning wall time (pooled)")
     if all("ceiling_volume" in w for w in worlds):
-        print("\n| world | carved 7-D volume: contact | arm | base oracle | arm-oracle (refused) | "
+        print("\n| world | carved 7-D volume: obstacle | arm | base oracle | arm-oracle (refused) | "
               "arm rule's share of the arm-specific volume |")
         print("|---|---|---|---|---|---|")
         for w in worlds:
-            c, a = w["contact"]["carved_volume_sampled"], w["arm"]["carved_volume_sampled"]
+            c, a = w["obstacle"]["carved_volume_sampled"], w["arm"]["carved_volume_sampled"]
             o, ao = w["ceiling_volume"]["oracle"], w["ceiling_volume"]["arm-oracle"]
             print(f"| {w['seed']} | {c:.4f} | {a:.4f} | {o:.4f} | {ao:.4f} | {100 * (a - c) / (ao - o):.1f} % |")
     for w in worlds:

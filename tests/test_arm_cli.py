@@ -23,7 +23,10 @@ def test_plan_with_the_arm_rule_saves_and_reloads_both_kinds_of_tree(tmp_path):
     assert first.returncode == 0, first.stderr[-2000:]
     mission = json.loads(first.stdout)["missions"][-1]
     assert mission["carve_mode"] == "arm"
-    assert mission["carved_fraction"] > mission["base_carved_fraction"] > 0
+    # The base tree carves as the obstacle rule does; the arm trees add what they learn, which
+    # mostly lies where the base collides too (docs/performance.md, arm carving).
+    assert mission["carved_fraction"] >= mission["base_carved_fraction"] > 0
+    assert all(tree["removed_fraction"] > 0 for tree in mission["arm_trees"])
     assert [tree["joints"][-1] for tree in mission["arm_trees"]] == ["shoulder", "wrist_pitch"]
 
     saved = load_knowledge(arm_file)

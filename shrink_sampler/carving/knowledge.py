@@ -83,7 +83,7 @@ class ShrinkingSamplingOptions:
     ----------
     carve : {"obstacle", "contact", "arm"}
         What a collision removes: a base rule of :mod:`shrink_sampler.carving.base_carving`,
-        or ``arm``: base collisions by ``contact`` and arm-link collisions in the arm trees
+        or ``arm``: base collisions by ``obstacle`` and arm-link collisions in the arm trees
         (:mod:`shrink_sampler.carving.arm_carving`). The default, ``obstacle``, was chosen by
         measurement at OMPL's default range (``docs/results.md``, "Choosing the defaults"):
         fewer rejected nodes than ``contact`` and, at equal time, earlier first solutions.
@@ -136,7 +136,7 @@ class ShrinkingSamplingOptions:
     @property
     def base_carve(self) -> str:
         """The rule base collisions are carved by."""
-        return "contact" if self.carve == "arm" else self.carve
+        return "obstacle" if self.carve == "arm" else self.carve
 
     @property
     def active_arm_trees(self) -> tuple[ArmCarvingOptions, ...]:
