@@ -125,6 +125,9 @@ def test_bundled_study_suites_meet_the_issue():
     timed = load_suite(SCENARIOS / "equal_time.json")
     assert timed.iterations is None and timed.time_budgets_s and set(timed.samplers) == {"uniform", "shrink"}
     assert timed.motion_checks == ("discrete", "certified")  # the baseline checks discretely
+    gap = load_suite(SCENARIOS / "arm_gap.json")  # issue 12's gap, on the range study's tasks
+    assert set(gap.carves) == {"obstacle", "arm"} and {"oracle", "arm-oracle"} <= set(gap.samplers)
+    assert gap.tasks == ranges.tasks and gap.seeds == ranges.seeds and gap.ranges == (None,)
     paper = load_suite(SCENARIOS / "paper_setting.json")
     assert paper.ranges[0] >= extent and paper.tasks == full.tasks and paper.seeds == full.seeds
     quick = load_suite(SCENARIOS / "bench_quick.json")
