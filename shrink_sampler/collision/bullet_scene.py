@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shrink_sampler.collision.pybullet_client import connect_direct, pybullet
+from shrink_sampler.collision.pybullet_client import closest_distance, connect_direct, pybullet
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.collision.robot_checker import RobotCheckerOptions, RobotCollisionChecker
 from shrink_sampler.robot.model import JOINT_NAMES, ROBOT_LINK_NAMES, check_urdf, urdf_path
@@ -320,17 +320,9 @@ class BulletScene:
         microseconds more than its share of the whole robot's query, so asking two links of
         five costs about half of asking them all.
         """
-        client_id, robot, body = self._client_id, self.robot, self.obstacles_body
+        client_id, robot, body, ids = self._client_id, self.robot, self.obstacles_body, self._link_ids
         self.set_configuration(q)
-        out = []
-        for k, cap in zip(links, caps):
-            best = float(cap)
-            for point in pybullet.getClosestPoints(robot, body, best, linkIndexA=self._link_ids[k],
-                                                   physicsClientId=client_id):
-                if point[8] < best:
-                    best = point[8]
-            out.append(best)
-        return out
+        return [closest_distance(robot, body, cap, client_id, linkIndexA=ids[k]) for k, cap in zip(links, caps)]
 
     def link_pair_clearances(self, pairs: Sequence[tuple[str, str]], cap: float) -> np.ndarray:
         """Distance between the shapes of each pair of robot links at the current configuration.
@@ -339,16 +331,9 @@ class BulletScene:
         :meth:`set_configuration` (or :meth:`link_clearances`) put the robot in. Returns a
         (len(pairs),) array, ``cap`` for a pair farther apart than ``cap``.
         """
-        client_id = self._client_id
-        robot = self.robot
-        index = self._link_index
-        out = np.full(len(pairs), float(cap))
-        for k, (a, b) in enumerate(pairs):
-            for point in pybullet.getClosestPoints(robot, robot, float(cap), index[a], index[b],
-                                                   physicsClientId=client_id):
-                if point[8] < out[k]:
-                    out[k] = point[8]
-        return out
+        client_id, robot, index = self._client_id, self.robot, self._link_index
+        return np.array([closest_distance(robot, robot, cap, client_id, linkIndexA=index[a], linkIndexB=index[b])
+                         for a, b in pairs], dtype=float)
 
     @property
     def obstacles_body(self) -> int:

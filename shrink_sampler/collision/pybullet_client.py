@@ -15,7 +15,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-__all__ = ["pybullet", "c_output_silenced", "connect_direct", "contact_point_fields"]
+__all__ = ["pybullet", "c_output_silenced", "closest_distance", "connect_direct", "contact_point_fields"]
 
 
 def _flush_c_stdio() -> None:
@@ -69,6 +69,16 @@ def contact_point_fields(points: Sequence[tuple]) -> dict[str, np.ndarray]:
     return {"points_on_obstacle": np.array([p[6] for p in points], dtype=float),
             "points_on_robot": np.array([p[5] for p in points], dtype=float),
             "distances": np.array([p[8] for p in points], dtype=float)}
+
+
+def closest_distance(body_a: int, body_b: int, cap: float, client_id: int, **links: int) -> float:
+    """The smallest signed distance ``getClosestPoints`` finds between two bodies (or the links
+    ``linkIndexA`` / ``linkIndexB`` of them), ``cap`` when nothing lies within ``cap``."""
+    best = float(cap)
+    for point in pybullet.getClosestPoints(body_a, body_b, best, physicsClientId=client_id, **links):
+        if point[8] < best:
+            best = point[8]
+    return best
 
 
 def connect_direct() -> int:

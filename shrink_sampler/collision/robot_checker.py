@@ -39,7 +39,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from shrink_sampler.collision.pybullet_client import c_output_silenced, contact_point_fields, pybullet
+from shrink_sampler.collision.pybullet_client import (
+    c_output_silenced,
+    closest_distance,
+    contact_point_fields,
+    pybullet,
+)
 from shrink_sampler.collision.reports import RobotCollisionReport
 
 if TYPE_CHECKING:  # importing it loads pybullet, whose banner pybullet_client silences
@@ -411,15 +416,8 @@ class RobotCollisionChecker:
         """:meth:`self_pair_clearances` of some pairs only (positions in :attr:`self_pairs`), each
         with a cap of its own, at the current configuration."""
         cid, robot = self.client_id, self.robot
-        out = []
-        for k, cap in zip(pairs, caps):
-            link_a, link_b = self.self_pairs[k]
-            best = float(cap)
-            for point in pybullet.getClosestPoints(robot, robot, best, link_a, link_b, physicsClientId=cid):
-                if point[8] < best:
-                    best = point[8]
-            out.append(best)
-        return out
+        return [closest_distance(robot, robot, cap, cid, linkIndexA=self.self_pairs[k][0],
+                                 linkIndexB=self.self_pairs[k][1]) for k, cap in zip(pairs, caps)]
 
     def self_pair_clearances(self, cap: float) -> np.ndarray:
         """Distance between the links of each of :attr:`self_pairs` at the current configuration
@@ -440,9 +438,7 @@ class RobotCollisionChecker:
         gap = np.maximum(0.0, np.maximum(low[b] - high[a], low[a] - high[b]))
         for k in np.nonzero(np.sqrt((gap * gap).sum(axis=1)) < cap)[0]:
             link_a, link_b = self.self_pairs[k]
-            for point in pybullet.getClosestPoints(robot, robot, float(cap), link_a, link_b, physicsClientId=cid):
-                if point[8] < out[k]:
-                    out[k] = point[8]
+            out[k] = closest_distance(robot, robot, cap, cid, linkIndexA=link_a, linkIndexB=link_b)
         return out
 
     def in_collision(self, q) -> bool:
