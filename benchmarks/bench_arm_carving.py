@@ -1,12 +1,13 @@
-"""The arm carve rule against the base rule and the uniform sampler: cost, memory, effect, soundness.
+"""The arm carve rules against the base rule and the uniform sampler: cost, memory, effect, soundness.
 
 Usage: PYTHONPATH=. python benchmarks/bench_arm_carving.py [--worlds 3] [--goals 5]
            [--iterations 1000] [--probes 100000] [--ceiling-volume 50000] [--json out.json]
 
 For each world (seeds 1..N, 6 rooms, OMPL's default range, the default motion check)
 the bench's run of that world with run seed 0 (:mod:`shrink_sampler.planning.runs`) is made
-three times, paired (same start, goals and planner seeds): uniform, ``shrink --carve
-obstacle`` (the arm rule's own base rule) and ``shrink --carve arm``. Printed per world and pooled:
+four times, paired (same start, goals and planner seeds): uniform, ``shrink --carve
+obstacle`` (the arm rules' own base rule), ``shrink --carve arm-cells`` (cells in arm trees)
+and ``shrink --carve arm`` (known boxes). Printed per world and pooled:
 
 - rejected nodes per mission and in total, and their paired % differences;
 - sampling + carving time (+ the arm rule's carved-volume estimates) as a share of planning
@@ -16,18 +17,21 @@ obstacle`` (the arm rule's own base rule) and ``shrink --carve arm``. Printed pe
   (its tree, exact) and the arm-oracle's (the share of ``--ceiling-volume`` uniform
   configurations it refuses, each checked in its own scene), and the share of the
   arm-specific volume (arm-oracle minus base oracle) that the arm rule adds to obstacle's;
-- the arm trees' memory after the task, and one draw's time on the learned knowledge;
-- soundness probes: ``--probes`` configurations inside each arm tree's removed voxels
-  (wrist roll random), each checked in a scene of its own, and the negative control.
+- the arm trees' memory (the known boxes' count) after the task, and one draw's time on the
+  learned knowledge;
+- soundness probes: ``--probes`` configurations inside each arm tree's removed voxels and in
+  the known boxes' region (wrist roll random), each checked in a scene of its own, and the
+  negative control.
 
 ``--whole-obstacles L`` measures the ``obstacle``-style ceiling of the four-joint tree instead:
 every box's whole neighbourhood certified down to level L (see :class:`WholeObstacle`),
-preloaded into a ``--carve arm`` run of world 1.
+preloaded into a ``--carve arm-cells`` run of world 1.
 
 ``--ceiling N`` prints instead how much any search could learn: of N uniform configurations
 of world 1 in which an arm link hits a box and the base does not, the share whose aligned
 cell at each level of each link's tree is certified against the box it hits (the cells a
-complete search of that level would carve), and what one such cell weighs.
+complete search of that level would carve), and what one such cell weighs; and the share
+the ``arm`` rule's certificate holds for (per configuration, every world box known).
 """
 
 from __future__ import annotations
@@ -46,7 +50,11 @@ from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
 from shrink_sampler.tree.regions import Region
 
-SAMPLERS = (("uniform", "uniform", "obstacle"), ("obstacle", "shrink", "obstacle"), ("arm", "shrink", "arm"))
+SAMPLERS = (("uniform", "uniform", "obstacle"), ("obstacle", "shrink", "obstacle"),
+            ("arm-cells", "shrink", "arm-cells"), ("arm", "shrink", "arm"))
+#: The rules compared with uniform, and the arm rules compared with obstacle.
+RULES = ("obstacle", "arm-cells", "arm")
+ARM_RULES = ("arm-cells", "arm")
 VOLUME_SAMPLES = 200_000
 DRAWS = 100_000
 
@@ -106,9 +114,13 @@ def run_world(seed: int, args) -> dict:
             entry["tree_bytes"] = {"base": knowledge.tree.nbytes,
                                    **{f"arm{t.d}": t.nbytes for t in knowledge.arm_trees}}
             entry["arm_removed_fraction"] = {f"arm{t.d}": 1.0 - float(t.free_fraction) for t in knowledge.arm_trees}
-            if knowledge.arm_trees and args.probes:
+            if knowledge.arm_obstacles is not None:
+                entry["known_boxes"] = len(knowledge.arm_obstacles)
+            probed = tuple(f"arm{t.d}" for t in knowledge.arm_trees) + (
+                ("arm-boxes",) if knowledge.arm_obstacles is not None else ())
+            if probed and args.probes:
                 entry["probes"] = [p.to_dict() for p in probe_knowledge(
-                    knowledge, result.world, args.probes, rng, trees=tuple(f"arm{t.d}" for t in knowledge.arm_trees))]
+                    knowledge, result.world, args.probes, rng, trees=probed)]
         world[label] = entry
         print(f"world {seed} {label}: rejected {entry['rejected']} (total {sum(entry['rejected'])}), "
               f"sampling+carving {100 * entry['overhead_wall_s'] / entry['planning_wall_s']:.1f} % of planning "
@@ -118,41 +130,48 @@ def run_world(seed: int, args) -> dict:
 
 
 def report(worlds: list[dict]) -> None:
-    print("\n| world | uniform | obstacle | arm | arm vs obstacle | sampling+carving obstacle / arm | "
-          "carved obstacle / arm | arm trees MiB | draw us obstacle / arm |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("\n| world | uniform | " + " | ".join(RULES) + " | " + " | ".join(f"{r} vs obstacle" for r in ARM_RULES)
+          + " | sampling+carving " + " / ".join(RULES) + " | carved " + " / ".join(RULES)
+          + " | arm-cells trees MiB | arm known boxes | draw us " + " / ".join(RULES) + " |")
+    print("|---" * (10 + len(ARM_RULES)) + "|")
     for w in worlds:
-        u, c, a = (sum(w[k]["rejected"]) for k in ("uniform", "obstacle", "arm"))
-        share = [100 * w[k]["overhead_wall_s"] / w[k]["planning_wall_s"] for k in ("obstacle", "arm")]
-        mib = {k: v / 2**20 for k, v in w["arm"]["tree_bytes"].items() if k != "base"}
-        print(f"| {w['seed']} | {u} | {c} | {a} | {100 * (a - c) / c:+.1f} % | {share[0]:.1f} / {share[1]:.1f} % | "
-              f"{w['obstacle']['carved_volume_sampled']:.4f} / {w['arm']['carved_volume_sampled']:.4f} | "
-              + ", ".join(f"{k} {v:.1f}" for k, v in mib.items())
-              + f" | {w['obstacle']['draw_us']:.2f} / {w['arm']['draw_us']:.2f} |")
-    per_mission = {k: np.concatenate([w[k]["rejected"] for w in worlds]).astype(float)
-                   for k in ("uniform", "obstacle", "arm")}
+        totals = {k: sum(w[k]["rejected"]) for k in ("uniform",) + RULES}
+        share = [100 * w[k]["overhead_wall_s"] / w[k]["planning_wall_s"] for k in RULES]
+        mib = {k: v / 2**20 for k, v in w["arm-cells"]["tree_bytes"].items() if k != "base"}
+        print(f"| {w['seed']} | " + " | ".join(str(totals[k]) for k in ("uniform",) + RULES) + " | "
+              + " | ".join(f"{100 * (totals[r] - totals['obstacle']) / totals['obstacle']:+.1f} %" for r in ARM_RULES)
+              + " | " + " / ".join(f"{x:.1f}" for x in share) + " % | "
+              + " / ".join(f"{w[k]['carved_volume_sampled']:.4f}" for k in RULES) + " | "
+              + ", ".join(f"{k} {v:.1f}" for k, v in mib.items()) + f" | {w['arm']['known_boxes']} | "
+              + " / ".join(f"{w[k]['draw_us']:.2f}" for k in RULES) + " |")
+    per_mission = {k: np.concatenate([w[k]["rejected"] for w in worlds]).astype(float) for k in ("uniform",) + RULES}
     totals = {k: v.sum() for k, v in per_mission.items()}
-    print(f"\npooled rejected nodes: uniform {totals['uniform']:.0f}, obstacle {totals['obstacle']:.0f} "
-          f"({100 * (totals['obstacle'] / totals['uniform'] - 1):+.1f} %), arm {totals['arm']:.0f} "
-          f"({100 * (totals['arm'] / totals['uniform'] - 1):+.1f} %)")
-    for mine, theirs in (("arm", "obstacle"), ("arm", "uniform"), ("obstacle", "uniform")):
+    print(f"\npooled rejected nodes: uniform {totals['uniform']:.0f}, "
+          + ", ".join(f"{k} {totals[k]:.0f} ({100 * (totals[k] / totals['uniform'] - 1):+.1f} %)" for k in RULES))
+    pairs = [(r, "obstacle") for r in ARM_RULES] + [(r, "uniform") for r in RULES]
+    for mine, theirs in pairs:
         summary = summarize_pairs(per_mission[mine], per_mission[theirs])
         print(f"per mission, {mine} vs {theirs}: median {summary.cell()} % (n = {summary.n}, "
               f"Wilcoxon p {summary.p_cell()})")
-    overhead = sum(w["arm"]["overhead_wall_s"] for w in worlds) / sum(w["arm"]["planning_wall_s"] for w in worlds)
-    print(f"arm rule: sampling + carving {100 * overhead:.1f} % of planning wall time (pooled)")
+    for rule in RULES:
+        overhead = sum(w[rule]["overhead_wall_s"] for w in worlds) / sum(w[rule]["planning_wall_s"] for w in worlds)
+        print(f"{rule}: sampling + carving {100 * overhead:.1f} % of planning wall time (pooled)")
     if all("ceiling_volume" in w for w in worlds):
-        print("\n| world | carved 7-D volume: obstacle | arm | base oracle | arm-oracle (refused) | "
-              "arm rule's share of the arm-specific volume |")
-        print("|---|---|---|---|---|---|")
+        print("\n| world | carved 7-D volume: " + " | ".join(RULES) + " | base oracle | arm-oracle (refused) | "
+              + " | ".join(f"{r}: share of the arm-specific volume" for r in ARM_RULES) + " |")
+        print("|---" * (4 + len(RULES) + len(ARM_RULES)) + "|")
         for w in worlds:
-            c, a = w["obstacle"]["carved_volume_sampled"], w["arm"]["carved_volume_sampled"]
+            c = w["obstacle"]["carved_volume_sampled"]
             o, ao = w["ceiling_volume"]["oracle"], w["ceiling_volume"]["arm-oracle"]
-            print(f"| {w['seed']} | {c:.4f} | {a:.4f} | {o:.4f} | {ao:.4f} | {100 * (a - c) / (ao - o):.1f} % |")
+            print(f"| {w['seed']} | " + " | ".join(f"{w[k]['carved_volume_sampled']:.4f}" for k in RULES)
+                  + f" | {o:.4f} | {ao:.4f} | "
+                  + " | ".join(f"{100 * (w[r]['carved_volume_sampled'] - c) / (ao - o):.1f} %" for r in ARM_RULES)
+                  + " |")
     for w in worlds:
-        for probe in w["arm"].get("probes", []):
-            print(f"world {w['seed']} probes {probe['tree']}: {probe['colliding']}/{probe['probes']} collide; "
-                  f"control: {probe['control_free']}/{probe['control']} free")
+        for rule in ARM_RULES:
+            for probe in w[rule].get("probes", []):
+                print(f"world {w['seed']} {rule} probes {probe['tree']}: {probe['colliding']}/{probe['probes']} "
+                      f"collide; control: {probe['control_free']}/{probe['control']} free")
 
 
 class WholeObstacle(Region):
@@ -196,25 +215,27 @@ def whole_obstacles(level: int, goals: int, iterations: int, path: str) -> None:
 
     task = TaskSpec("world1", 6, goals, 1)
     world = task.build_world()
-    knowledge = ShrinkingSampling(world, ShrinkingSamplingOptions(carve="arm"), rng=np.random.default_rng(0))
+    knowledge = ShrinkingSampling(world, ShrinkingSamplingOptions(carve="arm-cells"), rng=np.random.default_rng(0))
     carver = knowledge.arm_carvers[0]
     began = time.process_time()
     for box in world.boxes:
-        footprint = ObstacleFootprint(center=box.center[:2], half_extents=(box.size[0] / 2, box.size[1] / 2),
-                                      yaw=box.yaw, z_range=(box.z_min, box.z_max))
+        footprint = ObstacleFootprint.of_box(box)
         carver.tree.carve_region(WholeObstacle(carver, footprint, level))
     print(f"whole neighbourhoods of {len(world.boxes)} boxes to level {level}: "
           f"{time.process_time() - began:.1f} s CPU, {1 - carver.tree.free_fraction:.4f} of the four-joint tree")
     knowledge.save_tree(path)
-    result = execute_run(RunSpec(task, 0, "shrink", iterations, PlannerOptions.time_limit_s, "arm"), tree=path)
+    result = execute_run(RunSpec(task, 0, "shrink", iterations, PlannerOptions.time_limit_s, "arm-cells"), tree=path)
     rejected = [m.rejected_nodes for m in result.missions]
-    print(f"preloaded --carve arm: rejected {rejected} (total {sum(rejected)}), "
+    print(f"preloaded --carve arm-cells: rejected {rejected} (total {sum(rejected)}), "
           f"carved {result.strategy.carved_fraction:.4f}")
 
 
 def ceiling(n: int) -> None:
     from shrink_sampler.carving.arm_carving import JOINTS_MOVING, ArmCarver, ArmCarvingOptions
+    from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
+    from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
     from shrink_sampler.collision.bullet_scene import BulletScene
+    from shrink_sampler.collision.reports import ObstacleFootprint
     from shrink_sampler.robot.model import configuration_bounds
     from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
@@ -247,6 +268,12 @@ def ceiling(n: int) -> None:
             certified = np.mean([carver.certify(lo[i], hi[i], r.footprint)[0] > 0 for i, r in enumerate(reports)])
             cells.append(f"{certified:.3f} ({2.0 ** (-d * level):.0e})")
         print(f"| {link} | {d} | " + " | ".join(cells) + " |")
+    known = KnownArmObstacles(ShrinkingSamplingOptions.safety_margin,
+                              {f"box:{i}": ObstacleFootprint.of_box(box) for i, box in enumerate(world.boxes)})
+    arm_only = np.array([r.configuration for reports in hits.values() for r in reports])
+    arm_only = np.unique(arm_only, axis=0)
+    print(f"the arm rule's certificate, every box known, holds for {known.collides(arm_only).mean():.3f} of the "
+          f"{len(arm_only)} configurations where an arm link hits a box without the base")
 
 
 def main() -> None:

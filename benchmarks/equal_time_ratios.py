@@ -1,10 +1,11 @@
-"""Equal-time ratios against uniform with discrete checks: first solution and CPU per iteration.
+"""Equal-time ratios against uniform (checked discretely, when the suite has it): first solution and CPU per iteration.
 
 Usage: python benchmarks/equal_time_ratios.py [docs/equal_time/results_missions.csv]
 
 Reads the per-mission CSV the ``equal_time`` suite's report writes. For each arm (sampler,
 carve rule, motion check) it prints geometric means, over the missions paired with uniform
-checked discretely, of:
+checked discretely (or, in suites without discrete checks such as ``arm_equal_time``, with
+certified ones), of:
 
 - the CPU time to the first solution, with an unsolved mission counted at the CPU time it ran
   (its budget: a lower bound of its time), over all missions and over those both solved;
@@ -36,7 +37,7 @@ def main() -> None:
     for row in csv.DictReader(open(path, encoding="utf-8")):
         carve = row["carve"] if row["sampler"] == "shrink" else ""
         arms[(row["sampler"], carve, row["motion_check"])][(row["task"], row["seed"], row["goal"])] = row
-    base = arms[("uniform", "", "discrete")]
+    base = arms.get(("uniform", "", "discrete")) or arms[("uniform", "", "certified")]
     print("| arm | missions | solved | first solution, gm ratio (all) | (both solved: n) | CPU per iteration, gm ratio |")
     print("|---|---:|---:|---:|---:|---:|")
     for (sampler, carve, check), missions in sorted(arms.items()):

@@ -80,8 +80,7 @@ def test_a_lower_arm_through_a_wall_is_certified(world41):
     # The shoulder tilts the lower arm towards -left = (sin yaw, -cos yaw); point that at the wall.
     yaw = np.arctan2(normal[0], -normal[1])
     q = np.array([base[0], base[1], yaw, np.pi / 2 - 0.05])
-    footprint = ObstacleFootprint(center=wall.center[:2], half_extents=(wall.size[0] / 2, wall.size[1] / 2),
-                                  yaw=wall.yaw, z_range=(wall.z_min, wall.z_max))
+    footprint = ObstacleFootprint.of_box(wall)
     carver = ArmCarver(arm_tree(world41, 4, 8), ("lower_arm_link",), ArmCarvingOptions(4, 8, 64, 3))
     assert carver.certify(q - 0.01, q + 0.01, footprint)[0] > 0
     moved_away = q.copy()

@@ -18,7 +18,7 @@ from scipy import stats
 from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions, load_knowledge
 from shrink_sampler.world import generate_world
 
-ARM = ShrinkingSamplingOptions(carve="arm")
+ARM = ShrinkingSamplingOptions(carve="arm-cells")
 
 
 def carve_known_boxes(knowledge: ShrinkingSampling) -> None:
@@ -75,7 +75,7 @@ def test_draws_are_uniform_over_what_every_tree_leaves(carved):
 
 
 def test_no_draw_lands_in_arm_space_carved_before_it_was_handed_out(world41):
-    knowledge = ShrinkingSampling(world41, ShrinkingSamplingOptions(carve="arm", batch_size=4096),
+    knowledge = ShrinkingSampling(world41, ShrinkingSamplingOptions(carve="arm-cells", batch_size=4096),
                                   rng=np.random.default_rng(33))
     knowledge.draw()  # a batch proposed before the carve
     four = knowledge.arm_trees[0]
@@ -133,7 +133,7 @@ def test_arm_collisions_carve_the_arm_trees_and_show_in_the_metrics(world41, sce
     four = metrics["arm_trees"][0]
     assert four["links"] == ["lower_arm_link"] and four["searches"] > 0 and four["voxels_removed"] > 0
     assert metrics["carved_fraction"] >= metrics["base_carved_fraction"]
-    assert metrics["carve_mode"] == "arm"
+    assert metrics["carve_mode"] == "arm-cells"
 
 
 def test_arm_knowledge_round_trips_through_one_file(carved, world41, tmp_path):
@@ -157,7 +157,7 @@ def test_files_of_the_wrong_rule_or_world_are_refused(carved, world41, tmp_path)
     with pytest.raises(ValueError, match="base-only.*--carve arm"):
         arm.load_tree(base_file)
     assert arm.arm_trees is before
-    with pytest.raises(ValueError, match="knowledge file of the arm carve rule"):
+    with pytest.raises(ValueError, match="knowledge file of an arm carve rule"):
         base.load_tree(arm_file)
     other_world = ShrinkingSampling(generate_world(42), ARM, rng=np.random.default_rng(42))
     with pytest.raises(ValueError, match=r"saved for world seed 41 \(6 rooms\), this is world seed 42"):
@@ -166,7 +166,7 @@ def test_files_of_the_wrong_rule_or_world_are_refused(carved, world41, tmp_path)
     damaged.write_bytes(arm_file.read_bytes()[:-40])
     with pytest.raises(ValueError, match="corrupted|truncated"):
         arm.load_tree(damaged)
-    assert "carve=arm" in carved.signature() and "arm=4x8,6x6" in carved.signature()
+    assert "carve=arm-cells;" in carved.signature() and "arm=4x8,6x6" in carved.signature()
 
 
 def test_load_knowledge_says_what_is_carved_for_every_rule(carved, world41, tmp_path):
@@ -174,7 +174,7 @@ def test_load_knowledge_says_what_is_carved_for_every_rule(carved, world41, tmp_
     arm_file = tmp_path / "arm.sst"
     carved.save_tree(arm_file)
     saved = load_knowledge(arm_file)
-    assert saved.carve == "arm"
+    assert saved.carve == "arm-cells"
     np.testing.assert_array_equal(saved.is_carved(q), carved_by_hand(q))
     for rule in ("contact", "obstacle"):
         base = ShrinkingSampling(world41, ShrinkingSamplingOptions(carve=rule), rng=np.random.default_rng(44))
@@ -217,6 +217,6 @@ def test_bad_arm_rule_options():
     with pytest.raises(ValueError, match="carve mode"):
         ShrinkingSamplingOptions(carve="arms")
     with pytest.raises(ValueError, match="at least one arm tree"):
-        ShrinkingSamplingOptions(carve="arm", arm_trees=())
+        ShrinkingSamplingOptions(carve="arm-cells", arm_trees=())
     with pytest.raises(ValueError, match="distinct"):
-        ShrinkingSamplingOptions(carve="arm", arm_trees=ARM.arm_trees[:1] * 2)
+        ShrinkingSamplingOptions(carve="arm-cells", arm_trees=ARM.arm_trees[:1] * 2)

@@ -16,6 +16,7 @@ from shrink_sampler.robot.cell_kinematics import (
     AXIS_POINTS,
     CELL_DIMENSION,
     AxisPoints,
+    axis_point_positions,
     cell_point_bounds,
 )
 from shrink_sampler.robot.model import ARM_JOINT_LIMITS, forward_kinematics, link_frames
@@ -118,3 +119,9 @@ def test_axis_points_spacing():
         AxisPoints.spaced(0.0)
     with pytest.raises(ValueError, match="no points"):
         AXIS_POINTS.of_links("hand_link")
+
+
+def test_axis_point_positions_are_the_dh_frames_points():
+    q = np.random.default_rng(7).uniform(-3.0, 3.0, (200, 7))
+    for points in (AXIS_POINTS, AxisPoints.spaced(0.01)):
+        np.testing.assert_allclose(axis_point_positions(q, points), reference_points(q, points), atol=1e-12)

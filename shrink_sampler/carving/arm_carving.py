@@ -433,7 +433,7 @@ class ArmCarver:
         every certified sub-cell's needs to be positive (for pruning searches).
         """
         lo, hi = np.atleast_2d(lo), np.atleast_2d(hi)
-        center, yaw, half = _box_frame([footprint], self.safety_margin)
+        center, yaw, half = box_frames([footprint], self.safety_margin)
         every = [0] * lo.shape[0]
         return self._scores(lo, hi, center[every], yaw[every], half[every], -1.0 if optimistic else 1.0)
 
@@ -462,7 +462,7 @@ class ArmCarver:
         """Certified cells around each configuration (s, d), each against its own box."""
         tree, options, d = self.tree, self.options, self.tree.d
         s = configurations.shape[0]
-        centers, yaws, halves = _box_frame(footprints, self.safety_margin)
+        centers, yaws, halves = box_frames(footprints, self.safety_margin)
         first_level = max(tree.depth - options.levels + 1, 1)
         cells = 1 << first_level
         # The 2**d cells around the level's grid vertex nearest each configuration.
@@ -508,7 +508,7 @@ class ArmCarver:
         return _Wave(wave.level, keys[inside], wave.owner[inside])
 
 
-def _box_frame(footprints: list[ObstacleFootprint], margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def box_frames(footprints: list[ObstacleFootprint], margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Centres (s, 3), yaws (s,) and half extents shrunk by the margin (s, 3) of upright boxes."""
     centers = np.array([(f.center[0], f.center[1], 0.5 * (f.z_range[0] + f.z_range[1])) for f in footprints])
     yaws = np.array([f.yaw for f in footprints], dtype=float)

@@ -33,10 +33,13 @@ from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
 #: What a base collision removes (the rules of this module).
 BASE_CARVE_MODES = ("contact", "obstacle")
-#: Every carve rule of the shrinking sampler: the base rules, and ``arm``, which carves the
-#: base by ``contact`` and the arm links' collisions in trees of their own
-#: (:mod:`shrink_sampler.carving.arm_carving`).
-CARVE_MODES = BASE_CARVE_MODES + ("arm",)
+#: The rules that learn the arm too, both carving the base by ``obstacle``: ``arm`` removes
+#: every configuration that certainly puts an arm link into a box some collision revealed
+#: (:mod:`shrink_sampler.carving.arm_obstacles`), ``arm-cells`` carves certified cells around
+#: each arm collision into trees of their own (:mod:`shrink_sampler.carving.arm_carving`).
+ARM_CARVE_MODES = ("arm", "arm-cells")
+#: Every carve rule of the shrinking sampler.
+CARVE_MODES = BASE_CARVE_MODES + ARM_CARVE_MODES
 
 
 @dataclass(frozen=True)

@@ -8,15 +8,18 @@ they outlive both and carry over between missions. OMPL sees this object through
 :mod:`shrink_sampler.ompl_adapter.state_sampler`, which only converts states to arrays and back;
 nothing here imports OMPL or pybullet.
 
-The ``arm`` carve rule adds *arm trees* over the first joints of (x, y, yaw, shoulder, elbow,
-wrist pitch), by default one over the first four (the lower arm moves with them) and one over
-all six (forearm and wrist link); :mod:`shrink_sampler.carving.arm_carving` carves the arm's
-collisions into them, never the base's. A draw then proposes as the base rules do (base tree
-times uniform) and is rejected while an arm tree has carved it: rejection from i.i.d.
-proposals uniform over (base-free x the other joints' box) leaves draws uniform over what
-every tree leaves. Proposing from the base tree rather than the six-joint one gives the same
-distribution with fewer rejections (the base tree carves the most), and keeps the base rules'
-draws exactly as they were.
+The arm rules add *arm regions* over the first joints of (x, y, yaw, shoulder, elbow, wrist
+pitch). Under ``arm`` it is one: the configurations that certainly put an arm link into a box
+some collision revealed (:class:`~shrink_sampler.carving.arm_obstacles.KnownArmObstacles`,
+decided per configuration). Under ``arm-cells`` they are *arm trees*, by default one over the
+first four joints (the lower arm moves with them) and one over all six (forearm and wrist
+link), into which :mod:`shrink_sampler.carving.arm_carving` carves certified cells around the
+arm's collisions, never the base's. A draw then proposes as the base rules do (base tree times
+uniform) and is rejected while an arm region holds it: rejection from i.i.d. proposals uniform
+over (base-free x the other joints' box) leaves draws uniform over what every region leaves.
+Proposing from the base tree rather than the six-joint one gives the same distribution with
+fewer rejections (the base tree carves the most), and keeps the base rules' draws exactly as
+they were.
 
 Samples are drawn in batches (numpy is fast per batch, slow per call). A batch drawn before a
 carve is re-checked against the trees before its next sample is handed out, so no sample lies
@@ -36,7 +39,8 @@ from typing import Any
 import numpy as np
 
 from shrink_sampler.carving.arm_carving import ArmCarver, ArmCarvingOptions, ArmCarvingStatistics, arm_tree_links
-from shrink_sampler.carving.base_carving import CARVE_MODES, BaseCarver, BaseCarvingOptions
+from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
+from shrink_sampler.carving.base_carving import ARM_CARVE_MODES, CARVE_MODES, BaseCarver, BaseCarvingOptions
 from shrink_sampler.carving.knowledge_files import NamedTree, is_knowledge_file, load_trees, save_trees
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.model import (
@@ -57,7 +61,7 @@ TRACE_EVERY = 25
 #: in :meth:`ShrinkingSampling.draw_gaussian`).
 GAUSSIAN_TRIES = 100
 
-#: The arm rule's trees: the lower arm learnt over (x, y, yaw, shoulder), where cells coarse
+#: The arm-cells rule's trees: the lower arm learnt over (x, y, yaw, shoulder), where cells coarse
 #: enough to hold volume certify (searched from level 3 of 8); forearm and wrist link over all
 #: six joints, where only cells of ~1e-11 of the space certify, so only the 64 finest cells
 #: around each hit are tried (``docs/performance.md``, arm carving, has the measurements).
@@ -81,9 +85,12 @@ class ShrinkingSamplingOptions:
 
     Attributes
     ----------
-    carve : {"obstacle", "contact", "arm"}
-        What a collision removes: a base rule of :mod:`shrink_sampler.carving.base_carving`,
-        or ``arm``: base collisions by ``obstacle`` and arm-link collisions in the arm trees
+    carve : {"obstacle", "contact", "arm", "arm-cells"}
+        What a collision removes: a base rule of :mod:`shrink_sampler.carving.base_carving`;
+        ``arm``: base collisions by ``obstacle``, and every configuration that certainly puts
+        an arm link into a box any collision revealed
+        (:mod:`shrink_sampler.carving.arm_obstacles`); ``arm-cells``: base collisions by
+        ``obstacle`` and certified cells around arm-link collisions in the arm trees
         (:mod:`shrink_sampler.carving.arm_carving`). The default, ``obstacle``, was chosen by
         measurement at OMPL's default range (``docs/results.md``, "Choosing the defaults"):
         fewer rejected nodes than ``contact`` and, at equal time, earlier first solutions.
@@ -100,7 +107,7 @@ class ShrinkingSamplingOptions:
         Metres of the base radius that carving never removes (see BaseCarvingOptions), and
         the depth inside a box an arm certificate demands.
     arm_trees : tuple of ArmCarvingOptions
-        The arm trees of the ``arm`` rule (distinct dimensions); the base rules have none.
+        The arm trees of the ``arm-cells`` rule (distinct dimensions); the other rules have none.
     """
 
     carve: str = "obstacle"
@@ -127,21 +134,21 @@ class ShrinkingSamplingOptions:
         if any(not isinstance(t, ArmCarvingOptions) for t in self.arm_trees):
             raise ValueError(f"arm_trees must be ArmCarvingOptions, got {self.arm_trees!r}")
         arm_tree_links(tuple(t.dimension for t in self.arm_trees))
-        if self.carve == "arm" and not self.arm_trees:
-            raise ValueError("the arm carve rule needs at least one arm tree")
-        if self.carve == "arm" and self.safety_margin >= 0.05:
+        if self.carve == "arm-cells" and not self.arm_trees:
+            raise ValueError("the arm-cells carve rule needs at least one arm tree")
+        if self.carve in ARM_CARVE_MODES and self.safety_margin >= 0.05:
             raise ValueError(f"safety_margin must stay below 0.05 m for arm certificates (walls are 0.1 m "
                              f"thick), got {self.safety_margin}")
 
     @property
     def base_carve(self) -> str:
         """The rule base collisions are carved by."""
-        return "obstacle" if self.carve == "arm" else self.carve
+        return "obstacle" if self.carve in ARM_CARVE_MODES else self.carve
 
     @property
     def active_arm_trees(self) -> tuple[ArmCarvingOptions, ...]:
-        """The arm trees this rule keeps: ``arm_trees`` for ``arm``, none otherwise."""
-        return self.arm_trees if self.carve == "arm" else ()
+        """The arm trees this rule keeps: ``arm_trees`` for ``arm-cells``, none otherwise."""
+        return self.arm_trees if self.carve == "arm-cells" else ()
 
 
 def robot_signature() -> str:
@@ -151,10 +158,6 @@ def robot_signature() -> str:
 
 #: Signature fields that describe the world to people; the world's hash decides on its own.
 _DESCRIPTIVE_FIELDS = ("world_seed", "rooms")
-
-
-def _signature_fields(signature: str) -> dict[str, str]:
-    return dict(part.split("=", 1) for part in signature.split(";") if "=" in part)
 
 
 def _world_words(fields: dict[str, str]) -> str:
@@ -168,7 +171,7 @@ def signature_mismatch(saved: str, expected: str) -> str | None:
     still load. The answer reads after "saved for": "world seed 41 (6 rooms), this is world
     seed 42 (6 rooms)", or "carve=obstacle, this sampler has carve=contact", ...
     """
-    theirs, ours = _signature_fields(saved), _signature_fields(expected)
+    theirs, ours = signature_fields(saved), signature_fields(expected)
     identity = [name for name in ours if name not in _DESCRIPTIVE_FIELDS]
     if not theirs or any(name not in theirs for name in identity):
         return f"something else (signature {saved!r}, this sampler has {expected!r})"
@@ -229,7 +232,9 @@ class ShrinkingSampling:
                                     self.options.depth,
                                     periodic=[int(d) in CONTINUOUS_JOINT_INDICES for d in self.tracked_dimensions])
         self.arm_trees = [self._empty_arm_tree(t) for t in self.options.active_arm_trees]
-        if self.arm_trees:
+        self.arm_obstacles = (KnownArmObstacles(self.options.safety_margin) if self.options.carve == "arm"
+                              else None)
+        if self.options.carve in ARM_CARVE_MODES:
             # A stream of its own, so that estimating the carved volume changes no draw.
             self._estimate_rng = rng.spawn(1)[0]
         self._make_carver()
@@ -254,10 +259,11 @@ class ShrinkingSampling:
         links = arm_tree_links(tuple(t.dimension for t in arm_options))
         self.arm_carvers = [ArmCarver(tree, group, t, self.options.safety_margin)
                             for tree, group, t in zip(self.arm_trees, links, arm_options)]
-        self._membership = [(self.tree, self.tracked_dimensions)] + [
-            (tree, np.arange(tree.d)) for tree in self.arm_trees]
+        self._arm_regions = [(region, np.arange(region.d)) for region in self.arm_trees] + (
+            [(self.arm_obstacles, np.arange(self.arm_obstacles.d))] if self.arm_obstacles is not None else [])
+        self._membership = [(self.tree, self.tracked_dimensions)] + self._arm_regions
         self._free_draws = (_FreeDraws(self._propose, self._membership, self.options.batch_size)
-                            if self.arm_trees else None)
+                            if self._arm_regions else None)
         self._estimate: tuple[tuple[int, ...], float] | None = None
 
     @classmethod
@@ -267,7 +273,7 @@ class ShrinkingSampling:
 
         Every box that reaches below the base's top is carved from the world's known
         geometry (``obstacle`` rule, same safety margin) before the first mission. Under the
-        ``arm`` rule the arm trees then learn as usual.
+        arm rules the arm regions then learn as usual.
         """
         knowledge = cls(world, options, rng=rng, name="oracle")
         knowledge.carve_known_obstacles()
@@ -277,9 +283,7 @@ class ShrinkingSampling:
         """Carve the footprint of every base obstacle of the world; returns voxels removed."""
         removed = 0
         for box in base_obstacle_boxes(self.world, self.carver.options.base_height):
-            removed += self.carver.carve_footprint(ObstacleFootprint(
-                center=(box.center[0], box.center[1]), half_extents=(0.5 * box.size[0], 0.5 * box.size[1]),
-                yaw=box.yaw, z_range=(box.z_min, box.z_max)))
+            removed += self.carver.carve_footprint(ObstacleFootprint.of_box(box))
         self.begin_mission()
         return removed
 
@@ -287,11 +291,13 @@ class ShrinkingSampling:
 
     def on_collision(self, reports: list[CollisionReport]) -> None:
         """Collision listener: carve what the reports prove (arm collisions are searched in
-        batches, see :class:`ArmCarver`)."""
+        batches, see :class:`ArmCarver`; under ``arm`` every box hit becomes known)."""
         began = time.perf_counter()
         self.carver.carve(reports)
         for carver in self.arm_carvers:
             carver.carve(reports)
+        if self.arm_obstacles is not None:
+            self.arm_obstacles.learn(reports)
         self.carve_time_s += time.perf_counter() - began
 
     def flush(self) -> None:
@@ -309,8 +315,8 @@ class ShrinkingSampling:
 
         Base rules: the tracked coordinates come from the tree's :class:`BufferedSampler`,
         which re-checks its batch after every carve; the untracked ones from a batch of plain
-        uniform draws. Arm rule: batches of such proposals, less those an arm tree has carved,
-        re-checked against every tree after a carve (module docstring).
+        uniform draws. Arm rules: batches of such proposals, less those an arm region holds,
+        re-checked against every region after a carve (module docstring).
         """
         if self._free_draws is not None:
             q = self._free_draws.draw()
@@ -336,8 +342,8 @@ class ShrinkingSampling:
 
         Tracked dimensions come from :meth:`SampleSpaceTree.sample_near` (the axis-aligned box
         [center - distance, center + distance], clipped to the bounds, wrapped on angles); the
-        others uniformly from the same box; under the arm rule, proposals an arm tree has
-        carved are rejected (``NEAR_TRIES`` rounds of ``NEAR_BATCH``). When that box holds no
+        others uniformly from the same box; under the arm rules, proposals an arm region holds
+        are rejected (``NEAR_TRIES`` rounds of ``NEAR_BATCH``). When that box holds no
         free space (or no proposal was free) the sample is drawn uniformly from all free space
         instead (:meth:`draw`).
         """
@@ -351,7 +357,7 @@ class ShrinkingSampling:
                     q[:, tracked] = self.tree.sample_near(center[tracked], distance, NEAR_BATCH, self.rng)
                 except NoFreeSpaceError:
                     break
-                free = np.flatnonzero(self._free_of_arm_trees(q))
+                free = np.flatnonzero(self._free_of_arm_regions(q))
                 if free.size:
                     return q[free[0]]
             return self.draw().copy()
@@ -374,18 +380,18 @@ class ShrinkingSampling:
         draws = mean + self.rng.normal(0.0, std, size=(GAUSSIAN_TRIES, STATE_DIMENSION))
         draws = self._into_bounds(draws)
         free = self.tree.is_free(draws[:, self.tracked_dimensions])
-        if self.arm_trees:
-            free &= self._free_of_arm_trees(draws)
+        if self._arm_regions:
+            free &= self._free_of_arm_regions(draws)
         free = np.flatnonzero(free)
         if len(free):
             return draws[free[0]]
         return self.draw_near(mean, 3.0 * std)
 
-    def _free_of_arm_trees(self, q: np.ndarray) -> np.ndarray:
-        """(n,) bool: configurations q (n, 7) no arm tree has carved."""
+    def _free_of_arm_regions(self, q: np.ndarray) -> np.ndarray:
+        """(n,) bool: configurations q (n, 7) no arm region holds."""
         free = np.ones(q.shape[0], dtype=bool)
-        for tree in self.arm_trees:
-            free &= tree.is_free(q[:, : tree.d])
+        for region, columns in self._arm_regions:
+            free &= region.is_free(q[:, columns])
         return free
 
     def is_carved(self, q: np.ndarray) -> np.ndarray:
@@ -399,8 +405,8 @@ class ShrinkingSampling:
         Returns
         -------
         (n,) bool array
-            True where a tree has carved the configuration (collisions still queued are
-            searched first).
+            True where a tree or arm region has carved the configuration (collisions still
+            queued are searched first).
         """
         self.flush()
         return _carved_in_any(self._membership, q)
@@ -444,7 +450,7 @@ class ShrinkingSampling:
     def begin_mission(self) -> None:
         self.sampler_time_s = 0.0
         self.carve_time_s = 0.0
-        # Under the arm rule: time spent estimating carved_fraction (its trace is a metric).
+        # Under the arm rules: time spent estimating carved_fraction (its trace is a metric).
         self.estimate_time_s = 0.0
         self._statistics_at_start = self.carver.statistics.copy()
         self._arm_statistics_at_start = [carver.statistics.copy() for carver in self.arm_carvers]
@@ -459,13 +465,13 @@ class ShrinkingSampling:
     def carved_fraction(self) -> float:
         """Share of the configuration space's volume the sampler never draws.
 
-        Base rules: exactly the base tree's removed share. Arm rule: one minus the base tree's
-        free share times the share of its proposals that no arm tree has carved, the latter
+        Base rules: exactly the base tree's removed share. Arm rules: one minus the base tree's
+        free share times the share of its proposals that no arm region holds, the latter
         estimated from ``ESTIMATE_SAMPLES`` proposals of a random stream of its own (standard
-        error at most 0.011, about 0.002 at the shares seen; re-estimated after an arm tree
-        changed, not after each base carve, which moves it far less).
+        error at most 0.011, about 0.002-0.008 at the shares seen; re-estimated after an arm
+        region changed, not after each base carve, which moves it far less).
         """
-        if not self.arm_trees:
+        if not self._arm_regions:
             return 1.0 - float(self.tree.free_fraction)
         return 1.0 - float(self.tree.free_fraction) * (1.0 - self._arm_rejected_share())
 
@@ -475,15 +481,15 @@ class ShrinkingSampling:
         return 1.0 - float(self.tree.free_fraction)
 
     def _arm_rejected_share(self) -> float:
-        """Estimated share of the base tree's proposals that an arm tree has carved."""
-        state = tuple(tree.mutation_count for tree in self.arm_trees)
+        """Estimated share of the base tree's proposals that an arm region holds."""
+        state = tuple(region.mutation_count for region, _ in self._arm_regions)
         if self._estimate is not None and self._estimate[0] == state:
             return self._estimate[1]
         began = time.perf_counter()
         rng = self._estimate_rng
         q = rng.uniform(self.low, self.high, size=(ESTIMATE_SAMPLES, STATE_DIMENSION))
         q[:, self.tracked_dimensions] = self.tree.sample(ESTIMATE_SAMPLES, rng)
-        share = 1.0 - float(self._free_of_arm_trees(q).mean())
+        share = 1.0 - float(self._free_of_arm_regions(q).mean())
         self._estimate = (state, share)
         self.estimate_time_s += time.perf_counter() - began
         return share
@@ -502,9 +508,12 @@ class ShrinkingSampling:
             "carve_time_s": self.carve_time_s,
             "carve_mode": self.options.carve,
         }
-        if self.arm_trees:
+        if self._arm_regions:
             metrics["base_carved_fraction"] = self.base_carved_fraction
             metrics["estimate_time_s"] = self.estimate_time_s
+        if self.arm_obstacles is not None:
+            metrics["known_boxes"] = len(self.arm_obstacles)
+        if self.arm_trees:
             metrics["arm_trees"] = [
                 {"joints": list(carver.options.joints), "links": list(carver.links),
                  **_statistics_since(carver.statistics, start),
@@ -542,7 +551,7 @@ class ShrinkingSampling:
 
     def signature(self) -> str:
         """What saved knowledge must match: world, robot, tracked dimensions, depth, carve rule
-        and margin, and under the arm rule each arm tree's dimension and depth.
+        and margin, and under ``arm-cells`` each arm tree's dimension and depth.
 
         ``key=value`` fields joined by ``;``. The world's seed and room count are there for
         the message that refuses a tree (its hash already tells worlds apart).
@@ -557,13 +566,14 @@ class ShrinkingSampling:
 
     def save_tree(self, path: str | os.PathLike) -> None:
         """Write what was learned atomically, stamped with :meth:`signature`: the base tree as
-        a plain tree file under the base rules, every tree in one knowledge file
-        (:mod:`shrink_sampler.carving.knowledge_files`) under the arm rule."""
+        a plain tree file under the base rules, every tree (and the known boxes) in one
+        knowledge file (:mod:`shrink_sampler.carving.knowledge_files`) under the arm rules."""
         self.flush()
-        if not self.arm_trees:
+        if not self._arm_regions:
             self.tree.save(path, signature=self.signature())
             return
-        save_trees(path, self.signature(), self._named_trees())
+        boxes = self.arm_obstacles.to_json() if self.arm_obstacles is not None else None
+        save_trees(path, self.signature(), self._named_trees(), boxes)
 
     def _named_trees(self) -> list[NamedTree]:
         arm = zip(self.options.active_arm_trees, self.arm_trees)
@@ -578,29 +588,37 @@ class ShrinkingSampling:
         ValueError
             When the file is damaged or was saved for something else (the message says what,
             e.g. "saved for world seed 41 (6 rooms), this is world seed 42 (6 rooms)", or a base
-            rule's file for the arm rule); the current trees are then left untouched.
+            rule's file for an arm rule); the current trees are then left untouched.
         """
         knowledge_file = is_knowledge_file(path)
-        if self.arm_trees and not knowledge_file:
+        carve = self.options.carve
+        if self._arm_regions and not knowledge_file:
             raise ValueError(f"{path} holds a base-only sample space (one tree over base x and y, saved with "
-                             f"--carve contact or obstacle); --carve arm needs a knowledge file saved with "
-                             f"--carve arm, which holds the arm trees too")
-        if not self.arm_trees and knowledge_file:
-            raise ValueError(f"{path} is a knowledge file of the arm carve rule (several trees); "
-                             f"--carve {self.options.carve} loads the base tree files that rule saves")
-        if not self.arm_trees:
+                             f"--carve contact or obstacle); --carve {carve} needs a knowledge file saved with "
+                             f"--carve {carve}, which holds what it learnt of the arm too")
+        if not self._arm_regions and knowledge_file:
+            raise ValueError(f"{path} is a knowledge file of an arm carve rule (it learnt the arm too); "
+                             f"--carve {carve} loads the base tree files that rule saves")
+        boxes = None
+        if not self._arm_regions:
             tree = SampleSpaceTree.load(path)
             saved, trees = tree.signature, [tree]
         else:
-            saved, named = load_trees(path)
+            saved, named, boxes = load_trees(path)
         mismatch = signature_mismatch(saved, self.signature())
         if mismatch is not None:
             raise ValueError(f"the sample space in {path} was saved for {mismatch}")
-        if self.arm_trees:
+        known = None
+        if self._arm_regions:
             expected = [(n.name, n.joints) for n in self._named_trees()]
             if [(n.name, n.joints) for n in named] != expected:
                 raise ValueError(f"{path} holds the trees {[(n.name, n.joints) for n in named]}, not {expected}")
             trees = [n.tree for n in named]
+            if (boxes is not None) != (self.arm_obstacles is not None):
+                raise ValueError(f"{path} {'holds' if boxes is not None else 'lacks'} the known boxes of the arm "
+                                 f"rule; --carve {carve} {'keeps none' if boxes is not None else 'needs them'}")
+            if boxes is not None:
+                known = KnownArmObstacles.from_json(boxes, self.options.safety_margin, str(path))
         for tree, current in zip(trees, [self.tree] + self.arm_trees):
             if not (np.array_equal(tree.low, current.low) and np.array_equal(tree.high, current.high)
                     and tree.depth == current.depth):
@@ -610,6 +628,8 @@ class ShrinkingSampling:
         if trees[0].free_volume <= 0:
             raise ValueError(f"the sample space in {path} has no free space left")
         self.tree, self.arm_trees = trees[0], trees[1:]
+        if known is not None:
+            self.arm_obstacles = known
         self._make_carver()
         self.begin_mission()
 
@@ -621,20 +641,26 @@ BASE_TREE_NAME = "base"
 class SavedKnowledge:
     """What a saved file of learned knowledge says: which configurations are carved.
 
-    Made by :func:`load_knowledge`; holds the file's trees, each over some joints.
+    Made by :func:`load_knowledge`; holds the file's trees, each over some joints, and under
+    the ``arm`` rule the boxes it knows.
 
     Attributes
     ----------
     signature : str
         What the knowledge was saved for (world, robot, resolution, carve rule).
     trees : list of NamedTree
+    arm_obstacles : KnownArmObstacles or None
+        The ``arm`` rule's known boxes (None under the other rules).
     """
 
-    def __init__(self, signature: str, trees: list[NamedTree]) -> None:
+    def __init__(self, signature: str, trees: list[NamedTree], arm_obstacles: KnownArmObstacles | None = None) -> None:
         self.signature = signature
         self.trees = trees
+        self.arm_obstacles = arm_obstacles
         self._membership = [(named.tree, np.array([JOINT_NAMES.index(j) for j in named.joints]))
                             for named in trees]
+        if arm_obstacles is not None:
+            self._membership.append((arm_obstacles, np.arange(arm_obstacles.d)))
 
     @property
     def carve(self) -> str:
@@ -664,7 +690,8 @@ def load_knowledge(path: str | os.PathLike) -> SavedKnowledge:
     Parameters
     ----------
     path : path-like
-        A base tree file (rules ``contact``, ``obstacle``) or a knowledge file (``arm``).
+        A base tree file (rules ``contact``, ``obstacle``) or a knowledge file (``arm``,
+        ``arm-cells``).
 
     Returns
     -------
@@ -678,8 +705,17 @@ def load_knowledge(path: str | os.PathLike) -> SavedKnowledge:
         When the file is damaged or is no saved knowledge.
     """
     if is_knowledge_file(path):
-        signature, trees = load_trees(path)
-        return SavedKnowledge(signature, trees)
+        signature, trees, boxes = load_trees(path)
+        known = None
+        if boxes is not None:
+            margin = signature_fields(signature).get("margin", "")
+            try:
+                margin_m = float(margin)
+            except ValueError:
+                raise ValueError(f"{path} holds known boxes but its signature has no valid safety margin "
+                                 f"(margin={margin!r})") from None
+            known = KnownArmObstacles.from_json(boxes, margin_m, str(path))
+        return SavedKnowledge(signature, trees, known)
     tree = SampleSpaceTree.load(path)
     joints = signature_fields(tree.signature).get("tracked")
     if joints is None or any(j not in JOINT_NAMES for j in joints.split(",")) or len(joints.split(",")) != tree.d:

@@ -35,6 +35,13 @@ class ObstacleFootprint:
     yaw: float
     z_range: tuple[float, float]
 
+    @classmethod
+    def of_box(cls, box) -> "ObstacleFootprint":
+        """The footprint of a world box (anything with ``center``, ``size``, ``yaw``, ``z_min``, ``z_max``)."""
+        return cls(center=(float(box.center[0]), float(box.center[1])),
+                   half_extents=(0.5 * float(box.size[0]), 0.5 * float(box.size[1])), yaw=float(box.yaw),
+                   z_range=(float(box.z_min), float(box.z_max)))
+
 
 @dataclass(frozen=True)
 class CollisionReport:

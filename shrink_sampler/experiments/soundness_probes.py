@@ -2,15 +2,21 @@
 
 Every voxel a shrinking sampler removes must hold colliding configurations only. A probe
 draws configurations uniformly from the removed voxels of a tree (each arm tree of the
-``arm`` rule, or the base tree), fills in the joints the tree does not span uniformly (the
-wrist roll always), and checks each against the world in a :class:`BulletScene` of its own,
-which shares nothing with the planner's. The removed voxels are read from the tree's file
+``arm-cells`` rule, or the base tree), fills in the joints the tree does not span uniformly
+(the wrist roll always), and checks each against the world in a :class:`BulletScene` of its
+own, which shares nothing with the planner's. The removed voxels are read from the tree's file
 bytes (the documented format of :mod:`shrink_sampler.tree.persistence`), not through the
 tree's own queries, and each probe is then confirmed carved through ``is_carved``.
 
+The ``arm`` rule's known boxes (``"arm-boxes"``) hold no voxels: their probes are drawn by
+rejection, the base coordinates from the base tree's *free* part and the other joints
+uniformly, keeping those the known boxes hold, so that each probe must collide through an arm
+link (the base stands where nothing was carved).
+
 The negative control draws configurations in the neighbourhood of the removed blocks (each
-grown by twice its size on every side) that no tree has carved: among them the same check
-must find free configurations, or a check that calls everything a collision would pass.
+grown by twice its size on every side; for the known boxes: the rejected proposals' base
+positions, the arm joints drawn anew) that nothing has carved: among them the same check must
+find free configurations, or a check that calls everything a collision would pass.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from shrink_sampler.robot.model import STATE_DIMENSION
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 from shrink_sampler.world import World
 
-__all__ = ["ProbeResult", "removed_blocks", "draw_removed", "probe_knowledge"]
+__all__ = ["ProbeResult", "removed_blocks", "draw_removed", "draw_known_box_hits", "probe_knowledge"]
 
 _PREFIX = struct.Struct("<8sII")  # magic, format version, header length (tree file format v1)
 _FREE, _REMOVED = -1, -2
@@ -102,6 +108,44 @@ def draw_removed(tree: SampleSpaceTree, columns: np.ndarray, low: np.ndarray, hi
     return q
 
 
+def draw_known_box_hits(knowledge: ShrinkingSampling, n: int, rng: np.random.Generator,
+                        max_proposals: int = 200_000_000) -> tuple[np.ndarray, np.ndarray]:
+    """n configurations the ``arm`` rule's known boxes hold, with the base where its tree is free.
+
+    Returns
+    -------
+    hits : (n, 7) float array
+        Uniform over {base free in the base tree} x {other joints} restricted to the known
+        boxes' region (rejection from proposals uniform over the former).
+    misses : (k, 7) float array
+        Proposals of the same stream that nothing holds, base positions those of hits, arm
+        joints drawn anew: the negative control's pool (as many as there are hits).
+
+    Raises
+    ------
+    ValueError
+        Without known boxes, or when ``max_proposals`` proposals did not yield n hits.
+    """
+    known = knowledge.arm_obstacles
+    if known is None or not len(known):
+        raise ValueError("no known boxes to probe (the arm rule learns them from collisions)")
+    hits, proposed = [], 0
+    count = 0
+    while count < n:
+        if proposed >= max_proposals:
+            raise ValueError(f"{proposed} proposals yielded {count} of the {n} probes asked for")
+        q = rng.uniform(knowledge.low, knowledge.high, size=(65_536, STATE_DIMENSION))
+        q[:, knowledge.tracked_dimensions] = knowledge.tree.sample(q.shape[0], rng)
+        proposed += q.shape[0]
+        inside = q[known.collides(q)]
+        hits.append(inside)
+        count += inside.shape[0]
+    hits_array = np.concatenate(hits)[:n]
+    misses = rng.uniform(knowledge.low, knowledge.high, size=hits_array.shape)
+    misses[:, knowledge.tracked_dimensions] = hits_array[:, knowledge.tracked_dimensions]
+    return hits_array, misses
+
+
 @dataclass(frozen=True)
 class ProbeResult:
     """What the probes of one tree found.
@@ -109,7 +153,7 @@ class ProbeResult:
     Attributes
     ----------
     tree : str
-        Which tree (``"base"``, ``"arm4"``, ...).
+        Which tree (``"base"``, ``"arm4"``, ...), or ``"arm-boxes"``: the known boxes.
     probes, colliding : int
         Configurations drawn inside its removed voxels, and how many collide with a world box.
     control, control_free : int
@@ -138,7 +182,7 @@ def _collides_with_world(scene: BulletScene, q: np.ndarray) -> bool:
 
 def probe_knowledge(knowledge: ShrinkingSampling, world: World, n: int, rng: np.random.Generator,
                     control: int = 2000, trees: tuple[str, ...] | None = None) -> list[ProbeResult]:
-    """Probe every tree of ``knowledge`` (or those named in ``trees``) with n configurations.
+    """Probe every tree of ``knowledge`` and its known boxes (or those named in ``trees``) with n configurations.
 
     Raises
     ------
@@ -161,4 +205,12 @@ def probe_knowledge(knowledge: ShrinkingSampling, world: World, n: int, rng: np.
             near = near[~knowledge.is_carved(near)][:control] if len(near) else near
             free = sum(not scene.collisions(x) for x in near)
             results.append(ProbeResult(name, len(q), int(colliding), len(near), int(free)))
+        if knowledge.arm_obstacles is not None and (trees is None or "arm-boxes" in trees):
+            q, near = draw_known_box_hits(knowledge, n, rng)
+            if not knowledge.is_carved(q).all():
+                raise AssertionError("probes drawn in the known boxes' region are not carved")
+            colliding = sum(_collides_with_world(scene, x) for x in q)
+            near = near[~knowledge.is_carved(near)][:control]
+            free = sum(not scene.collisions(x) for x in near)
+            results.append(ProbeResult("arm-boxes", len(q), int(colliding), len(near), int(free)))
     return results

@@ -72,6 +72,7 @@ __all__ = [
     "HALF_WIDTH_SLACK",
     "AxisPoints",
     "cell_point_bounds",
+    "axis_point_positions",
 ]
 
 #: The joints a cell spans: everything that moves the lower arm, forearm and wrist link.
@@ -266,3 +267,25 @@ def cell_point_bounds(lo: NDArray[np.float64], hi: NDArray[np.float64], box_cent
     np.minimum(fz + second, rotation, out=radius[2])
     radius += ROUNDING_SLACK
     return center, radius
+
+
+def axis_point_positions(q: NDArray[np.float64], points: AxisPoints = AXIS_POINTS) -> NDArray[np.float64]:
+    """World positions (n, m, 3) of the axis points at configurations q (n, >= 6): the closed
+    form of the module docstring at single configurations (no enclosure).
+
+    Each coordinate comes out of fewer than 40 IEEE operations on quantities below 1e3, so it
+    is within 1e-10 m of the exact one (:data:`ROUNDING_SLACK` covers it, as for the centres of
+    :func:`cell_point_bounds`).
+    """
+    q = np.asarray(q, dtype=float)
+    x, y, yaw, q4, q5, q6 = (q[:, k, None] for k in range(CELL_DIMENSION))  # (n, 1) each
+    b0, k5, k56 = (c[:, 0] for c in points.chain_coefficients)  # (m,) each
+    a = k5 * np.sin(q5) + k56 * np.sin(q5 + q6)  # (n, m): along the heading
+    b = b0 + k5 * np.cos(q5) + k56 * np.cos(q5 + q6)  # along u
+    cy, sy, c4, s4 = np.cos(yaw), np.sin(yaw), np.cos(q4), np.sin(q4)
+    # u = -sin(q4) left + cos(q4) up, left = (-sin yaw, cos yaw, 0).
+    positions = np.empty(a.shape + (3,))
+    positions[..., 0] = x + a * cy + b * s4 * sy
+    positions[..., 1] = y + a * sy - b * s4 * cy
+    positions[..., 2] = _SHOULDER_HEIGHT + b * c4
+    return positions
