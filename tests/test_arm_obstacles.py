@@ -69,11 +69,11 @@ def test_a_certified_configuration_has_an_axis_point_inside_a_box_beyond_the_mar
     assert depth.min() > MARGIN - 0.00125
 
 
-def test_every_axis_point_deep_inside_a_box_is_certified(known41, near41):
-    # A point deeper than half the sample spacing (3.125 cm) plus the margin has a sample point
-    # inside the shrunk box next to it, so the configuration must certify.
+def test_every_axis_point_inside_a_box_beyond_the_margin_is_certified(known41, near41):
+    # The axis is clipped to the shrunk box whole (no sample points), so any axis point more
+    # than a millimetre beyond the margin makes the configuration certify.
     depth = dense_depth(near41, list(known41.footprints.values()))
-    deep = depth > 0.0625 / 2 + MARGIN + 1e-6
+    deep = depth > MARGIN + 0.001
     assert deep.sum() > 100
     assert known41.collides(near41[deep]).all()
 
