@@ -2,10 +2,25 @@
 
 from __future__ import annotations
 
+import signal
+
 import numpy as np
 import pytest
 
 from shrink_sampler.world import generate_world
+
+
+@pytest.fixture(scope="session", autouse=True)
+def default_sigint():
+    """Ctrl-C's default disposition, for the tests of interrupts and the commands they start.
+
+    A suite started in the background of a non-interactive shell (``nohup bash .ci/run &``)
+    inherits SIGINT ignored, and ignored signals stay ignored in every child: the interrupt
+    tests would then test the launcher, not the code.
+    """
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
 
 
 @pytest.fixture(scope="session")

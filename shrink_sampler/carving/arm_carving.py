@@ -3,7 +3,7 @@
 The lower arm, forearm and wrist link depend on six joints, :data:`CELL_JOINT_NAMES`
 (base x, y, yaw, shoulder, elbow, wrist pitch); the wrist roll turns only the hand. Each link
 depends on a prefix of them (:data:`JOINTS_MOVING`): the lower arm on the first four, the
-forearm on five, the wrist link on all six. The ``arm`` carve rule keeps *arm trees*, each a
+forearm on five, the wrist link on all six. The ``arm-cells`` carve rule keeps *arm trees*, each a
 :class:`SampleSpaceTree` over the first ``d`` of these joints (yaw periodic), and removes
 from each cells that certainly collide for every value of the joints it does not span (the
 wrist roll always). A link's collisions are learnt in the smallest tree whose joints move it

@@ -116,8 +116,8 @@ class BaseCarver:
                 self.statistics.self_reports += 1
                 continue
             if not report.is_base_collision:
-                # Arm links: counted; the arm rule carves them in trees of more dimensions
-                # (arm_carving), the base rules not at all.
+                # Arm links: counted; the arm rules learn from them elsewhere (arm_obstacles,
+                # arm_carving), the base rules not at all.
                 self.statistics.arm_reports += 1
                 continue
             if self.options.mode == "contact":
