@@ -97,6 +97,7 @@ __all__ = [
     "box_crossing_score",
     "MIN_ARM_TREE_DIMENSION",
     "MAX_ARM_TREE_DEPTH",
+    "MAX_ARM_SAFETY_MARGIN",
     "JOINTS_MOVING",
     "arm_tree_links",
 ]
@@ -105,6 +106,9 @@ __all__ = [
 JOINTS_MOVING: dict[str, int] = {"lower_arm_link": 4, "forearm_link": 5, "wrist_link": 6}
 #: The lower arm, the first arm link, moves with the first four cell joints.
 MIN_ARM_TREE_DIMENSION = min(JOINTS_MOVING.values())
+#: Every arm certificate demands a depth below half a wall's thickness (walls are 0.1 m), or
+#: no link could ever be certified inside one.
+MAX_ARM_SAFETY_MARGIN = 0.05
 #: Keys of up to 10 bits per axis pack into one int64 (:class:`CertifiedCells`).
 MAX_ARM_TREE_DEPTH = 10
 
@@ -345,8 +349,9 @@ class ArmCarver:
         if (tree.d, tree.depth) != (options.dimension, options.depth):
             raise ValueError(f"the tree has {tree.d} axes and depth {tree.depth}, the options say "
                              f"{options.dimension} and {options.depth}")
-        if not (0.0 <= safety_margin < 0.05):
-            raise ValueError(f"safety_margin must lie in [0, 0.05) m (walls are 0.1 m thick), got {safety_margin}")
+        if not (0.0 <= safety_margin < MAX_ARM_SAFETY_MARGIN):
+            raise ValueError(f"safety_margin must lie in [0, {MAX_ARM_SAFETY_MARGIN}) m (walls are 0.1 m thick), "
+                             f"got {safety_margin}")
         for link in links:
             if link_group(link) != "arm" or JOINTS_MOVING[link] > tree.d:
                 raise ValueError(f"a tree over {', '.join(CELL_JOINT_NAMES[:tree.d])} cannot learn {link!r} "

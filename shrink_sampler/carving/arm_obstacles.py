@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.carving.arm_carving import box_frames
+from shrink_sampler.carving.arm_carving import MAX_ARM_SAFETY_MARGIN, box_frames
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.cell_kinematics import (
     ARM_AXIS_LINKS,
@@ -84,14 +84,15 @@ class KnownArmObstacles:
     Parameters
     ----------
     safety_margin : float
-        The depth inside a box the certificate demands (metres, below 0.05: walls are 0.1 m).
+        The depth inside a box the certificate demands (metres, below :data:`MAX_ARM_SAFETY_MARGIN`).
     footprints : dict of str to ObstacleFootprint, optional
         Boxes known already, by the name the reports give them (``"box:<index>"``).
     """
 
     def __init__(self, safety_margin: float, footprints: dict[str, ObstacleFootprint] | None = None) -> None:
-        if not (0.0 <= safety_margin < 0.05):
-            raise ValueError(f"safety_margin must be in [0, 0.05) m for arm certificates, got {safety_margin!r}")
+        if not (0.0 <= safety_margin < MAX_ARM_SAFETY_MARGIN):
+            raise ValueError(f"safety_margin must be in [0, {MAX_ARM_SAFETY_MARGIN}) m for arm certificates, "
+                             f"got {safety_margin!r}")
         self.safety_margin = float(safety_margin)
         self.footprints: dict[str, ObstacleFootprint] = {}
         self.mutation_count = 0

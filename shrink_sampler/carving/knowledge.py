@@ -38,7 +38,13 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.carving.arm_carving import ArmCarver, ArmCarvingOptions, ArmCarvingStatistics, arm_tree_links
+from shrink_sampler.carving.arm_carving import (
+    MAX_ARM_SAFETY_MARGIN,
+    ArmCarver,
+    ArmCarvingOptions,
+    ArmCarvingStatistics,
+    arm_tree_links,
+)
 from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
 from shrink_sampler.carving.base_carving import ARM_CARVE_MODES, CARVE_MODES, BaseCarver, BaseCarvingOptions
 from shrink_sampler.carving.knowledge_files import NamedTree, is_knowledge_file, load_trees, save_trees
@@ -136,9 +142,9 @@ class ShrinkingSamplingOptions:
         arm_tree_links(tuple(t.dimension for t in self.arm_trees))
         if self.carve == "arm-cells" and not self.arm_trees:
             raise ValueError("the arm-cells carve rule needs at least one arm tree")
-        if self.carve in ARM_CARVE_MODES and self.safety_margin >= 0.05:
-            raise ValueError(f"safety_margin must stay below 0.05 m for arm certificates (walls are 0.1 m "
-                             f"thick), got {self.safety_margin}")
+        if self.carve in ARM_CARVE_MODES and self.safety_margin >= MAX_ARM_SAFETY_MARGIN:
+            raise ValueError(f"safety_margin must stay below {MAX_ARM_SAFETY_MARGIN} m for arm certificates "
+                             f"(walls are 0.1 m thick), got {self.safety_margin}")
 
     @property
     def base_carve(self) -> str:

@@ -117,9 +117,9 @@ def draw_known_box_hits(knowledge: ShrinkingSampling, n: int, rng: np.random.Gen
     hits : (n, 7) float array
         Uniform over {base free in the base tree} x {other joints} restricted to the known
         boxes' region (rejection from proposals uniform over the former).
-    misses : (k, 7) float array
-        Proposals of the same stream that nothing holds, base positions those of hits, arm
-        joints drawn anew: the negative control's pool (as many as there are hits).
+    misses : (n, 7) float array
+        The negative control's pool: the hits' base positions with the other joints drawn anew
+        (not filtered: the caller keeps those nothing holds).
 
     Raises
     ------
@@ -129,8 +129,7 @@ def draw_known_box_hits(knowledge: ShrinkingSampling, n: int, rng: np.random.Gen
     known = knowledge.arm_obstacles
     if known is None or not len(known):
         raise ValueError("no known boxes to probe (the arm rule learns them from collisions)")
-    hits, proposed = [], 0
-    count = 0
+    hits, proposed, count = [], 0, 0
     while count < n:
         if proposed >= max_proposals:
             raise ValueError(f"{proposed} proposals yielded {count} of the {n} probes asked for")
