@@ -57,8 +57,11 @@ class Room:
 
 
 def _room(*, libraries=(), rooms=(), never_loads=()) -> Room:
-    return Room(frozenset(libraries), frozenset(rooms), frozenset(never_loads))
+    return Room(frozenset(libraries), frozenset(rooms) | frozenset(_COMMON), frozenset(never_loads))
 
+
+#: Stdlib-only modules every room may use: the package's exceptions and its value checks.
+_COMMON = ("errors.py", "validation.py")
 
 _BELOW_THE_CLI = ("tree", "robot", "world", "collision", "carving", "ompl_adapter", "planning", "drawing",
                   "atomic_files.py")
@@ -98,6 +101,8 @@ ROOMS: dict[str, Room] = {
                          rooms=_BELOW_THE_CLI),
     "cli.py": _room(libraries={"numpy"}, rooms={*_BELOW_THE_CLI, "experiments", "scenarios"}),
     "atomic_files.py": _room(never_loads=HEAVY | {"scipy"}),
+    "errors.py": _room(never_loads=HEAVY | {"scipy"}),
+    "validation.py": _room(never_loads=HEAVY | {"scipy"}),
     # The package itself: `import shrink_sampler` stays light.
     # The top-level exports beyond the tree (ShrinkingSampler, load_knowledge) are lazy
     # (module __getattr__): never_loads checks that importing the package loads none of them.
