@@ -13,24 +13,20 @@ from pathlib import Path
 import pytest
 
 from shrink_sampler.experiments.benchmark_log import read_benchmark_log
-from shrink_sampler.experiments.results_report import (
-    BEGIN_MARK,
-    Arm,
-    Condition,
-    ReportOptions,
-    RunIndex,
+from shrink_sampler.experiments.report_csv import tables_csv
+from shrink_sampler.experiments.report_markdown import build_markdown
+from shrink_sampler.experiments.report_rows import (
     attribution_rows,
-    build_markdown,
     ceiling_rows,
     equal_time_rows,
     paired_table,
     per_goal_table,
     range_rows,
     suite_tables,
-    tables_csv,
-    write_report,
 )
+from shrink_sampler.experiments.results_report import BEGIN_MARK, ReportOptions, write_report
 from shrink_sampler.experiments.run_files import load_run, run_path
+from shrink_sampler.experiments.run_index import Arm, Condition, RunIndex
 from shrink_sampler.experiments.runner import run_suite
 from shrink_sampler.experiments.suite import load_suite, suite_from_dict
 from shrink_sampler.planning.runs import RunSpec
