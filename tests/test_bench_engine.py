@@ -93,28 +93,52 @@ def cluster():
 
 
 def kill_worker_running(client: Client, key: str, stop: threading.Event, killed: set[str]) -> int | None:
-    """SIGKILL the worker process that is running the task ``key`` (waits until one is).
+    """SIGKILL the worker process that is executing the task ``key`` (waits until one is).
 
-    ``killed`` holds the addresses of workers killed before: the scheduler may list one as
-    running its task for a moment after its death (a restarted worker gets a new address).
+    The worker itself checks that it is executing ``key`` and kills itself in the same call, on
+    its event loop, which is also where the end of a run is handled: the run cannot finish between
+    the check and the kill, and a worker busy with another run is never hit. ``killed`` holds the
+    addresses of workers killed before: the scheduler may list one as running its task for a
+    moment after its death (a restarted worker gets a new address).
     """
+
+    def kill_if_executing(dask_worker) -> bool:
+        task = dask_worker.state.tasks.get(key)
+        if task is None or task.state != "executing":
+            return False
+        os.kill(os.getpid(), signal.SIGKILL)
+        return True  # not reached
+
     while not stop.is_set():
         for address, keys in client.processing().items():
-            if key in keys and address not in killed:
-                time.sleep(0.3)  # well into the run
-                pid = client.run(os.getpid, workers=[address])[address]
-                os.kill(pid, signal.SIGKILL)
-                killed.add(address)
-                return pid
+            if key not in keys or address in killed:
+                continue
+            pid = client.run(os.getpid, workers=[address], on_error="return").get(address)
+            if not isinstance(pid, int):
+                continue  # the worker went away meanwhile
+            answer = client.run(kill_if_executing, workers=[address], on_error="return").get(address)
+            if answer is False:
+                continue  # assigned, not started yet
+            while not stop.is_set() and not _process_gone(pid):
+                time.sleep(0.05)  # polls for the death the call above caused
+            killed.add(address)
+            return pid
         time.sleep(0.05)
     return None
+
+
+def _process_gone(pid: int) -> bool:
+    try:
+        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
 
 
 def test_a_killed_worker_has_its_run_retried_and_a_run_killing_every_worker_is_reported(cluster, tmp_path):
     # More runs than twice the workers' threads: the scheduler queues them (root-ish tasks) and
     # hands each worker one at a time, so a worker's death hits the one run it is running.
-    # Runs long enough (300 iterations, OMPL's discrete checks) that the killer, which waits 0.3 s
-    # into a run, still finds it running on a loaded machine.
+    # Runs long enough (300 iterations, OMPL's discrete checks) that the killer's polls find each
+    # of them executing.
     suite = suite_from_dict({**SUITE, "iterations": 300, "motion_checks": ["discrete"], "seeds": [0, 1, 2]})
     specs = suite.runs()
     retried, doomed = specs[:2]
