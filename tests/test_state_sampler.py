@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from conftest import BaseOnlyChecker, removed_configurations
@@ -9,6 +11,7 @@ from conftest import BaseOnlyChecker, removed_configurations
 from shrink_sampler.carving.base_regions import DiscRegion
 from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
 from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.ompl_adapter.seeding import mission_seed
 from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler, state_sampler_allocator
 from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, array_to_state, make_state_space, state_to_array
 from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
@@ -94,14 +97,48 @@ def test_tree_survives_missions_and_only_shrinks(learned):
     assert knowledge.samples_drawn > 0
 
 
-def test_metrics_fields(learned):
-    _, results = learned
-    for r in results:
-        d = r.to_dict()
-        for key in ("carved_fraction", "carves", "sampler_time_s", "carve_time_s", "base_collisions",
-                    "arm_collisions"):
-            assert key in d
-        assert d["sampler_time_s"] >= 0 and d["carve_time_s"] >= 0
+@pytest.mark.parametrize("carve", ["contact", "obstacle"])
+def test_metrics_fields_match_independent_tallies(world41, carve):
+    # A second collision listener tallies every collision the checker reports, mission by
+    # mission, and the tree's free-voxel count is read around each mission.
+    knowledge = ShrinkingSampling(world41, ShrinkingSamplingOptions(carve=carve), rng=np.random.default_rng(1))
+    total = knowledge.tree.total_voxels
+    planner = MissionPlanner(world41, PlannerOptions(iterations=200), knowledge)
+    try:
+        configurations = mission_configurations(world41, 2, np.random.default_rng([41, 1]),
+                                                lambda q: not planner.scene.in_collision(q))
+        seen: list[list] = []
+        planner.checker.add_collision_listener(lambda reports: seen[-1].append(reports))
+        results, free_before, wall = [], [], []
+        for k in range(2):
+            seen.append([])
+            free_before.append(knowledge.tree.free_voxels)
+            began = time.perf_counter()
+            results.append(planner.plan(configurations[k], configurations[k + 1], mission_seed(41, k)))
+            wall.append(time.perf_counter() - began)
+        free_after = knowledge.tree.free_voxels
+    finally:
+        planner.close()
+    for k, (result, collisions) in enumerate(zip(results, seen)):
+        d = result.to_dict()
+        base = [[r for r in reports if r.is_base_collision] for reports in collisions]
+        assert d["collisions"] == len(collisions) > 0
+        assert d["base_collisions"] == sum(bool(b) for b in base)
+        assert d["arm_collisions"] == sum(any(not r.is_self_collision and not r.is_base_collision for r in reports)
+                                          for reports in collisions)
+        end = free_before[k + 1] if k + 1 < len(free_before) else free_after
+        assert d["voxels_carved"] == free_before[k] - end
+        assert d["carved_fraction"] == pytest.approx(1.0 - end / total)
+        # A carve removes voxels (or finds them removed); the base's contacts bound how many there were.
+        assert d["carves"] > 0 or d["voxels_carved"] == 0
+        if carve == "obstacle":
+            assert d["carves"] <= len({r.obstacle for b in base for r in b})
+        else:
+            assert d["carves"] <= sum(len(r.points_on_obstacle) for b in base for r in b)
+        # Drawing and carving are disjoint parts of the mission's wall time.
+        assert d["sampler_time_s"] > 0 and d["carve_time_s"] > 0
+        assert d["sampler_time_s"] + d["carve_time_s"] <= wall[k]
+    assert sum(r.extra["voxels_carved"] for r in results) > 0
 
 
 @pytest.mark.parametrize("planner_name", ["RRTstar", "RRT", "RRTConnect"])

@@ -225,7 +225,10 @@ def test_same_seed_same_world_and_different_seeds_differ(worlds):
 
 def test_signature_is_sha256_of_canonical_json_and_stable_across_processes(worlds):
     signature = worlds[7].signature()
-    assert len(signature) == 64 and int(signature, 16) >= 0
+    canonical = json.dumps(worlds[7].to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    assert signature == hashlib.sha256(canonical.encode("utf-8")).hexdigest()
+    assert re.fullmatch(r"[0-9a-f]{64}", signature)
+    assert dataclasses.replace(worlds[7], wall_height=worlds[7].wall_height + 1e-9).signature() != signature
     code = "from shrink_sampler.world import generate_world; print(generate_world(7).signature())"
     environment = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p), PYTHONHASHSEED="123")
     output = subprocess.run(
