@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from shrink_sampler import load_knowledge
 
@@ -16,6 +17,7 @@ def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
                           timeout=timeout)
 
 
+@pytest.mark.slow
 def test_plan_with_the_arm_rule_saves_and_reloads_both_kinds_of_tree(tmp_path):
     arm_file, base_file = tmp_path / "arm.sst", tmp_path / "base.sst"
     plan = ("plan", "--seed", "41", "--goals", "1", "--sampler", "shrink", "--json")
@@ -51,6 +53,7 @@ def test_plan_with_the_arm_rule_saves_and_reloads_both_kinds_of_tree(tmp_path):
     assert wrong_rule.returncode == 2 and "arm carve rule" in wrong_rule.stderr
 
 
+@pytest.mark.slow
 def test_plan_with_the_arm_rule_carves_more_than_the_base_rule_and_its_file_says_so(tmp_path):
     arm_file, cells_file = tmp_path / "arm.sst", tmp_path / "cells.sst"
     plan = ("plan", "--seed", "41", "--goals", "1", "--sampler", "shrink", "--json", "--iterations", "300")

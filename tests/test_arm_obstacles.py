@@ -69,6 +69,7 @@ def test_a_certified_configuration_has_an_axis_point_inside_a_box_beyond_the_mar
     assert depth.min() > MARGIN - 0.00125
 
 
+@pytest.mark.slow
 def test_every_axis_point_inside_a_box_beyond_the_margin_is_certified(known41, near41):
     # The axis is clipped to the shrunk box whole (no sample points), so any axis point more
     # than a millimetre beyond the margin makes the configuration certify.

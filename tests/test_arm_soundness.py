@@ -77,6 +77,7 @@ def test_removed_blocks_read_from_the_file_match_the_tree(learned):
         assert not tree.is_free_voxel(probe_keys).any()
 
 
+@pytest.mark.slow
 def test_probes_inside_removed_voxels_all_collide(learned, checker):
     probe(learned, checker, 10_000, seed=52)
 

@@ -134,6 +134,7 @@ def _process_gone(pid: int) -> bool:
         return True
 
 
+@pytest.mark.slow
 def test_a_killed_worker_has_its_run_retried_and_a_run_killing_every_worker_is_reported(cluster, tmp_path):
     # More runs than twice the workers' threads: the scheduler queues them (root-ish tasks) and
     # hands each worker one at a time, so a worker's death hits the one run it is running.
@@ -192,6 +193,7 @@ def test_a_run_that_raises_is_recorded_and_the_sweep_goes_on(where, cluster, tmp
     assert sorted(again.skipped) == sorted(outcome.done) and sorted(again.failed) == bad
 
 
+@pytest.mark.slow
 def test_worker_processes_exit_cleanly(tmp_path):
     """A spawned worker that planned with OMPL exits with status 0 when its cluster closes: it
     imported OMPL through the bindings module (a direct ``import ompl.util`` there makes it

@@ -78,6 +78,7 @@ class _Generic:
         return counts
 
 
+@pytest.mark.slow
 def test_certified_motions_of_the_iiwa_are_free_and_never_weaker_than_discrete():
     scene, reference = ArmShelfScene(), ArmShelfScene()
     try:
@@ -94,6 +95,7 @@ def test_certified_motions_of_the_iiwa_are_free_and_never_weaker_than_discrete()
         reference.close()
 
 
+@pytest.mark.slow
 def test_certified_motions_of_a_mobile_base_with_wrapping_angles():
     world = generate_world(7)
     scene, reference = BulletScene(world), BulletScene(world)

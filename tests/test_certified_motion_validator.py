@@ -76,6 +76,7 @@ class _Setup:
         return False
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("world_seed", [101, 202])
 def test_certified_motions_are_free_and_never_weaker_than_discrete(world_seed):
     setup = _Setup(world_seed)
@@ -109,6 +110,7 @@ def test_certified_motions_are_free_and_never_weaker_than_discrete(world_seed):
         setup.close()
 
 
+@pytest.mark.slow
 def test_only_links_whose_certificates_run_out_are_measured_again():
     """Inside a motion the slow base is measured far less often than the fast hand (the end
     states measure every link), and every verdict stays sound."""
@@ -137,6 +139,7 @@ def test_only_links_whose_certificates_run_out_are_measured_again():
         setup.close()
 
 
+@pytest.mark.slow
 def test_cached_end_states_keep_motions_sound_and_save_queries():
     """Rewiring-like motions: many share an end state. With the cache every verdict is still
     sound (dense check) and never weaker than discrete; the cache answers part of the queries."""
@@ -171,6 +174,7 @@ def test_cached_end_states_keep_motions_sound_and_save_queries():
         setup.close()
 
 
+@pytest.mark.slow
 def test_last_valid_is_a_free_prefix_and_reported_as_ompl_does():
     setup = _Setup(303)
     rng = np.random.default_rng(11)

@@ -23,6 +23,7 @@ def test_console_script_is_declared():
     assert scripts.get("shrink-sampler") == "shrink_sampler.cli:main"
 
 
+@pytest.mark.slow
 def test_world_command_writes_png_json_and_render(tmp_path):
     png, js, render = tmp_path / "w.png", tmp_path / "w.json", tmp_path / "r.png"
     assert main(["world", "--seed", "3", "--rooms", "5", "--out", str(png), "--json", str(js),
@@ -33,6 +34,7 @@ def test_world_command_writes_png_json_and_render(tmp_path):
     assert len(world["room_points"]) == 5
 
 
+@pytest.mark.slow
 def test_plan_json_is_one_clean_document(tmp_path):
     result = _cli("plan", "--seed", "41", "--goals", "2", "--iterations", "80", "--sampler", "shrink",
                   "--carve", "obstacle", "--json", "--out", str(tmp_path))
@@ -56,6 +58,7 @@ def test_plan_table_uniform(capsys):
     assert "rejected" in out and "uniform" in out
 
 
+@pytest.mark.slow
 def test_tree_persists_across_processes_and_is_refused_elsewhere(tmp_path):
     tree = tmp_path / "tree.sst"
     first = _cli("plan", "--seed", "41", "--goals", "1", "--iterations", "150", "--sampler", "shrink",
@@ -102,6 +105,7 @@ def test_plan_is_the_bench_run_of_its_world_and_seed_0(bench_world41, sampler, c
     assert plan["spec"]["seed"] == bench["spec"]["seed"] == 0 and plan["seed"] == 41
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args,needle", [
     (["plan", "--seed", "1", "--rooms", "1"], "rooms"),
     (["plan", "--seed", "1", "--iterations", "0"], "iterations"),
@@ -118,6 +122,7 @@ def test_bad_arguments_exit_2_with_a_message(args, needle):
     assert "Traceback" not in result.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["point-2d", "rooms", "arm-shelf"])
 def test_scenario_command_plans_with_both_samplers(name):
     """``shrink-sampler scenario NAME``: each ready-made problem plans with either sampler."""
@@ -139,12 +144,14 @@ def test_scenario_command_plans_with_both_samplers(name):
     assert all(document["motion_check"] == default for document in documents.values())
 
 
+@pytest.mark.slow
 def test_scenario_command_refuses_unknown_names():
     done = subprocess.run([sys.executable, "-m", "shrink_sampler.cli", "scenario", "moon"], capture_output=True,
                           text=True, timeout=60)
     assert done.returncode == 2 and "moon" in done.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["rooms", "arm-shelf"])
 def test_scenario_command_checks_motions_by_certificates(name):
     done = subprocess.run([sys.executable, "-m", "shrink_sampler.cli", "scenario", name, "--sampler", "shrink",
@@ -158,6 +165,7 @@ def test_scenario_command_checks_motions_by_certificates(name):
     assert mission["certified_pybullet_queries"] > 0 and 0.5 < mission["certified_certified_share"] <= 1.0
 
 
+@pytest.mark.slow
 def test_scenario_command_refuses_certified_checks_without_a_scene():
     done = subprocess.run([sys.executable, "-m", "shrink_sampler.cli", "scenario", "point-2d", "--motion-check",
                            "certified"], capture_output=True, text=True, timeout=60)

@@ -53,24 +53,28 @@ def a_file(tmp_path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_plan_refuses_a_save_tree_path_before_planning(a_file):
     bad = a_file / "t.sst"
     _refused_before_work(_cli("plan", "--seed", "41", "--goals", "2", "--iterations", "100000", "--sampler", "shrink",
                               "--save-tree", str(bad), "--json"), str(bad), "--save-tree")
 
 
+@pytest.mark.slow
 def test_plan_refuses_an_out_folder_that_cannot_be_made(a_file):
     bad = a_file / "pictures"
     _refused_before_work(_cli("plan", "--seed", "41", "--iterations", "100000", "--out", str(bad)),
                          str(bad), "--out folder", "cannot be created")
 
 
+@pytest.mark.slow
 def test_plan_refuses_an_out_folder_where_a_picture_is_a_folder(tmp_path):
     (tmp_path / "uniform_top.png").mkdir()
     _refused_before_work(_cli("plan", "--seed", "41", "--iterations", "100000", "--out", str(tmp_path)),
                          str(tmp_path / "uniform_top.png"), "is a folder")
 
 
+@pytest.mark.slow
 def test_plan_refuses_an_out_folder_it_may_not_write(tmp_path):
     if os.geteuid() == 0:
         bad = Path("/proc/shrink-sampler-test")  # not even root may make a folder there
@@ -80,11 +84,13 @@ def test_plan_refuses_an_out_folder_it_may_not_write(tmp_path):
     _refused_before_work(_cli("plan", "--seed", "41", "--iterations", "100000", "--out", str(bad)), str(bad))
 
 
+@pytest.mark.slow
 def test_demo_refuses_its_out_folder_before_planning(a_file):
     bad = a_file / "demo"
     _refused_before_work(_cli("demo", "--out", str(bad)), str(bad))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("option", ["--out", "--json", "--render"])
 def test_world_refuses_each_output_path_naming_it(tmp_path, a_file, option):
     paths = {"--out": tmp_path / "w.png", "--json": tmp_path / "w.json", "--render": tmp_path / "r.png"}
@@ -103,6 +109,7 @@ def test_missing_output_folders_are_made(tmp_path):
 # ---- 3. options that do not apply are refused --------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("args", "needles"), [
     (["--carve", "obstacle"], ["--carve applies to --sampler shrink", "uniform sampler carves nothing"]),
     (["--save-tree", "{tmp}/t.sst"], ["--save-tree needs --sampler shrink", "uniform sampler learns nothing"]),
@@ -134,6 +141,7 @@ def test_carve_defaults_to_the_samplers_own_rule_and_the_demo_takes_it():
 # ---- 4. limits before allocating ---------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("size", [["--length", "1e6"], ["--width", "200", "--length", "200"]])
 def test_a_floor_too_large_for_memory_is_refused_with_the_estimate(size):
     result = _cli("world", "--seed", "1", *size, "--out", "/tmp/never-written.png", memory_limit=2 * 2**30)
@@ -144,6 +152,7 @@ def test_a_floor_too_large_for_memory_is_refused_with_the_estimate(size):
 # ---- 6. pybullet only where it is needed -------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", [
     ["--help"], ["world", "--seed", "3", "--out", "{tmp}/w.png", "--json", "{tmp}/w.json"],
     ["bench", "--report-only", "--out", "{tmp}/bench"], ["plan", "--help"],
@@ -160,6 +169,7 @@ def test_commands_that_need_no_pybullet_do_not_load_it(tmp_path, argv):
     assert "pybullet build time" not in result.stdout + result.stderr
 
 
+@pytest.mark.slow
 def test_plan_json_is_clean_and_pybullet_says_nothing():
     result = _cli("plan", "--seed", "41", "--goals", "1", "--iterations", "20", "--json")
     assert result.returncode == 0, result.stderr[-2000:]
@@ -188,6 +198,7 @@ def test_mission_table_shows_the_internal_index_plus_one():
     assert mission_table([row, {**row, "mission": 4}]).splitlines()[2].split()[0] == "5"
 
 
+@pytest.mark.slow
 def test_demo_pictures_differ_per_sampler_and_the_film_is_written(tmp_path, capsys):
     assert main(["demo", "--goals", "1", "--iterations", "150", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
@@ -234,6 +245,7 @@ def _interrupted(args: list[str], after: str, signal_number: int, tmp_path: Path
 LONG_MISSIONS = ["--seed", "41", "--goals", "3", "--iterations", "1000000", "--time-limit", "2"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("signal_number", "code", "name"), [(signal.SIGINT, 130, "SIGINT"),
                                                              (signal.SIGTERM, 143, "SIGTERM")])
 def test_plan_interrupted_saves_the_tree_and_prints_what_finished(tmp_path, signal_number, code, name):
@@ -260,6 +272,7 @@ def test_plan_interrupted_saves_the_tree_and_prints_what_finished(tmp_path, sign
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_plan_interrupted_prints_the_table_of_what_finished(tmp_path):
     result = _interrupted(["plan", *LONG_MISSIONS], "uniform: mission 1/3", signal.SIGINT, tmp_path)
     assert result.returncode == 130 and "Traceback" not in result.stderr
@@ -268,6 +281,7 @@ def test_plan_interrupted_prints_the_table_of_what_finished(tmp_path):
     assert result.stderr.strip().splitlines()[-1].startswith("shrink-sampler plan: interrupted by SIGINT during mission")
 
 
+@pytest.mark.slow
 def test_demo_interrupted_reports_each_run(tmp_path):
     out = tmp_path / "demo"
     result = _interrupted(["demo", "--goals", "2", "--iterations", "1000000", "--time-limit", "2", "--out", str(out)],

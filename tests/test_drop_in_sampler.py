@@ -177,6 +177,7 @@ def test_se2_yaw_wraps_through_pi():
     assert stats.kstest(samples[:, 0], stats.uniform(-1, 2).cdf).pvalue > 1e-3
 
 
+@pytest.mark.slow
 def test_sampling_near_a_state_across_the_wrap():
     space = ob.CompoundStateSpace()
     space.addSubspace(ob.SO2StateSpace(), 1.0)
@@ -196,6 +197,7 @@ def test_sampling_near_a_state_across_the_wrap():
     assert (np.abs(samples[:, 1] - 0.5) <= 0.4 + 1e-9).all()
 
 
+@pytest.mark.slow
 def test_near_samples_spread_like_the_default_sampler_and_keep_within_the_distance():
     space = compound_space()
     sampler = ShrinkingSampler(space, tracked=(0, 1), depth=7, rng=np.random.default_rng(7))

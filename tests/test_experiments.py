@@ -258,6 +258,7 @@ def test_resume_redoes_only_missing_and_broken_runs(tiny_runs):
 # -- CLI and report ----------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_cli_report_only_writes_tables_plots_and_logs(tiny_runs, tmp_path):
     out = tiny_runs["root"] / "one"
     docs = tmp_path / "docs"

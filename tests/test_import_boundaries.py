@@ -336,10 +336,12 @@ def loaded_after_importing(modules: list[str], libraries: frozenset[str]) -> lis
     return ast.literal_eval(result.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_the_probe_sees_a_library_that_is_loaded():
     assert loaded_after_importing(["shrink_sampler.collision.bullet_scene"], HEAVY) == ["pybullet"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("room", sorted(room for room, row in ROOMS.items() if row.never_loads))
 def test_importing_a_room_leaves_its_never_loads_out(room):
     modules = [name for name, relative in MODULES.items() if room_of(relative) == room]

@@ -23,6 +23,7 @@ def _wrapped_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (a - b + np.pi) % (2 * np.pi) - np.pi
 
 
+@pytest.mark.slow
 def test_importing_and_using_the_knowledge_loads_neither_ompl_nor_pybullet():
     code = textwrap.dedent("""
         import sys
@@ -85,6 +86,7 @@ def test_no_sample_lands_in_a_voxel_carved_before_it_was_handed_out(world41):
     assert np.linalg.norm(later[:, :2] - first[:2], axis=1).min() > 1.5 - diagonal
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("center,distance", [
     ((0.0, 0.0, 0.5, 0.1, -0.2, 0.3, 3.0), 0.5),      # wrist roll's box wraps past pi
     ((-5.0, 2.9, -3.0, 1.5, -1.5, 0.0, 0.0), 0.7),    # clipped at the floor's corner and the arm's limits

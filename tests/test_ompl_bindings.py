@@ -6,6 +6,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 
 def _run(code: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
@@ -31,6 +33,7 @@ def test_planning_a_tiny_problem_exits_cleanly():
     assert "planned" in result.stdout
 
 
+@pytest.mark.slow
 def test_package_import_alone_exits_cleanly():
     result = _run("import shrink_sampler.ompl_adapter.bindings, shrink_sampler.planning.mission_planner")
     assert result.returncode == 0, (result.returncode, result.stderr[-2000:])

@@ -11,6 +11,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 PLAN = """
     space = ob.RealVectorStateSpace(2)
     space.setBounds(0.0, 1.0)
@@ -58,6 +60,7 @@ def test_shrink_sampler_first_then_ompl_needs_no_guard():
     assert "Warning" not in result.stderr
 
 
+@pytest.mark.slow
 def test_the_exit_guard_keeps_the_exit_status_and_flushes_c_output():
     for ending, code in (("sys.exit(3)", 3), ("raise KeyError('boom')", 1), ("pass", 0)):
         result = run_python(f"""

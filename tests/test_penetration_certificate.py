@@ -128,6 +128,7 @@ def _probe_reports(checker, certificate, configurations, fresh_depth, rng, per_b
     return boxes, probes, slack, share
 
 
+@pytest.mark.slow
 def test_certified_boxes_of_the_iiwa_in_the_shelf_collide():
     client, robot, _ = _shelf_scene()
     fresh, fresh_robot, fresh_shelf = _shelf_scene()
@@ -168,6 +169,7 @@ def _rooms_walls():
     return centres, halves
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("planar", ["urdf_joints", "from_state"])
 def test_certified_boxes_of_a_planar_base_robot_collide(planar):
     """The rooms robot (x, y, yaw as URDF joints; cylinders and a box), and the iiwa on a planar

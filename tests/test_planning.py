@@ -89,6 +89,7 @@ def next_door(world41, configurations):
     return start, goal
 
 
+@pytest.mark.slow
 def test_metrics_of_a_solved_mission_match_what_happened(world41, scene41, next_door, monkeypatch):
     start, goal = next_door
     recording = RecordingScene(scene41)
@@ -114,7 +115,7 @@ def test_metrics_of_a_solved_mission_match_what_happened(world41, scene41, next_
     assert result.solved
     assert result.iterations == 300  # RRT* keeps improving until the budget is spent
     assert 1 <= result.first_solution_iteration <= result.iterations
-    path = result.path_array()
+    path = np.asarray(result.path, dtype=float)
     assert len(path) >= 3
     np.testing.assert_allclose(path[0], start, atol=1e-9)
     np.testing.assert_allclose(path[-1], goal, atol=1e-9)
@@ -144,7 +145,7 @@ def test_unsolved_mission_has_no_path_metrics(planner, configurations):
     result = planner.plan(configurations[0], configurations[1], seed=1)
     assert not result.solved
     assert result.first_solution_iteration is None and result.path_length is None
-    assert result.path_array().shape == (0, 7)
+    assert result.path == []
     assert result.iterations == 300 and 0 < result.rejected_nodes <= result.collisions
 
 
@@ -162,6 +163,7 @@ def test_same_seed_same_mission(world41, configurations):
     assert results[0] == results[1]
 
 
+@pytest.mark.slow
 def test_sequence_chains_goals_and_seeds_per_mission(world41, planner, configurations):
     first = planner.missions_planned
     results = planner.plan_sequence(configurations, seed=3)

@@ -235,6 +235,7 @@ def _run_files(quick) -> dict[str, dict]:
     return {spec.key: load_run(run_path(quick["out"], spec), spec) for spec in quick["suite"].runs()}
 
 
+@pytest.mark.slow
 def test_bench_quick_exercises_ranges_and_a_time_budget(quick):
     suite = quick["suite"]
     assert len(suite.ranges) >= 2 and suite.time_budgets_s and not quick["outcome"].failed
@@ -251,6 +252,7 @@ def test_bench_quick_exercises_ranges_and_a_time_budget(quick):
     assert 1.5 in ranges and len(ranges) == 2
 
 
+@pytest.mark.slow
 def test_bench_quick_report_matches_its_run_files(quick):
     suite, out = quick["suite"], quick["out"]
     files = _run_files(quick)

@@ -79,6 +79,7 @@ def test_rewires_equal_parent_changes_in_ompl_planner_data(world):
         mission_planner.close()
 
 
+@pytest.mark.slow
 def test_standard_mission_with_default_options_rewires(world):
     """Default options (OMPL's default range) must give RRT*, not RRT."""
     planner = MissionPlanner(world)
@@ -154,5 +155,5 @@ def test_start_equal_to_goal_is_solved_at_once(world, planner_name):
     assert result.path_length == pytest.approx(0.0, abs=1e-12)
     assert result.iterations == 0 and result.rejected_nodes == 0
     assert result.first_solution_iteration == 0
-    np.testing.assert_allclose(result.path_array()[0], start)
-    np.testing.assert_allclose(result.path_array()[-1], start)
+    np.testing.assert_allclose(result.path[0], start)
+    np.testing.assert_allclose(result.path[-1], start)

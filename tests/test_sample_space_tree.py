@@ -62,6 +62,7 @@ def run_operation(tree, model, op, rng):
     assert got == expected
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     d=st.sampled_from([1, 2, 3, 4]),

@@ -77,6 +77,7 @@ def learned(request, world41):
     return knowledge, results
 
 
+@pytest.mark.slow
 def test_every_configuration_in_removed_voxels_collides(learned, world41):
     knowledge, results = learned
     assert knowledge.tree.free_fraction < 0.99, "planning should have carved something"
@@ -89,6 +90,7 @@ def test_every_configuration_in_removed_voxels_collides(learned, world41):
     assert collides.all(), f"{(~collides).sum()} free configurations were carved, e.g. {removed[~collides][:3]}"
 
 
+@pytest.mark.slow
 def test_tree_survives_missions_and_only_shrinks(learned):
     knowledge, results = learned
     carved = [r.extra["carved_fraction"] for r in results]
@@ -97,6 +99,7 @@ def test_tree_survives_missions_and_only_shrinks(learned):
     assert knowledge.samples_drawn > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("carve", ["contact", "obstacle"])
 def test_metrics_fields_match_independent_tallies(world41, carve):
     # A second collision listener tallies every collision the checker reports, mission by

@@ -13,7 +13,7 @@ import re
 import subprocess
 import sys
 from collections import deque
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -42,7 +42,8 @@ REFERENCE_WORLD_SHA256 = [
     (123, {}, "b07f5582c5b7a61fa4b4d51ba65737f9ec06b177dd8f8d72f77e501d6d6d9e43"),
     (5, {"rooms": 4, "clearance": 0.7}, "54094fe03ca100c27927bedb821549cef83cdffff5eec12203de5a0d0fc2e85b"),
     (3, {"rooms": 2, "width": 3.0, "length": 2.0}, "ba9c1850d32a117972f077ad6423168134c53ea2077defcdca3f070221375a7c"),
-    (11, {"rooms": 9, "width": 12.0, "length": 8.0}, "9d49b92810fc7f142d4bd868dc7fc23646f2c178605ee473728cca77a16743bd"),
+    (11, {"rooms": 9, "width": 12.0, "length": 8.0},
+     "9d49b92810fc7f142d4bd868dc7fc23646f2c178605ee473728cca77a16743bd"),
     (
         9,
         {"rooms": 3, "wall_height": 2.5, "wall_thickness": 0.15, "gate_min_width": 0.7,
@@ -69,7 +70,10 @@ def footprint_distance(points: np.ndarray, box: Box) -> np.ndarray:
     return np.hypot(np.maximum(u, 0), np.maximum(v, 0))
 
 
-def free_grid(world: World, boxes, inflation: float) -> tuple[np.ndarray, Callable[[tuple[float, float]], tuple[int, int]]]:
+CellOf = Callable[[tuple[float, float]], tuple[int, int]]
+
+
+def free_grid(world: World, boxes, inflation: float) -> tuple[np.ndarray, CellOf]:
     """Cells (ny, nx) whose centre is farther than `inflation` from every box footprint."""
     xmin, xmax, ymin, ymax = world.bounds
     xs = np.arange(xmin + GRID_RESOLUTION / 2, xmax, GRID_RESOLUTION)
@@ -335,7 +339,8 @@ def test_each_gate_joins_its_two_rooms_for_the_base(worlds):
         free, cell_of = free_grid(world, base_obstacle_boxes(world), BASE_RADIUS + GRID_RESOLUTION / 2)
         xmin, _, ymin, _ = world.bounds
         ny, nx = free.shape
-        gx, gy = np.meshgrid(xmin + (np.arange(nx) + 0.5) * GRID_RESOLUTION, ymin + (np.arange(ny) + 0.5) * GRID_RESOLUTION)
+        gx, gy = np.meshgrid(xmin + (np.arange(nx) + 0.5) * GRID_RESOLUTION,
+                             ymin + (np.arange(ny) + 0.5) * GRID_RESOLUTION)
         room = world.room_of(np.stack([gx.ravel(), gy.ravel()], axis=1)).reshape(free.shape)
         for gate in world.gates:
             a, b = gate.rooms
@@ -505,7 +510,8 @@ def test_a_floor_beyond_the_memory_limit_is_refused_with_the_estimate():
 
     assert MEMORY_LIMIT_BYTES == 2 * 2**30
     cells = 10_000 * 10_000  # 200 m at 0.02 m
-    with pytest.raises(ValueError, match=rf"200 x 200 m floor needs about {cells * GATE_CHECK_BYTES_PER_CELL / 2**30:.1f}"
+    gib = cells * GATE_CHECK_BYTES_PER_CELL / 2**30
+    with pytest.raises(ValueError, match=rf"200 x 200 m floor needs about {gib:.1f}"
                                          r" GiB .* 10,000 x 10,000 cells.* limit of 2 GiB"):
         WorldOptions(width=200.0, length=200.0)
     with pytest.raises(ValueError, match="GiB"):
@@ -521,7 +527,8 @@ def _moved(world: World, kind: str, index: int, **change) -> dict:
 
 
 @pytest.mark.parametrize(("kind", "change", "message"), [
-    ("boxes", {"center": [500.0, 0.0, 1.0]}, r"boxes\[7\] \(wall centred at \[500.0, 0.0\]\) reaches outside the 10 x 6 m"),
+    ("boxes", {"center": [500.0, 0.0, 1.0]},
+     r"boxes\[7\] \(wall centred at \[500.0, 0.0\]\) reaches outside the 10 x 6 m"),
     ("boxes", {"center": [0.0, -3.2, 1.0]}, r"boxes\[7\] .* reaches outside"),
     ("boxes", {"size": [30.0, 0.1, 2.0]}, r"boxes\[7\] .* reaches outside"),
     ("gates", {"center": [0.0, 30.0]}, r"gates\[0\] .* reaches outside the 10 x 6 m floor"),

@@ -115,6 +115,7 @@ def test_save_refuses_an_axes_and_a_non_world(world, tmp_path):
         draw_world_top_down(world.to_dict())  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_drawing_never_touches_pyplot(tmp_path):
     code = (
         "import sys\n"

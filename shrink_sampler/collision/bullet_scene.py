@@ -406,7 +406,7 @@ class BulletScene:
         """Disconnect the pybullet client (idempotent)."""
         self._disconnect()
 
-    def __enter__(self) -> "BulletScene":
+    def __enter__(self) -> BulletScene:
         return self
 
     def __exit__(self, *exc) -> None:

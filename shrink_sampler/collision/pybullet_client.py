@@ -64,8 +64,9 @@ with c_output_silenced(1, 2):
 
 
 def contact_point_fields(points: Sequence[tuple]) -> dict[str, np.ndarray]:
-    """A :class:`~shrink_sampler.collision.reports.CollisionReport`'s point fields from pybullet's closest-point tuples of (A = a
-    robot link, B = what it touches): position on A (index 5), on B (6), signed distance (8)."""
+    """A :class:`~shrink_sampler.collision.reports.CollisionReport`'s point fields from pybullet's
+    closest-point tuples of (A = a robot link, B = what it touches): position on A (index 5), on B
+    (6), signed distance (8)."""
     return {"points_on_obstacle": np.array([p[6] for p in points], dtype=float),
             "points_on_robot": np.array([p[5] for p in points], dtype=float),
             "distances": np.array([p[8] for p in points], dtype=float)}

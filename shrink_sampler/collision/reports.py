@@ -36,7 +36,7 @@ class ObstacleFootprint:
     z_range: tuple[float, float]
 
     @classmethod
-    def of_box(cls, box) -> "ObstacleFootprint":
+    def of_box(cls, box) -> ObstacleFootprint:
         """The footprint of a world box (anything with ``center``, ``size``, ``yaw``, ``z_min``, ``z_max``)."""
         return cls(center=(float(box.center[0]), float(box.center[1])),
                    half_extents=(0.5 * float(box.size[0]), 0.5 * float(box.size[1])), yaw=float(box.yaw),

@@ -231,22 +231,6 @@ def render_run(world: World, configurations: Sequence[np.ndarray] | np.ndarray,
     return RunRender(image.rgb, marks, close_ups)
 
 
-def render_world(world: World, configurations: Sequence[np.ndarray], *, width: int = 960,
-                 height: int = 640) -> np.ndarray:
-    """Render the whole world with one robot per configuration, (height, width, 3) uint8.
-
-    The first configuration is the scene's own robot; each further one adds a copy of it.
-    """
-    if width < 16 or height < 16:
-        raise ValueError(f"render size must be at least 16 x 16 pixels, got {width} x {height}")
-    with BulletScene(world, BulletSceneOptions(self_collisions=False, visual_floor=True)) as scene:
-        if len(configurations):
-            scene.set_configuration(np.asarray(configurations[0], dtype=float))
-        for q in configurations[1:]:
-            scene.add_robot_copy(q)
-        return scene.render(width, height)
-
-
 def _png(figure) -> bytes:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=100)  # no tight bounding box: the layout is in pixels

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import os
 import pathlib
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -82,8 +83,8 @@ def draw_world_top_down(
     goals: Sequence[np.ndarray | Sequence[float]] = (),
     carved: Mapping[str, Any] | None = None,
     title: str | None = None,
-    ax: "Axes | None" = None,
-) -> "Axes":
+    ax: Axes | None = None,
+) -> Axes:
     """Draw a world seen from above, with optional paths, start, goals and a carved region.
 
     Parameters

@@ -159,7 +159,7 @@ def write_report(suite: BenchSuite, out: str | os.PathLike, options: ReportOptio
     if options.docs is not None:
         docs = Path(options.docs)
         (docs / "images").mkdir(parents=True, exist_ok=True)
-        for key, relative in images.items():
+        for relative in images.values():
             written.append(atomic_write(docs / relative, lambda s, r=relative: s.write((report / r).read_bytes())))
         for name, text in csv_files.items():
             written.append(atomic_write_text(docs / name, text))

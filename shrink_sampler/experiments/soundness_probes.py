@@ -166,10 +166,6 @@ class ProbeResult:
     control: int
     control_free: int
 
-    @property
-    def sound(self) -> bool:
-        return self.colliding == self.probes
-
     def to_dict(self) -> dict[str, object]:
         return {"tree": self.tree, "probes": self.probes, "colliding": self.colliding,
                 "control": self.control, "control_free": self.control_free}

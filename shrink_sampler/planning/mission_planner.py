@@ -149,10 +149,6 @@ class MissionResult:
         data.update(extra)
         return data
 
-    def path_array(self) -> np.ndarray:
-        """The solution path, shape (m, 7); empty (0, 7) when not solved."""
-        return np.asarray(self.path, dtype=float).reshape(-1, STATE_DIMENSION)
-
 
 class MissionInterrupted(Exception):
     """A mission stopped because its ``stop_requested()`` turned true; nothing of it is kept.

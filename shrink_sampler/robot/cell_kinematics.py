@@ -108,7 +108,7 @@ class AxisPoints:
     t: NDArray[np.float64]
 
     @classmethod
-    def spaced(cls, spacing: float) -> "AxisPoints":
+    def spaced(cls, spacing: float) -> AxisPoints:
         """Points at most ``spacing`` metres apart along every link, both ends included."""
         if not (spacing > 0 and math.isfinite(spacing)):
             raise ValueError(f"spacing must be a positive number of metres, got {spacing!r}")
@@ -149,7 +149,7 @@ class AxisPoints:
     def moved_by_wrist(self) -> bool:
         return bool((self.segment >= 2).any())
 
-    def of_links(self, *links: str) -> "AxisPoints":
+    def of_links(self, *links: str) -> AxisPoints:
         """The points on the given links only."""
         keep = np.isin(np.array(self.links), links)
         if not keep.any():

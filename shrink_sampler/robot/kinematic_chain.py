@@ -242,7 +242,7 @@ class KinematicChain:
     @classmethod
     def from_urdf(cls, path: str | Path, joint_names: Sequence[str] | None = None, *, planar_base: bool = False,
                   frozen: Mapping[str, float] | None = None,
-                  shape_margin: float = DEFAULT_SHAPE_MARGIN) -> "KinematicChain":
+                  shape_margin: float = DEFAULT_SHAPE_MARGIN) -> KinematicChain:
         """Read a URDF: its joints, and every link's collision geometry (meshes via trimesh).
 
         Parameters

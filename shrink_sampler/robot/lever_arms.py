@@ -78,7 +78,7 @@ def _lever_table() -> NDArray[np.float64]:
     forearm_from_elbow = math.hypot(L3, ARM_RADIUS)
     wrist_from_pitch = math.hypot(L4, ARM_RADIUS)
     hand_from_pitch = L4 + L5 + _HAND_HALF_DIAGONAL
-    #           x    y    yaw                          shoulder                     elbow                     pitch              roll
+    # Columns: x, y, yaw, shoulder, elbow, pitch, roll.
     rows = {
         "base_link": (1, 1, BASE_RADIUS, 0, 0, 0, 0),
         "lower_arm_link": (1, 1, math.hypot(L2, ARM_RADIUS), math.hypot(L2, ARM_RADIUS), 0, 0, 0),

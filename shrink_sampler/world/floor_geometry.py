@@ -9,7 +9,8 @@ regions) need not stack them.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -74,7 +75,7 @@ def grid_shape(bounds: tuple[float, float, float, float], resolution: float) -> 
 
 
 def blocked_grid(
-    boxes: Iterable["Box"], bounds: tuple[float, float, float, float], resolution: float, inflation: float
+    boxes: Iterable[Box], bounds: tuple[float, float, float, float], resolution: float, inflation: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grid cells (cell centres) closer than ``inflation`` to any box footprint.
 

@@ -14,8 +14,9 @@ import json
 import math
 import os
 import pathlib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -66,7 +67,7 @@ class Box:
         gate, ``"perimeter"`` for the four border walls.
 
     Arrays and lists are accepted and stored as tuples of floats so that equality and hashing
-    work; use :meth:`center_array` / :meth:`size_array` for numpy.
+    work (``np.asarray(box.center)`` gives a numpy array).
     """
 
     center: tuple[float, float, float]
@@ -96,14 +97,6 @@ class Box:
     def z_max(self) -> float:
         """Height of the box's top above the floor, metres."""
         return self.center[2] + 0.5 * self.size[2]
-
-    def center_array(self) -> np.ndarray:
-        """Centre as a numpy array, shape (3,)."""
-        return np.array(self.center, dtype=float)
-
-    def size_array(self) -> np.ndarray:
-        """Full extents as a numpy array, shape (3,)."""
-        return np.array(self.size, dtype=float)
 
     def footprint_corners(self) -> np.ndarray:
         """Corners of the box's footprint on the floor, counter-clockwise, shape (4, 2)."""
@@ -371,7 +364,7 @@ class World:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "World":
+    def from_dict(cls, data: Mapping[str, Any]) -> World:
         """Rebuild a world from :meth:`to_dict` output, validating every field.
 
         Raises
@@ -413,7 +406,7 @@ class World:
         return json.dumps(self.to_dict(), sort_keys=True, separators=separators, indent=indent, allow_nan=False)
 
     @classmethod
-    def from_json(cls, text: str) -> "World":
+    def from_json(cls, text: str) -> World:
         """Parse :meth:`to_json` output; ValueError for malformed JSON or a bad field."""
         try:
             data = json.loads(text)
@@ -433,7 +426,7 @@ class World:
         return atomic_write_text(path, self.to_json(indent=1) + "\n")
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> "World":
+    def load(cls, path: str | os.PathLike[str]) -> World:
         """Read a world saved by :meth:`save`.
 
         Raises
