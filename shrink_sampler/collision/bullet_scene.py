@@ -31,6 +31,7 @@ import numpy as np
 from shrink_sampler.collision.pybullet_client import closest_distance, connect_direct, pybullet
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.collision.robot_checker import RobotCheckerOptions, RobotCollisionChecker
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.robot.model import JOINT_NAMES, ROBOT_LINK_NAMES, check_urdf, urdf_path
 from shrink_sampler.world import World
 
@@ -88,7 +89,8 @@ class CameraImage:
 def _checked_rgba(rgba: Sequence[float]) -> list[float]:
     colour = np.asarray(rgba, dtype=float)
     if colour.shape != (4,) or not ((colour >= 0.0) & (colour <= 1.0)).all():
-        raise ValueError(f"a colour is 4 numbers (red, green, blue, alpha) in [0, 1], got {np.asarray(rgba).tolist()}")
+        raise ConfigurationError(f"a colour is 4 numbers (red, green, blue, alpha) in [0, 1], got "
+                                 f"{np.asarray(rgba).tolist()}")
     return colour.tolist()
 
 
@@ -134,12 +136,12 @@ class BulletScene:
             self.robot = pybullet.loadURDF(str(urdf), useFixedBase=True, flags=flags,
                                            physicsClientId=self._client_id)
         except pybullet.error as error:
-            raise ValueError(f"pybullet could not load the robot URDF {urdf}: {error}") from None
+            raise FileFormatError(f"pybullet could not load the robot URDF {urdf}: {error}") from None
         joints = {pybullet.getJointInfo(self.robot, j, physicsClientId=self._client_id)[1].decode()
                   for j in range(pybullet.getNumJoints(self.robot, physicsClientId=self._client_id))}
         missing = [name for name in JOINT_NAMES if name not in joints]
         if missing:
-            raise ValueError(f"robot URDF lacks the joints {missing}")
+            raise FileFormatError(f"robot URDF lacks the joints {missing}")
         #: The generic checker doing the work, over the world's boxes only (robot copies and
         #: :attr:`obstacles_body` are never obstacles).
         self.checker = RobotCollisionChecker(self._client_id, self.robot, JOINT_NAMES, RobotCheckerOptions(
@@ -219,8 +221,8 @@ class BulletScene:
         """
         values = np.asarray(q, dtype=float)
         if values.shape != (len(JOINT_NAMES),) or not np.isfinite(values).all():
-            raise ValueError(f"a robot copy needs a configuration of {len(JOINT_NAMES)} finite numbers "
-                             f"({', '.join(JOINT_NAMES)}), got {np.asarray(q).tolist()}")
+            raise ConfigurationError(f"a robot copy needs a configuration of {len(JOINT_NAMES)} finite numbers "
+                                     f"({', '.join(JOINT_NAMES)}), got {np.asarray(q).tolist()}")
         colour = None if rgba is None else _checked_rgba(rgba)
         client_id = self._client_id
         body = pybullet.loadURDF(str(self.urdf), useFixedBase=True, physicsClientId=client_id)
@@ -255,9 +257,9 @@ class BulletScene:
         """
         xy = np.asarray(points, dtype=float)
         if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) < 2 or not np.isfinite(xy).all():
-            raise ValueError(f"a floor line needs (n >= 2, 2) finite points, got shape {xy.shape}")
+            raise ConfigurationError(f"a floor line needs (n >= 2, 2) finite points, got shape {xy.shape}")
         if not (width > 0 and height > 0 and math.isfinite(width) and math.isfinite(height)):
-            raise ValueError(f"a floor line needs a positive width and height, got {width} and {height}")
+            raise ConfigurationError(f"a floor line needs a positive width and height, got {width} and {height}")
         colour = _checked_rgba(rgba)
         client_id = self._client_id
         bodies = []

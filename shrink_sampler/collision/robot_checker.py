@@ -46,6 +46,7 @@ from shrink_sampler.collision.pybullet_client import (
     pybullet,
 )
 from shrink_sampler.collision.reports import RobotCollisionReport
+from shrink_sampler.errors import ConfigurationError
 
 if TYPE_CHECKING:  # importing it loads pybullet, whose banner pybullet_client silences
     from pybullet_utils import bullet_client
@@ -95,10 +96,10 @@ class RobotCheckerOptions:
             object.__setattr__(self, "obstacles", tuple(int(b) for b in self.obstacles))
         pairs = tuple(tuple(pair) for pair in self.allowed_pairs)
         if any(len(pair) != 2 or not all(isinstance(n, str) for n in pair) for pair in pairs):
-            raise ValueError(f"allowed_pairs must be pairs of link names, got {self.allowed_pairs!r}")
+            raise ConfigurationError(f"allowed_pairs must be pairs of link names, got {self.allowed_pairs!r}")
         object.__setattr__(self, "allowed_pairs", pairs)
         if self.broad_phase not in BROAD_PHASES:
-            raise ValueError(f"broad_phase must be one of {BROAD_PHASES}, got {self.broad_phase!r}")
+            raise ConfigurationError(f"broad_phase must be one of {BROAD_PHASES}, got {self.broad_phase!r}")
 
 
 class RobotCollisionChecker:
@@ -128,11 +129,11 @@ class RobotCollisionChecker:
         self.client_id = int(getattr(client, "_client", client))
         cid = self.client_id
         if not pybullet.isConnected(physicsClientId=cid):
-            raise ValueError(f"pybullet client {cid} is not connected")
+            raise ConfigurationError(f"pybullet client {cid} is not connected")
         bodies = [pybullet.getBodyUniqueId(i, physicsClientId=cid)
                   for i in range(pybullet.getNumBodies(physicsClientId=cid))]
         if robot not in bodies:
-            raise ValueError(f"robot body {robot} is not in pybullet client {cid}; its bodies are {bodies}")
+            raise ConfigurationError(f"robot body {robot} is not in pybullet client {cid}; its bodies are {bodies}")
         self.robot = int(robot)
         self._map_links()
         self._map_joints(list(joint_names))
@@ -144,8 +145,8 @@ class RobotCollisionChecker:
             obstacles = tuple(b for b in bodies if b != self.robot)
         unknown = [b for b in obstacles if b not in bodies or b == self.robot]
         if unknown:
-            raise ValueError(f"obstacle bodies {unknown} are not other bodies of client {cid} (bodies {bodies}, "
-                             f"robot {self.robot})")
+            raise ConfigurationError(f"obstacle bodies {unknown} are not other bodies of client {cid} "
+                                     f"(bodies {bodies}, robot {self.robot})")
         self.obstacle_bodies = tuple(obstacles)
         self.refresh_obstacles()
         self._self_pairs()
@@ -174,14 +175,15 @@ class RobotCollisionChecker:
 
     def _map_joints(self, names: list[str]) -> None:
         if len(set(names)) != len(names):
-            raise ValueError(f"joint names repeat: {names}")
+            raise ConfigurationError(f"joint names repeat: {names}")
         indices = []
         for name in names:
             info = self._joint_info.get(name)
             if info is None:
-                raise ValueError(f"robot has no joint {name!r}; its joints are {sorted(self._joint_info)}")
+                raise ConfigurationError(f"robot has no joint {name!r}; its joints are {sorted(self._joint_info)}")
             if info[2] not in (pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC):
-                raise ValueError(f"joint {name!r} is not revolute, continuous or prismatic (pybullet type {info[2]})")
+                raise ConfigurationError(f"joint {name!r} is not revolute, continuous or prismatic "
+                                         f"(pybullet type {info[2]})")
             indices.append(info[0])
         self.joint_names = tuple(names)
         self.joint_indices = indices
@@ -263,8 +265,8 @@ class RobotCollisionChecker:
         for a, b in self.options.allowed_pairs:
             for name in (a, b):
                 if name not in self.link_index:
-                    raise ValueError(f"allowed pair names link {name!r}; the robot's links are "
-                                     f"{sorted(self.link_index)}")
+                    raise ConfigurationError(f"allowed pair names link {name!r}; the robot's links are "
+                                             f"{sorted(self.link_index)}")
             i, j = self.link_index[a], self.link_index[b]
             allowed.add((min(i, j), max(i, j)))
         self.neighbour_pairs = frozenset(neighbours)
@@ -284,9 +286,9 @@ class RobotCollisionChecker:
         static = [self.link_names[link] for link in self.geometry_links
                   if pybullet.getDynamicsInfo(robot, link, physicsClientId=cid)[0] <= 0.0]
         if static:
-            raise ValueError(f"broad_phase 'contacts' needs mass on every robot link with collision geometry "
-                             f"(pybullet generates no contacts between static bodies); massless: {static}. "
-                             f"Use broad_phase='aabb'")
+            raise ConfigurationError(f"broad_phase 'contacts' needs mass on every robot link with collision geometry "
+                                     f"(pybullet generates no contacts between static bodies); massless: {static}. "
+                                     f"Use broad_phase='aabb'")
         checked = set(self.self_pairs)
         links = sorted(self.geometry_links)
         for k, a in enumerate(links):

@@ -14,6 +14,7 @@ import numpy as np
 import pybullet_data
 
 from shrink_sampler.collision.pybullet_client import c_output_silenced, pybullet
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 
 if TYPE_CHECKING:  # importing it loads pybullet, whose banner pybullet_client silences
     from pybullet_utils import bullet_client
@@ -41,12 +42,12 @@ def load_robot(client: bullet_client.BulletClient, urdf: str | Path, position: S
     if not path.is_absolute():
         path = pybullet_data_path() / path
     if not path.is_file():
-        raise ValueError(f"robot URDF {path} does not exist")
+        raise ConfigurationError(f"robot URDF {path} does not exist")
     orientation = pybullet.getQuaternionFromEuler((0.0, 0.0, float(yaw)))
     try:
         return client.loadURDF(str(path), [float(v) for v in position], orientation, useFixedBase=bool(fixed_base))
     except pybullet.error as error:
-        raise ValueError(f"pybullet could not load the robot URDF {path}: {error}") from None
+        raise FileFormatError(f"pybullet could not load the robot URDF {path}: {error}") from None
 
 
 def add_static_boxes(client: bullet_client.BulletClient, centers: np.ndarray, half_extents: np.ndarray,
@@ -66,10 +67,10 @@ def add_static_boxes(client: bullet_client.BulletClient, centers: np.ndarray, ha
     centers = np.asarray(centers, dtype=float).reshape(-1, 3)
     half_extents = np.asarray(half_extents, dtype=float).reshape(-1, 3)
     if len(centers) == 0 or centers.shape != half_extents.shape:
-        raise ValueError(f"need k >= 1 centres and half extents of shape (k, 3), got {centers.shape}, "
-                         f"{half_extents.shape}")
+        raise ConfigurationError(f"need k >= 1 centres and half extents of shape (k, 3), got {centers.shape}, "
+                                 f"{half_extents.shape}")
     if not (np.isfinite(centers).all() and np.isfinite(half_extents).all() and (half_extents > 0).all()):
-        raise ValueError("box centres must be finite and half extents finite and positive")
+        raise ConfigurationError("box centres must be finite and half extents finite and positive")
     shapes = [client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=h.tolist()) for h in half_extents]
     visuals = [client.createVisualShape(pybullet.GEOM_BOX, halfExtents=h.tolist(), rgbaColor=list(rgba))
                for h in half_extents]
@@ -101,8 +102,8 @@ def inverse_kinematics(client: bullet_client.BulletClient, robot: int, link: int
     lower, upper, rest = (np.asarray(v, dtype=float) for v in (lower, upper, rest))
     movable = [j for j in range(client.getNumJoints(robot)) if client.getJointInfo(robot, j)[2] != pybullet.JOINT_FIXED]
     if not (len(rest) == len(lower) == len(upper) == len(movable)):
-        raise ValueError(f"rest, lower and upper need one value per movable joint ({len(movable)}), got "
-                         f"{len(rest)}, {len(lower)}, {len(upper)}")
+        raise ConfigurationError(f"rest, lower and upper need one value per movable joint ({len(movable)}), got "
+                                 f"{len(rest)}, {len(lower)}, {len(upper)}")
     for joint, value in zip(movable, rest.tolist()):
         client.resetJointState(robot, joint, value)
     solution = client.calculateInverseKinematics(

@@ -29,7 +29,9 @@ import numpy as np
 from shrink_sampler.atomic_files import atomic_write_bytes
 from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
 from shrink_sampler.drawing.world_drawing import mission_colour
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, STATE_DIMENSION, wrap_angle
+from shrink_sampler.validation import require_integer
 from shrink_sampler.world import World
 
 #: Robot copies drawn along each path, evenly spaced by its length (start and goal not counted).
@@ -54,14 +56,14 @@ _OVERVIEW_YAW = 0.0
 def _configuration_array(q, what: str) -> np.ndarray:
     array = np.asarray(q, dtype=float)
     if array.shape != (STATE_DIMENSION,) or not np.isfinite(array).all():
-        raise ValueError(f"{what} must be {STATE_DIMENSION} finite numbers, got {np.asarray(q).tolist()}")
+        raise ConfigurationError(f"{what} must be {STATE_DIMENSION} finite numbers, got {np.asarray(q).tolist()}")
     return array
 
 
 def _path_array(path, what: str) -> np.ndarray:
     array = np.asarray(path, dtype=float)
     if array.ndim != 2 or array.shape[1] != STATE_DIMENSION or len(array) < 1 or not np.isfinite(array).all():
-        raise ValueError(f"{what} must be (m >= 1, {STATE_DIMENSION}) finite numbers, got shape {array.shape}")
+        raise ConfigurationError(f"{what} must be (m >= 1, {STATE_DIMENSION}) finite numbers, got shape {array.shape}")
     return array
 
 
@@ -91,8 +93,7 @@ def configurations_along(path: Sequence[Sequence[float]] | np.ndarray, count: in
         Angles wrapped into [-pi, pi).
     """
     path = _path_array(path, "path")
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
-        raise ValueError(f"count must be a positive integer, got {count!r}")
+    count = require_integer("count", count, minimum=1)
     if len(path) == 1 or count == 1:
         return np.repeat(path[:1], count, axis=0)
     steps = _steps(path)
@@ -198,13 +199,13 @@ def render_run(world: World, configurations: Sequence[np.ndarray] | np.ndarray,
     """
     configurations = [_configuration_array(q, f"configurations[{k}]") for k, q in enumerate(configurations)]
     if not configurations:
-        raise ValueError("a render needs at least one configuration (the start)")
+        raise ConfigurationError("a render needs at least one configuration (the start)")
     paths = list(paths)
     if len(paths) > len(configurations) - 1:
-        raise ValueError(f"{len(paths)} paths for {len(configurations) - 1} missions")
+        raise ConfigurationError(f"{len(paths)} paths for {len(configurations) - 1} missions")
     checked = [None if p is None else _path_array(p, f"paths[{k}]") for k, p in enumerate(paths)]
     if width < 16 or min(close_up_size) < 16:
-        raise ValueError(f"render sizes must be at least 16 pixels, got {width} and {close_up_size}")
+        raise ConfigurationError(f"render sizes must be at least 16 pixels, got {width} and {close_up_size}")
     xmin, xmax, ymin, ymax = world.bounds
     # The steep camera sees the floor a little foreshortened; clamped for extreme floors.
     height = int(round(width * min(max(0.9 * (ymax - ymin + 0.6) / (xmax - xmin + 0.6), 0.3), 1.5)))
@@ -261,7 +262,7 @@ def save_run_render(world: World, path: str | os.PathLike, configurations: Seque
     count = len(configurations)
     labels = list(labels) if labels is not None else ["start"] + [f"G{k}" for k in range(1, count)]
     if len(labels) != count:
-        raise ValueError(f"{len(labels)} labels for {count} start and goal configurations")
+        raise ConfigurationError(f"{len(labels)} labels for {count} start and goal configurations")
     rendered = render_run(world, configurations, paths)
     # Laid out in pixels (1 inch = 100 px): title band, overview, a row of close-ups with captions.
     overview_height, width = rendered.overview.shape[:2]
@@ -327,11 +328,10 @@ def save_path_animation(world: World, path: str | os.PathLike, mission_path: Seq
     from PIL import Image, ImageDraw, ImageFont
 
     waypoints = _path_array(mission_path, "mission_path")
-    if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 2:
-        raise ValueError(f"frames must be an integer >= 2, got {frames!r}")
+    frames = require_integer("frames", frames, minimum=2)
     width, height = size
     if width < 16 or height < 16:
-        raise ValueError(f"frame size must be at least 16 x 16 pixels, got {size}")
+        raise ConfigurationError(f"frame size must be at least 16 x 16 pixels, got {size}")
     poses = configurations_along(waypoints, frames)
     # The camera's target: the base's position averaged over a window of frames, so it glides.
     window = max(1, frames // 8)

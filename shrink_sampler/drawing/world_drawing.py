@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.world import World
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -41,9 +42,9 @@ def _floor_position(value: Any, field: str) -> np.ndarray:
     """The base position (2,) from a position (2,) or a full configuration (>= 2,)."""
     array = np.asarray(value, dtype=float)
     if array.ndim != 1 or array.shape[0] < 2:
-        raise ValueError(f"{field} must be a base position (2,) or a configuration, got shape {array.shape}")
+        raise ConfigurationError(f"{field} must be a base position (2,) or a configuration, got shape {array.shape}")
     if not np.all(np.isfinite(array[:2])):
-        raise ValueError(f"{field} must be finite, got {array[:2]}")
+        raise ConfigurationError(f"{field} must be finite, got {array[:2]}")
     return array[:2]
 
 
@@ -55,7 +56,8 @@ def _checked_traces(base_traces: Sequence[Any]) -> list[np.ndarray | None]:
             continue
         array = np.asarray(trace, dtype=float)
         if array.ndim != 2 or array.shape[1] < 2 or array.shape[0] < 1:
-            raise ValueError(f"base_traces[{k}] must have shape (n, 2) (or (n, >=2)) or be None, got {array.shape}")
+            raise ConfigurationError(f"base_traces[{k}] must have shape (n, 2) (or (n, >=2)) or be None, "
+                                     f"got {array.shape}")
         traces.append(array[:, :2])
     return traces
 
@@ -64,13 +66,13 @@ def _checked_carved(carved: Mapping[str, Any] | None) -> tuple[np.ndarray, str] 
     if carved is None:
         return None
     if not isinstance(carved, Mapping) or "mask" not in carved:
-        raise ValueError('carved must be a dict {"mask": (ny, nx) bool array, "label": str}')
+        raise ConfigurationError('carved must be a dict {"mask": (ny, nx) bool array, "label": str}')
     mask = np.asarray(carved["mask"])
     if mask.ndim != 2 or mask.dtype != bool or mask.size == 0:
-        raise ValueError(f"carved['mask'] must be a non-empty 2-D bool array, got {mask.dtype} {mask.shape}")
+        raise ConfigurationError(f"carved['mask'] must be a non-empty 2-D bool array, got {mask.dtype} {mask.shape}")
     label = carved.get("label", "carved")
     if not isinstance(label, str):
-        raise ValueError(f"carved['label'] must be a str, got {type(label).__name__}")
+        raise ConfigurationError(f"carved['label'] must be a str, got {type(label).__name__}")
     return mask, label
 
 
@@ -120,14 +122,14 @@ def draw_world_top_down(
     from matplotlib.patches import Patch, Polygon
 
     if not isinstance(world, World):
-        raise ValueError(f"world must be a World, got {type(world).__name__}")
+        raise ConfigurationError(f"world must be a World, got {type(world).__name__}")
     traces = _checked_traces(base_traces)
     if trace_labels is None:
         labels = [f"path {k + 1}" if len(traces) > 1 else "path" for k in range(len(traces))]
     else:
         labels = [str(label) for label in trace_labels]
         if len(labels) != len(traces):
-            raise ValueError(f"trace_labels has {len(labels)} labels for {len(traces)} base traces")
+            raise ConfigurationError(f"trace_labels has {len(labels)} labels for {len(traces)} base traces")
     start_xy = None if start is None else _floor_position(start, "start")
     goal_xys = [_floor_position(goal, f"goals[{k}]") for k, goal in enumerate(goals)]
     carved_checked = _checked_carved(carved)
@@ -250,7 +252,7 @@ def save_world_figure(world: World, path: str | os.PathLike[str], *, dpi: int = 
         The path written.
     """
     if "ax" in kw:
-        raise ValueError("save_world_figure draws its own figure; do not pass ax")
+        raise ConfigurationError("save_world_figure draws its own figure; do not pass ax")
     path = pathlib.Path(path)
     axes = draw_world_top_down(world, **kw)
     # Agg renders to the open temporary file; atomic_write renames it only once complete.

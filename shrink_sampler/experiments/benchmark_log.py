@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from shrink_sampler.atomic_files import atomic_write_text
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.planning.runs import SAMPLERS, TREE_SAMPLERS, RunSpec
 
 #: ``ompl::base::PlannerStatus::asString`` for StatusType 0 .. TYPE_COUNT - 1, exactly as OMPL 1.7.0
@@ -105,7 +106,8 @@ class BenchmarkLog:
 def _split_typed(name_and_type: str, where: str) -> tuple[str, str]:
     parts = name_and_type.rsplit(" ", 1)
     if len(parts) != 2 or parts[1] not in PROPERTY_TYPES or not parts[0]:
-        raise ValueError(f"{where}: property {name_and_type!r} must be 'name TYPE' with TYPE one of {PROPERTY_TYPES}")
+        raise ConfigurationError(f"{where}: property {name_and_type!r} must be 'name TYPE' with TYPE one of "
+                                 f"{PROPERTY_TYPES}")
     return parts[0], parts[1]
 
 
@@ -123,7 +125,7 @@ def format_value(value: Any) -> str:
         return repr(value)
     text = str(value)
     if any(c in text for c in ";,\n"):
-        raise ValueError(f"a log value cannot contain ';', ',' or a newline, got {text!r}")
+        raise ConfigurationError(f"a log value cannot contain ';', ',' or a newline, got {text!r}")
     return text
 
 
@@ -136,14 +138,14 @@ def format_benchmark_log(log: BenchmarkLog) -> str:
             _split_typed(name, "experiment property")
             if " " in name.rsplit(" ", 1)[0]:
                 # ompl_benchmark_statistics.py splits these lines on spaces: one-word names only.
-                raise ValueError(f"experiment property names must be one word, got {name!r}")
+                raise ConfigurationError(f"experiment property names must be one word, got {name!r}")
             lines.append(f"{name} = {format_value(value)}")
     lines += [f"Running on {log.host or 'UNKNOWN'}", f"Starting at {log.date}"]
     for block in (log.setup, log.cpuinfo):
         if block is None:
             continue
         if "|>>>" in block:
-            raise ValueError("setup and cpuinfo text cannot contain '|>>>'")
+            raise ConfigurationError("setup and cpuinfo text cannot contain '|>>>'")
         lines += ["<<<|", *block.rstrip("\n").split("\n"), "|>>>"]
     lines += [f"{int(log.seed)} is the random seed", f"{format_value(float(log.time_limit_s))} seconds per run",
               f"{format_value(float(log.memory_limit_mb))} MB per run"]
@@ -156,7 +158,7 @@ def format_benchmark_log(log: BenchmarkLog) -> str:
     lines.append(f"{len(log.planners)} planners")
     for planner in log.planners:
         if not planner.name or "\n" in planner.name:
-            raise ValueError(f"planner names must be one non-empty line, got {planner.name!r}")
+            raise ConfigurationError(f"planner names must be one non-empty line, got {planner.name!r}")
         lines.append(planner.name)
         lines.append(f"{len(planner.common)} common properties")
         lines += [f"{name} = {planner.common[name]}" for name in sorted(planner.common)]
@@ -204,7 +206,7 @@ def parse_value(text: str, kind: str) -> Any:
             return True
         if lowered in ("0", "false"):
             return False
-        raise ValueError(f"not a BOOLEAN: {text!r}")
+        raise FileFormatError(f"not a BOOLEAN: {text!r}")
     return text
 
 
@@ -220,7 +222,7 @@ class _Lines:
 
     def take(self, what: str) -> str:
         if self.index >= len(self.lines):
-            raise ValueError(f"benchmark log ends early: expected {what}")
+            raise FileFormatError(f"benchmark log ends early: expected {what}")
         self.index += 1
         return self.lines[self.index - 1]
 
@@ -385,7 +387,7 @@ def _shared_setting(documents: Sequence[Mapping[str, Any]], key: str) -> str:
     """The value of the mission field ``key`` that every mission of ``documents`` shares."""
     values = {m[key] for d in documents for m in d["missions"]}
     if len(values) != 1:
-        raise ValueError(f"missions of one logged planner must share one {key}, got {sorted(values)}")
+        raise ConfigurationError(f"missions of one logged planner must share one {key}, got {sorted(values)}")
     return format_value(values.pop())
 
 
@@ -405,7 +407,7 @@ def task_log(task: Mapping[str, Any], documents: Sequence[Mapping[str, Any]], *,
         Run documents (:func:`shrink_sampler.experiments.run_files.run_document`) of this task.
     """
     if not documents:
-        raise ValueError(f"task {task['id']} has no finished runs to log")
+        raise ConfigurationError(f"task {task['id']} has no finished runs to log")
     by_variant: dict[str, tuple[RunSpec, list[Mapping[str, Any]]]] = {}
     for document in documents:
         spec = RunSpec.from_dict(document["spec"])

@@ -19,6 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.validation import require_integer
+
 #: Bootstrap resamples per confidence interval.
 BOOTSTRAP_RESAMPLES = 10_000
 #: Seed of the bootstrap Generator (fixed: intervals are reproducible).
@@ -40,7 +43,7 @@ def percent_differences(shrink: Sequence[float], uniform: Sequence[float]) -> np
     s = np.asarray(shrink, dtype=float)
     u = np.asarray(uniform, dtype=float)
     if s.ndim != 1 or s.shape != u.shape:
-        raise ValueError(f"shrink and uniform must be 1-D of equal length, got {s.shape} and {u.shape}")
+        raise ConfigurationError(f"shrink and uniform must be 1-D of equal length, got {s.shape} and {u.shape}")
     out = np.full(s.shape, np.nan)
     nonzero = u != 0
     out[nonzero] = 100.0 * (s[nonzero] - u[nonzero]) / u[nonzero]
@@ -55,9 +58,8 @@ def bootstrap_median_ci(values: Sequence[float], *, resamples: int = BOOTSTRAP_R
     Returns None for fewer than 2 finite values (a single value has no spread to resample).
     """
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
-    if isinstance(resamples, bool) or not isinstance(resamples, int) or resamples < 1:
-        raise ValueError(f"resamples must be a positive integer, got {resamples!r}")
+        raise ConfigurationError(f"confidence must lie in (0, 1), got {confidence}")
+    resamples = require_integer("resamples", resamples, minimum=1)
     x = np.asarray(values, dtype=float)
     x = x[np.isfinite(x)]
     if len(x) < 2:
@@ -80,7 +82,7 @@ def wilcoxon_p(shrink: Sequence[float], uniform: Sequence[float]) -> float | Non
     s = np.asarray(shrink, dtype=float)
     u = np.asarray(uniform, dtype=float)
     if s.shape != u.shape or s.ndim != 1:
-        raise ValueError(f"shrink and uniform must be 1-D of equal length, got {s.shape} and {u.shape}")
+        raise ConfigurationError(f"shrink and uniform must be 1-D of equal length, got {s.shape} and {u.shape}")
     keep = np.isfinite(s) & np.isfinite(u)
     d = s[keep] - u[keep]
     if len(d) < 2 or np.all(d == 0):
@@ -173,10 +175,9 @@ def discordant_pairs_p(only_first: int, only_second: int) -> float | None:
     and are not counted. Under the null each discordant pair is a fair coin. None without any
     discordant pair.
     """
-    for name, value in (("only_first", only_first), ("only_second", only_second)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-            raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
-    n = int(only_first) + int(only_second)
+    only_first = require_integer("only_first", only_first, minimum=0)
+    only_second = require_integer("only_second", only_second, minimum=0)
+    n = only_first + only_second
     if n == 0:
         return None
     return float(stats.binomtest(int(only_first), n, 0.5, alternative="two-sided").pvalue)

@@ -56,6 +56,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from shrink_sampler.atomic_files import atomic_write, atomic_write_text
+from shrink_sampler.errors import FileFormatError
 from shrink_sampler.experiments.benchmark_log import suite_logs, write_benchmark_database, write_benchmark_log
 from shrink_sampler.experiments.report_csv import tables_csv
 from shrink_sampler.experiments.report_markdown import build_markdown, machine_description
@@ -181,8 +182,8 @@ def update_generated_block(path: Path, markdown: str, *, title: str) -> Path:
         return atomic_write_text(path, f"# {title}\n\n{block}\n\n## Comparison with the paper\n\n(to be written)\n")
     text = path.read_text(encoding="utf-8")
     if text.count(BEGIN_MARK) != 1 or text.count(END_MARK) != 1 or text.index(BEGIN_MARK) > text.index(END_MARK):
-        raise ValueError(f"{path} exists without one generated block ({BEGIN_MARK!r} ... {END_MARK!r}); "
-                         f"refusing to overwrite it")
+        raise FileFormatError(f"{path} exists without one generated block ({BEGIN_MARK!r} ... {END_MARK!r}); "
+                              f"refusing to overwrite it")
     before, rest = text.split(BEGIN_MARK, 1)
     _, after = rest.split(END_MARK, 1)
     return atomic_write_text(path, before + block + after)

@@ -62,6 +62,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.robot.model import L0, L1, L2, L3, L4
 
 __all__ = [
@@ -111,7 +112,7 @@ class AxisPoints:
     def spaced(cls, spacing: float) -> AxisPoints:
         """Points at most ``spacing`` metres apart along every link, both ends included."""
         if not (spacing > 0 and math.isfinite(spacing)):
-            raise ValueError(f"spacing must be a positive number of metres, got {spacing!r}")
+            raise ConfigurationError(f"spacing must be a positive number of metres, got {spacing!r}")
         links, segments, ts = [], [], []
         for index, (link, length) in enumerate(ARM_AXIS_LINKS):
             count = max(int(math.ceil(length / spacing - 1e-9)), 1) + 1
@@ -153,7 +154,7 @@ class AxisPoints:
         """The points on the given links only."""
         keep = np.isin(np.array(self.links), links)
         if not keep.any():
-            raise ValueError(f"no points on {links}; the links are {[name for name, _ in ARM_AXIS_LINKS]}")
+            raise ConfigurationError(f"no points on {links}; the links are {[name for name, _ in ARM_AXIS_LINKS]}")
         return AxisPoints(tuple(np.array(self.links)[keep]), self.segment[keep], self.t[keep])
 
     @cached_property

@@ -48,6 +48,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from shrink_sampler.errors import ConfigurationError, FileFormatError
+
 __all__ = ["ChainJoint", "KinematicChain", "LinkGeometry", "PLANAR_BASE_JOINTS", "PLANAR_BASE_LINKS",
            "DEFAULT_SHAPE_MARGIN"]
 
@@ -93,16 +95,16 @@ class ChainJoint:
 
     def __post_init__(self) -> None:
         if self.kind not in _KINDS:
-            raise ValueError(f"joint {self.name!r} has type {self.kind!r}; supported: {_KINDS}")
+            raise ConfigurationError(f"joint {self.name!r} has type {self.kind!r}; supported: {_KINDS}")
         origin = np.array(self.origin, dtype=float)
         if origin.shape != (4, 4) or not np.isfinite(origin).all():
-            raise ValueError(f"joint {self.name!r} origin must be a finite 4x4 matrix, got {origin.shape}")
+            raise ConfigurationError(f"joint {self.name!r} origin must be a finite 4x4 matrix, got {origin.shape}")
         axis = np.array(self.axis, dtype=float).reshape(-1)
         norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else 0.0
         if self.kind != "fixed" and not (norm > 0 and math.isfinite(norm)):
-            raise ValueError(f"joint {self.name!r} axis must be a non-zero 3-vector, got {self.axis!r}")
+            raise ConfigurationError(f"joint {self.name!r} axis must be a non-zero 3-vector, got {self.axis!r}")
         if self.kind in ("revolute", "prismatic") and not (self.lower <= self.upper):
-            raise ValueError(f"joint {self.name!r} limits need lower <= upper, got {self.lower}, {self.upper}")
+            raise ConfigurationError(f"joint {self.name!r} limits need lower <= upper, got {self.lower}, {self.upper}")
         object.__setattr__(self, "origin", origin)
         object.__setattr__(self, "axis", axis / norm if norm > 0 else np.array([0.0, 0.0, 1.0]))
 
@@ -130,9 +132,10 @@ class LinkGeometry:
         points = np.array(self.points, dtype=float).reshape(-1, 3)
         radii = np.array(self.radii, dtype=float).reshape(-1)
         if radii.shape != (len(points),) or not (np.isfinite(points).all() and np.isfinite(radii).all()):
-            raise ValueError(f"geometry needs finite points (k, 3) and radii (k,), got {points.shape}, {radii.shape}")
+            raise ConfigurationError(f"geometry needs finite points (k, 3) and radii (k,), got "
+                                     f"{points.shape}, {radii.shape}")
         if (radii < 0).any():
-            raise ValueError("geometry radii must be >= 0")
+            raise ConfigurationError("geometry radii must be >= 0")
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "radii", radii)
 
@@ -177,12 +180,12 @@ class KinematicChain:
         by_child: dict[str, ChainJoint] = {}
         for joint in joints:
             if joint.child in by_child:
-                raise ValueError(f"link {joint.child!r} is the child of two joints")
+                raise ConfigurationError(f"link {joint.child!r} is the child of two joints")
             by_child[joint.child] = joint
         links = {j.parent for j in joints} | {j.child for j in joints} | set(geometry)
         roots = sorted(links - set(by_child))
         if len(roots) != 1:
-            raise ValueError(f"the joints must form one tree with one root link, found roots {roots}")
+            raise ConfigurationError(f"the joints must form one tree with one root link, found roots {roots}")
         root = roots[0]
         if planar_base:
             virtual = [
@@ -199,18 +202,18 @@ class KinematicChain:
         by_name = {j.name: j for j in joints}
         declared = (list(PLANAR_BASE_JOINTS) if planar_base else []) + list(joint_names)
         if not declared:
-            raise ValueError("a chain needs at least one declared joint")
+            raise ConfigurationError("a chain needs at least one declared joint")
         if len(set(declared)) != len(declared):
-            raise ValueError(f"declared joints repeat: {declared}")
+            raise ConfigurationError(f"declared joints repeat: {declared}")
         for name in declared:
             if name not in by_name:
-                raise ValueError(f"declared joint {name!r} is not in the URDF; it has {sorted(by_name)}")
+                raise ConfigurationError(f"declared joint {name!r} is not in the URDF; it has {sorted(by_name)}")
             if by_name[name].kind not in _MOVABLE:
-                raise ValueError(f"declared joint {name!r} is {by_name[name].kind}, not one of {_MOVABLE}")
+                raise ConfigurationError(f"declared joint {name!r} is {by_name[name].kind}, not one of {_MOVABLE}")
         frozen = dict(frozen or {})
         for name in frozen:
             if name not in by_name or name in declared:
-                raise ValueError(f"frozen joint {name!r} is not an undeclared joint of the URDF")
+                raise ConfigurationError(f"frozen joint {name!r} is not an undeclared joint of the URDF")
 
         self.planar_base = bool(planar_base)
         self.root = root
@@ -259,25 +262,25 @@ class KinematicChain:
 
         path = Path(path)
         if not path.is_file():
-            raise ValueError(f"URDF {path} does not exist")
+            raise ConfigurationError(f"URDF {path} does not exist")
         if not (shape_margin >= 0 and math.isfinite(shape_margin)):
-            raise ValueError(f"shape_margin must be a finite number >= 0, got {shape_margin}")
+            raise ConfigurationError(f"shape_margin must be a finite number >= 0, got {shape_margin}")
         try:
             urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, build_collision_scene_graph=False,
                                       load_meshes=False, load_collision_meshes=False)
         except Exception as error:  # yourdfpy raises many kinds; all mean the same to the caller
-            raise ValueError(f"yourdfpy could not read the URDF {path}: {error}") from None
+            raise FileFormatError(f"yourdfpy could not read the URDF {path}: {error}") from None
         joints = []
         for joint in urdf.robot.joints:
             kind = joint.type
             if kind not in _KINDS:
-                raise ValueError(f"joint {joint.name!r} of {path} has type {kind!r}; supported: {_KINDS}")
+                raise FileFormatError(f"joint {joint.name!r} of {path} has type {kind!r}; supported: {_KINDS}")
             origin = np.eye(4) if joint.origin is None else joint.origin
             axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else joint.axis  # URDF's default axis
             lower, upper = -math.inf, math.inf
             if kind in ("revolute", "prismatic"):
                 if joint.limit is None or joint.limit.lower is None or joint.limit.upper is None:
-                    raise ValueError(f"joint {joint.name!r} of {path} is {kind} without lower and upper limits")
+                    raise FileFormatError(f"joint {joint.name!r} of {path} is {kind} without lower and upper limits")
                 lower, upper = float(joint.limit.lower), float(joint.limit.upper)
             joints.append(ChainJoint(joint.name, kind, joint.parent, joint.child, origin, axis, lower, upper))
         if joint_names is None:
@@ -299,7 +302,7 @@ class KinematicChain:
     def path_to(self, link: str) -> list[ChainJoint]:
         """The joints from the root down to ``link``, root first."""
         if link not in self._by_child and link != self.root:
-            raise ValueError(f"link {link!r} is not in the robot; it has {list(self.link_names)}")
+            raise ConfigurationError(f"link {link!r} is not in the robot; it has {list(self.link_names)}")
         path = []
         while link in self._by_child:
             joint = self._by_child[link]
@@ -380,7 +383,8 @@ class KinematicChain:
         q = np.asarray(q, dtype=float)
         single = q.ndim == 1
         if q.ndim not in (1, 2) or q.shape[-1] != self.dimension:
-            raise ValueError(f"configurations need {self.dimension} values ({list(self.joint_names)}), got {q.shape}")
+            raise ConfigurationError(f"configurations need {self.dimension} values ({list(self.joint_names)}), "
+                                     f"got {q.shape}")
         q = q.reshape(-1, self.dimension)
         m = len(q)
         base = np.eye(4) if base_pose is None else np.asarray(base_pose, dtype=float)
@@ -442,7 +446,7 @@ def _collision_points(collision, urdf: Path, shape_margin: float) -> tuple[NDArr
         points = points * scale
         radii = np.zeros(len(points))
     else:
-        raise ValueError(f"a collision element of {urdf} has no geometry yourdfpy understands")
+        raise FileFormatError(f"a collision element of {urdf} has no geometry yourdfpy understands")
     origin = np.eye(4) if collision.origin is None else np.asarray(collision.origin, dtype=float)
     points = points @ origin[:3, :3].T + origin[:3, 3]
     return points, radii + shape_margin
@@ -455,7 +459,7 @@ def _mesh_vertices(filename: str, urdf: Path) -> NDArray[np.float64]:
     mesh = trimesh.load(str(resolved), force="mesh")
     vertices = np.asarray(mesh.vertices, dtype=float)
     if not len(vertices):
-        raise ValueError(f"mesh {resolved} has no vertices")
+        raise FileFormatError(f"mesh {resolved} has no vertices")
     return vertices
 
 
@@ -472,4 +476,4 @@ def _resolve_mesh(filename: str, urdf: Path) -> Path:
     for candidate in candidates:
         if candidate.is_file():
             return candidate
-    raise ValueError(f"mesh {filename!r} of {urdf} not found")
+    raise FileFormatError(f"mesh {filename!r} of {urdf} not found")

@@ -24,6 +24,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from shrink_sampler.errors import ConfigurationError, FileFormatError
+
 __all__ = [
     "BASE_RADIUS",
     "BASE_HEIGHT",
@@ -201,7 +203,7 @@ def _as_batch(q: ArrayLike) -> NDArray[np.float64]:
     if arr.ndim == 1:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != STATE_DIMENSION:
-        raise ValueError(
+        raise ConfigurationError(
             f"configurations must have shape ({STATE_DIMENSION},) or (n, {STATE_DIMENSION}) in the order "
             f"{JOINT_NAMES}; got shape {np.shape(q)}"
         )
@@ -234,7 +236,7 @@ def forward_kinematics(q: ArrayLike) -> NDArray[np.float64]:
     qs = _as_batch(q)
     if not np.all(np.isfinite(qs)):
         bad_row, bad_col = np.argwhere(~np.isfinite(qs))[0]
-        raise ValueError(
+        raise ConfigurationError(
             f"configuration {bad_row} has non-finite {JOINT_NAMES[bad_col]} = {float(qs[bad_row, bad_col])}"
         )
     n = qs.shape[0]
@@ -313,7 +315,7 @@ def link_frames(q: ArrayLike, links: tuple[str, ...] = ROBOT_LINK_NAMES) -> NDAr
     """
     unknown = [name for name in links if name not in _LINK_OFFSETS]
     if unknown:
-        raise ValueError(f"no DH-based pose for the links {unknown}; known: {sorted(_LINK_OFFSETS)}")
+        raise ConfigurationError(f"no DH-based pose for the links {unknown}; known: {sorted(_LINK_OFFSETS)}")
     dh = forward_kinematics(q)
     index = [_LINK_OFFSETS[name][0] for name in links]
     offsets = np.stack([_LINK_OFFSETS[name][1] for name in links])
@@ -344,9 +346,11 @@ def configuration_bounds(
     try:
         xmin, xmax, ymin, ymax = (float(v) for v in floor_bounds)
     except (TypeError, ValueError):
-        raise ValueError(f"floor_bounds must be four numbers (xmin, xmax, ymin, ymax), got {floor_bounds!r}") from None
+        raise ConfigurationError(f"floor_bounds must be four numbers (xmin, xmax, ymin, ymax), got "
+                                 f"{floor_bounds!r}") from None
     if not all(math.isfinite(v) for v in (xmin, xmax, ymin, ymax)) or xmin >= xmax or ymin >= ymax:
-        raise ValueError(f"floor_bounds must be finite with xmin < xmax and ymin < ymax, got {floor_bounds!r}")
+        raise ConfigurationError(f"floor_bounds must be finite with xmin < xmax and ymin < ymax, "
+                                 f"got {floor_bounds!r}")
     low = np.empty(STATE_DIMENSION)
     high = np.empty(STATE_DIMENSION)
     low[:2], high[:2] = (xmin, ymin), (xmax, ymax)
@@ -389,13 +393,13 @@ def validate_configuration(q: ArrayLike, tol: float = 1e-9) -> NDArray[np.float6
     nonfinite = np.argwhere(~np.isfinite(qs))
     if len(nonfinite):
         row, col = nonfinite[0]
-        raise ValueError(f"configuration {row}: joint {JOINT_NAMES[col]} is {float(qs[row, col])}")
+        raise ConfigurationError(f"configuration {row}: joint {JOINT_NAMES[col]} is {float(qs[row, col])}")
     for column, (low, high) in zip(ARM_JOINT_INDICES, ARM_JOINT_LIMITS):
         values = qs[:, column]
         outside = np.flatnonzero((values < low - tol) | (values > high + tol))
         if len(outside):
             row = outside[0]
-            raise ValueError(
+            raise ConfigurationError(
                 f"configuration {row}: joint {JOINT_NAMES[column]} = {float(values[row])!r} is outside "
                 f"its limits [{float(low)!r}, {float(high)!r}]"
             )
@@ -404,7 +408,7 @@ def validate_configuration(q: ArrayLike, tol: float = 1e-9) -> NDArray[np.float6
         outside = np.flatnonzero(np.abs(values) > PRISMATIC_LIMIT + tol)
         if len(outside):
             row = outside[0]
-            raise ValueError(
+            raise ConfigurationError(
                 f"configuration {row}: joint {JOINT_NAMES[column]} = {float(values[row])!r} is outside "
                 f"the URDF limits [-{PRISMATIC_LIMIT}, {PRISMATIC_LIMIT}]"
             )
@@ -455,51 +459,53 @@ def check_urdf(path: str | Path) -> Path:
     """
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"robot URDF {path} does not exist or is not a file")
+        raise ConfigurationError(f"robot URDF {path} does not exist or is not a file")
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as error:
-        raise ValueError(f"robot URDF {path} is not well-formed XML: {error}") from None
+        raise FileFormatError(f"robot URDF {path} is not well-formed XML: {error}") from None
     if root.tag != "robot":
-        raise ValueError(f"robot URDF {path}: root element is <{root.tag}>, expected <robot>")
+        raise FileFormatError(f"robot URDF {path}: root element is <{root.tag}>, expected <robot>")
 
     link_names = [link.get("name") for link in root.findall("link")]
     if None in link_names:
-        raise ValueError(f"robot URDF {path}: a <link> has no name")
+        raise FileFormatError(f"robot URDF {path}: a <link> has no name")
     duplicates = sorted({name for name in link_names if link_names.count(name) > 1})
     if duplicates:
-        raise ValueError(f"robot URDF {path}: duplicate link names {duplicates}")
+        raise FileFormatError(f"robot URDF {path}: duplicate link names {duplicates}")
     links = {link.get("name"): link for link in root.findall("link")}
     joints = {joint.get("name"): joint for joint in root.findall("joint")}
 
     for name in JOINT_NAMES:
         joint = joints.get(name)
         if joint is None:
-            raise ValueError(f"robot URDF {path}: required joint {name!r} is missing")
+            raise FileFormatError(f"robot URDF {path}: required joint {name!r} is missing")
         kind = joint.get("type")
         if kind != JOINT_TYPES[name]:
-            raise ValueError(
+            raise FileFormatError(
                 f"robot URDF {path}: joint {name!r} has type {kind!r}, expected {JOINT_TYPES[name]!r}"
             )
         for role in ("parent", "child"):
             element = joint.find(role)
             link = None if element is None else element.get("link")
             if link not in links:
-                raise ValueError(f"robot URDF {path}: joint {name!r} has {role} link {link!r}, which is not defined")
+                raise FileFormatError(f"robot URDF {path}: joint {name!r} has {role} link {link!r}, "
+                                      f"which is not defined")
         if kind in ("revolute", "prismatic"):
             limit = joint.find("limit")
             try:
                 low, high = float(limit.get("lower")), float(limit.get("upper"))  # type: ignore[union-attr,arg-type]
             except (AttributeError, TypeError, ValueError):
-                raise ValueError(f"robot URDF {path}: joint {name!r} lacks a numeric <limit lower= upper=>") from None
+                raise FileFormatError(f"robot URDF {path}: joint {name!r} lacks a numeric "
+                                      f"<limit lower= upper=>") from None
             if not low < high:
-                raise ValueError(f"robot URDF {path}: joint {name!r} has limits [{low}, {high}]")
+                raise FileFormatError(f"robot URDF {path}: joint {name!r} has limits [{low}, {high}]")
 
     for name in ROBOT_LINK_NAMES:
         if name not in links:
-            raise ValueError(f"robot URDF {path}: required link {name!r} is missing")
+            raise FileFormatError(f"robot URDF {path}: required link {name!r} is missing")
         if links[name].find("collision/geometry") is None:
-            raise ValueError(f"robot URDF {path}: link {name!r} has no collision geometry")
+            raise FileFormatError(f"robot URDF {path}: link {name!r} has no collision geometry")
     return path
 
 
@@ -519,4 +525,4 @@ def link_group(link: str) -> str:
     try:
         return LINK_GROUPS[link]
     except KeyError:
-        raise ValueError(f"{link!r} is not a robot link with geometry; those are {list(LINK_GROUPS)}") from None
+        raise ConfigurationError(f"{link!r} is not a robot link with geometry; those are {list(LINK_GROUPS)}") from None
