@@ -216,7 +216,7 @@ class BulletScene:
 
         Raises
         ------
-        ValueError
+        ConfigurationError
             When q is not 7 finite numbers in ``JOINT_NAMES`` order, or rgba not 4 numbers in [0, 1].
         """
         values = np.asarray(q, dtype=float)
@@ -252,7 +252,7 @@ class BulletScene:
 
         Raises
         ------
-        ValueError
+        ConfigurationError
             For points that are not (n >= 2, 2) finite numbers, a bad colour or size.
         """
         xy = np.asarray(points, dtype=float)

@@ -226,8 +226,8 @@ class _Lines:
         self.index += 1
         return self.lines[self.index - 1]
 
-    def error(self, what: str, line: str) -> ValueError:
-        return ValueError(f"benchmark log line {self.index}: expected {what}, got {line!r}")
+    def error(self, what: str, line: str) -> FileFormatError:
+        return FileFormatError(f"benchmark log line {self.index}: expected {what}, got {line!r}")
 
     def match(self, pattern: str, what: str) -> re.Match:
         line = self.take(what)
@@ -265,7 +265,7 @@ def parse_benchmark_log(text: str) -> BenchmarkLog:
 
     Raises
     ------
-    ValueError
+    FileFormatError
         Naming the line that breaks the grammar.
     """
     lines = _Lines(text)

@@ -37,7 +37,7 @@ def percent_differences(shrink: Sequence[float], uniform: Sequence[float]) -> np
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         When the two sequences differ in length or are not 1-D.
     """
     s = np.asarray(shrink, dtype=float)

@@ -173,7 +173,7 @@ def update_generated_block(path: Path, markdown: str, *, title: str) -> Path:
 
     Raises
     ------
-    ValueError
+    FileFormatError
         When ``path`` exists but lacks exactly one pair of the generated-block markers (its text
         is then left alone rather than overwritten).
     """

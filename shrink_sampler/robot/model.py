@@ -230,7 +230,7 @@ def forward_kinematics(q: ArrayLike) -> NDArray[np.float64]:
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         If ``q`` has the wrong shape or a non-finite entry.
     """
     qs = _as_batch(q)
@@ -310,7 +310,7 @@ def link_frames(q: ArrayLike, links: tuple[str, ...] = ROBOT_LINK_NAMES) -> NDAr
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         For an unknown link name or a bad configuration array.
     """
     unknown = [name for name in links if name not in _LINK_OFFSETS]
@@ -340,7 +340,7 @@ def configuration_bounds(
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         If ``floor_bounds`` is not four finite numbers with xmin < xmax and ymin < ymax.
     """
     try:
@@ -383,7 +383,7 @@ def validate_configuration(q: ArrayLike, tol: float = 1e-9) -> NDArray[np.float6
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         For a wrong shape, a NaN or infinite joint value, an arm joint (shoulder, elbow,
         wrist_pitch) outside :data:`ARM_JOINT_LIMITS`, or a base position beyond the URDF's
         +-:data:`PRISMATIC_LIMIT`. The message names the configuration, joint and value.
@@ -454,7 +454,7 @@ def check_urdf(path: str | Path) -> Path:
 
     Raises
     ------
-    ValueError
+    ConfigurationError or FileFormatError
         Naming the file and the first problem found.
     """
     path = Path(path)

@@ -213,7 +213,7 @@ class World:
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         Naming the field that is wrong, e.g. a box or gate outside the floor.
     """
 
@@ -371,7 +371,7 @@ class World:
 
         Raises
         ------
-        ValueError
+        FileFormatError
             Naming the missing, unexpected or bad field (e.g. ``boxes[3].size``).
         """
         _require_fields(data, _WORLD_KEYS, "world data")
@@ -409,7 +409,7 @@ class World:
 
     @classmethod
     def from_json(cls, text: str) -> World:
-        """Parse :meth:`to_json` output; ValueError for malformed JSON or a bad field."""
+        """Parse :meth:`to_json` output; FileFormatError for malformed JSON or a bad field."""
         try:
             data = json.loads(text)
         except (json.JSONDecodeError, TypeError) as error:
@@ -435,7 +435,7 @@ class World:
         ------
         FileNotFoundError
             If there is no such file.
-        ValueError
+        FileFormatError
             If the file is not valid UTF-8 JSON or does not describe a valid world.
         """
         path = pathlib.Path(path)
@@ -457,7 +457,7 @@ class World:
 
 
 def _require_fields(entry: Any, fields: Sequence[str], where: str) -> None:
-    """Raise ValueError unless ``entry`` is a mapping with exactly ``fields``."""
+    """Raise FileFormatError unless ``entry`` is a mapping with exactly ``fields``."""
     if not isinstance(entry, Mapping):
         raise FileFormatError(f"{where} must be a JSON object, got {type(entry).__name__}")
     missing = [name for name in fields if name not in entry]
