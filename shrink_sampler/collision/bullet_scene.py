@@ -11,11 +11,11 @@ box (signed distance < 0) or two robot links that are not neighbours in the chai
 each other. The floor is not a collision body, so standing on it never counts. Links joined
 only through geometry-less dummy links (the planar base joints) count as neighbours.
 
-Broad phase: the checker's ``"contacts"`` one (``performCollisionDetection``, about 20 us on a
-free configuration, a third of what the link boxes cost), which is sound here because the
-scene loads the robot with ``URDF_USE_SELF_COLLISION`` and every robot link with geometry has
-mass; each suspect pair is then measured from scratch with ``getClosestPoints``, so a result
-never depends on what was asked before.
+Broad phase: the checker's ``"contacts"`` one (``performCollisionDetection``, cheaper on a free
+configuration than the link boxes; docs/performance.md has the timings), which is sound here
+because the scene loads the robot with ``URDF_USE_SELF_COLLISION`` and every robot link with
+geometry has mass; each suspect pair is then measured from scratch with ``getClosestPoints``,
+so a result never depends on what was asked before.
 """
 
 from __future__ import annotations

@@ -20,8 +20,8 @@ never depends on earlier queries. Two broad phases (``RobotCheckerOptions.broad_
   once: obstacles are static; call :meth:`RobotCollisionChecker.refresh_obstacles` after moving
   one) and against each other.
 - ``"contacts"``: pybullet's own ``performCollisionDetection``, whose contact points name the
-  pairs (about 3x faster on free configurations: five ``getAABB`` calls cost more than one
-  collision pass). Its persistent manifolds may keep a stale point, which the final
+  pairs (faster on free configurations: five ``getAABB`` calls cost more than one collision
+  pass). Its persistent manifolds may keep a stale point, which the final
   ``getClosestPoints`` discards; but pybullet generates no contacts between two static
   (mass 0) bodies, and none between links of one body unless it was loaded with
   ``URDF_USE_SELF_COLLISION`` (setting a collision filter pair does not switch it on: tried).
