@@ -74,7 +74,8 @@ def test_self_collision_of_non_neighbouring_links_counts(scene41):
     # Beyond the joint limits (pybullet allows it) the forearm folds into the base.
     q = np.array([0.0, 0.0, 0.0, 2.782, -1.167, -0.475, 0.0])
     scene = scene41
-    reports = scene.collisions(q + np.array([scene.world.room_points[3][0], scene.world.room_points[3][1], 0, 0, 0, 0, 0]))
+    room = scene.world.room_points[3]
+    reports = scene.collisions(q + np.array([room[0], room[1], 0, 0, 0, 0, 0]))
     assert any(r.is_self_collision for r in reports)
     assert all(not r.is_base_collision for r in reports if r.is_self_collision)
 

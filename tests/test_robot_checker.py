@@ -182,7 +182,8 @@ def test_bad_input_is_refused(scene):
     with pytest.raises(ValueError, match=r"obstacle bodies \[98\]"):
         RobotCollisionChecker(client, robot, JOINT_NAMES, RobotCheckerOptions(obstacles=(shelf, 98)))
     with pytest.raises(ValueError, match="allowed pair names link 'hand'"):
-        RobotCollisionChecker(client, robot, JOINT_NAMES, RobotCheckerOptions(allowed_pairs=(("hand", "lbr_iiwa_link_1"),)))
+        RobotCollisionChecker(client, robot, JOINT_NAMES,
+                              RobotCheckerOptions(allowed_pairs=(("hand", "lbr_iiwa_link_1"),)))
     with pytest.raises(ValueError, match="pairs of link names"):
         RobotCheckerOptions(allowed_pairs=(("a",),))
 
@@ -207,7 +208,7 @@ def test_contacts_broad_phase_finds_the_same_pairs_and_points_as_aabb():
         low = np.array([-2.5, -2.5, -np.pi, -np.pi, -2.6, -2.6, -2.6])
         kinds = set()
         for q in rng.uniform(low, -low, size=(400, 7)):
-            def answer(checker):
+            def answer(checker, q=q):
                 return {(r.robot_link, r.obstacle): (r.points_on_robot.round(9).tolist(), r.distances.round(9).tolist())
                         for r in checker.collisions(q)}
             got = answer(contacts)
