@@ -8,10 +8,13 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
 
+from shrink_sampler.cli import main
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.experiments.benchmark_log import read_benchmark_log
 from shrink_sampler.experiments.report_csv import tables_csv
 from shrink_sampler.experiments.report_markdown import build_markdown
@@ -24,7 +27,13 @@ from shrink_sampler.experiments.report_rows import (
     range_rows,
     suite_tables,
 )
-from shrink_sampler.experiments.results_report import BEGIN_MARK, ReportOptions, write_report
+from shrink_sampler.experiments.results_report import (
+    BEGIN_MARK,
+    END_MARK,
+    ReportOptions,
+    update_generated_block,
+    write_report,
+)
 from shrink_sampler.experiments.run_files import load_run, run_path
 from shrink_sampler.experiments.run_index import Arm, Condition, RunIndex
 from shrink_sampler.experiments.runner import run_suite
@@ -326,3 +335,30 @@ def test_motion_checks_pair_every_arm_with_uniform_checked_the_first_way():
     with pytest.raises(ValueError, match=r"suite.motion_checks must be names from"):
         suite_from_dict({"seeds": [0], "motion_checks": ["exact"], "tasks": [{"id": "t", "rooms": 4, "goals": 1,
                                                                                "world_seed": 1}]})
+
+
+def test_a_report_of_no_finished_run_leaves_the_docs_alone(tmp_path, capsys):
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    committed = f"# Benchmark results\n\n{BEGIN_MARK}\nthe committed tables\n{END_MARK}\n"
+    (docs / "results.md").write_text(committed)
+    empty = tmp_path / "out"
+    with pytest.raises(ConfigurationError, match=rf"{re.escape(str(empty))} holds no finished run of suite "
+                                                 r"'synthetic': the report would be empty"):
+        write_report(SUITE, empty, ReportOptions(docs=docs))
+    assert (docs / "results.md").read_text() == committed and sorted(p.name for p in docs.iterdir()) == ["results.md"]
+    # The CLI says why and exits 2, as for any unusable option.
+    suite_file = tmp_path / "quick.json"
+    suite_file.write_text((SCENARIOS / "bench_quick.json").read_text())
+    argv = ["bench", "--suite", str(suite_file), "--out", str(empty), "--report-only", "--docs", str(docs)]
+    assert main(argv) == 2
+    assert "holds no finished run of suite 'bench_quick'" in capsys.readouterr().err
+    assert (docs / "results.md").read_text() == committed
+
+
+def test_a_docs_page_without_its_generated_block_is_refused(tmp_path):
+    page = tmp_path / "results.md"
+    page.write_text("# Hand-written results\n\nNo generated block here.\n")
+    with pytest.raises(FileFormatError, match="exists without one generated block"):
+        update_generated_block(page, "tables", title="t")
+    assert page.read_text() == "# Hand-written results\n\nNo generated block here.\n"

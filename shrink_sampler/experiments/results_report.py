@@ -56,7 +56,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from shrink_sampler.atomic_files import atomic_write, atomic_write_text
-from shrink_sampler.errors import FileFormatError
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.experiments.benchmark_log import suite_logs, write_benchmark_database, write_benchmark_log
 from shrink_sampler.experiments.report_csv import tables_csv
 from shrink_sampler.experiments.report_markdown import build_markdown, machine_description
@@ -108,10 +108,19 @@ def write_report(suite: BenchSuite, out: str | os.PathLike, options: ReportOptio
     -------
     list of Path
         Every file written.
+
+    Raises
+    ------
+    ConfigurationError
+        With ``options.docs`` when ``out`` holds no finished run of ``suite``: an empty report
+        would replace the committed one, so nothing is written.
     """
     options = options or ReportOptions()
     out = Path(out)
     documents = load_suite_results(suite, out)
+    if options.docs is not None and not documents:
+        raise ConfigurationError(f"{out} holds no finished run of suite {suite.name!r}: the report would be empty, "
+                                 f"so {options.docs} is left alone (run the suite first, or leave out --docs)")
     index = RunIndex(suite, documents)
     missing = [spec.key for spec in suite.runs() if spec.key not in index.documents]
     report = out / "report"
