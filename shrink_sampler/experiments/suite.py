@@ -128,7 +128,7 @@ class BenchSuite:
             runs += [spec for sampler in ceilings for spec in specs((sampler,), self.iterations, None)]
         return runs
 
-    def with_carve(self, carve: str) -> BenchSuite:
+    def with_carve(self, carve: str) -> "BenchSuite":
         """The same suite with one carve rule for every run (``bench --carve``)."""
         if carve not in CARVE_MODES:
             raise ValueError(f"carve must be one of {CARVE_MODES}, got {carve!r}")
