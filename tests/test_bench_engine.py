@@ -138,9 +138,10 @@ def _process_gone(pid: int) -> bool:
 def test_a_killed_worker_has_its_run_retried_and_a_run_killing_every_worker_is_reported(cluster, tmp_path):
     # More runs than twice the workers' threads: the scheduler queues them (root-ish tasks) and
     # hands each worker one at a time, so a worker's death hits the one run it is running.
-    # Runs long enough (300 iterations, OMPL's discrete checks) that the killer's polls find each
-    # of them executing.
-    suite = suite_from_dict({**SUITE, "iterations": 300, "motion_checks": ["discrete"], "seeds": [0, 1, 2]})
+    # Runs of a second or more (OMPL's discrete checks), so that the killer's polls find each of
+    # them executing; no wall-time cap a loaded machine could reach, which would cut a mission
+    # short and make the retried run differ from the one made here.
+    suite = suite_from_dict({**SUITE, "motion_checks": ["discrete"], "seeds": [0, 1, 2], "time_limit_s": 3600})
     specs = suite.runs()
     retried, doomed = specs[:2]
     stop = threading.Event()
