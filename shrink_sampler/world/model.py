@@ -15,7 +15,7 @@ import math
 import os
 import pathlib
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
@@ -23,6 +23,10 @@ from shrink_sampler.atomic_files import atomic_write_text
 from shrink_sampler.robot.model import BASE_HEIGHT
 from shrink_sampler.world.fields import finite_float, float_tuple, integer, positive_float
 from shrink_sampler.world.floor_geometry import rectangle_signed_distance
+from shrink_sampler.world.ids import checked_ids, default_box_ids, default_gate_ids, entry_ids
+
+if TYPE_CHECKING:
+    from shrink_sampler.world.edits import Edit, EditOrigin
 
 __all__ = [
     "BOX_KINDS",
@@ -216,6 +220,12 @@ class World:
         grown by half a wall thickness (the perimeter walls are centred on its border).
     gates : sequence of Gate
         Every opening; each joins two rooms and lies on the floor.
+    box_ids, gate_ids : sequence of str, optional
+        The stable id of each box and gate, unique over both (what edits, collision
+        provenance and drawings name them by). Default: :func:`default_box_ids` (kind and
+        ordinal, ``"wall-12"``) and :func:`default_gate_ids` (``"gate-3"``).
+    edited_from : EditOrigin, optional
+        Set by :meth:`with_edits`: the original world's signature and the edits since.
 
     Raises
     ------
@@ -231,6 +241,9 @@ class World:
     room_points: tuple[tuple[float, float], ...]
     boxes: tuple[Box, ...]
     gates: tuple[Gate, ...]
+    box_ids: tuple[str, ...] | None = None
+    gate_ids: tuple[str, ...] | None = None
+    edited_from: "EditOrigin | None" = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "seed", integer(self.seed, "seed"))
@@ -279,6 +292,47 @@ class World:
                 raise ValueError(f"gates[{k}] (centred at {list(gate.center)}, {gate.width:g} m wide) reaches "
                                  f"outside the {width:g} x {length:g} m floor")
         object.__setattr__(self, "gates", gates)
+
+        box_ids = default_box_ids(boxes) if self.box_ids is None else checked_ids(self.box_ids, len(boxes), "box_ids")
+        gate_ids = (default_gate_ids(len(gates)) if self.gate_ids is None
+                    else checked_ids(self.gate_ids, len(gates), "gate_ids"))
+        seen: set[str] = set()
+        for identifier in box_ids + gate_ids:
+            if identifier in seen:
+                raise ValueError(f"id {identifier!r} names two boxes or gates; ids must be unique")
+            seen.add(identifier)
+        object.__setattr__(self, "box_ids", box_ids)
+        object.__setattr__(self, "gate_ids", gate_ids)
+        if self.edited_from is not None:
+            from shrink_sampler.world.edits import EditOrigin
+
+            if not isinstance(self.edited_from, EditOrigin):
+                raise ValueError(f"edited_from must be an EditOrigin, got {type(self.edited_from).__name__}")
+
+    # ---- ids and edits ---------------------------------------------------------------------
+
+    def box_index(self, box_id: str) -> int:
+        """Index into :attr:`boxes` of the box with id ``box_id``; KeyError naming it when unknown."""
+        if box_id not in self.box_ids:
+            raise KeyError(f"no box has the id {box_id!r}")
+        return self.box_ids.index(box_id)
+
+    def with_edits(self, edits: "Sequence[Edit] | Edit") -> "World":
+        """This world after ``edits`` (see :mod:`shrink_sampler.world.edits`); itself for none.
+
+        Raises
+        ------
+        ConfigurationError
+            Naming the edit that is wrong (an unknown or taken id, geometry off the floor).
+        """
+        from shrink_sampler.world.edits import apply_edits
+
+        return apply_edits(self, edits)
+
+    @property
+    def original_signature(self) -> str:
+        """Signature of the world before any edit (this world's own when it was never edited)."""
+        return self.signature() if self.edited_from is None else self.edited_from.signature
 
     # ---- derived views ---------------------------------------------------------------------
 
@@ -344,7 +398,21 @@ class World:
     # ---- serialisation ---------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready dict (lists, floats, ints, strings); see docs/worlds.md."""
+        """Plain JSON-ready dict (lists, floats, ints, strings); see docs/worlds.md.
+
+        Every box and gate entry carries its ``id``; an edited world also its ``edited_from``.
+        """
+        data = self._geometry_dict()
+        for entry, identifier in zip(data["boxes"], self.box_ids):
+            entry["id"] = identifier
+        for entry, identifier in zip(data["gates"], self.gate_ids):
+            entry["id"] = identifier
+        if self.edited_from is not None:
+            data["edited_from"] = self.edited_from.to_dict()
+        return data
+
+    def _geometry_dict(self) -> dict[str, Any]:
+        """:meth:`to_dict` without ids and origin: what the signature of an unedited world hashes."""
         return {
             "format": WORLD_FORMAT,
             "version": WORLD_FORMAT_VERSION,
@@ -379,7 +447,7 @@ class World:
         ValueError
             Naming the missing, unexpected or bad field (e.g. ``boxes[3].size``).
         """
-        _require_fields(data, _WORLD_KEYS, "world data")
+        _require_fields(data, _WORLD_KEYS, "world data", optional=("edited_from",))
         if data["format"] != WORLD_FORMAT:
             raise ValueError(f"format must be {WORLD_FORMAT!r}, got {data['format']!r}")
         if data["version"] != WORLD_FORMAT_VERSION or isinstance(data["version"], bool):
@@ -396,6 +464,11 @@ class World:
             gates.append(
                 _rebuild(Gate, entry, ("rooms", "center", "width", "lintel_height", "yaw"), f"gates[{k}]")
             )
+        origin = None
+        if "edited_from" in data:
+            from shrink_sampler.world.edits import EditOrigin
+
+            origin = EditOrigin.from_dict(data["edited_from"])
         return cls(
             seed=data["seed"],
             width=data["width"],
@@ -405,6 +478,9 @@ class World:
             room_points=data["room_points"],
             boxes=tuple(boxes),
             gates=tuple(gates),
+            box_ids=entry_ids(data["boxes"], "boxes"),
+            gate_ids=entry_ids(data["gates"], "gates"),
+            edited_from=origin,
         )
 
     def to_json(self, *, indent: int | None = None) -> str:
@@ -453,29 +529,40 @@ class World:
             raise ValueError(f"{path}: {error}") from None
 
     def signature(self) -> str:
-        """SHA-256 hex digest of the canonical (compact, sorted-key) JSON.
+        """SHA-256 hex digest of the canonical (compact, sorted-key) JSON of the geometry.
 
         Equal worlds give equal signatures in any process; use it to refuse data (e.g. a saved
-        tree) that was made for another world.
+        tree) that was made for another world. The default ids are left out of what is hashed
+        (ids chosen otherwise are in it). An edited world's signature is
+        :func:`~shrink_sampler.world.edits.edited_signature` of the original world's signature
+        and the edits, so it can be computed from those two alone.
         """
-        return hashlib.sha256(self.to_json().encode("utf-8")).hexdigest()
+        if self.edited_from is not None:
+            from shrink_sampler.world.edits import edited_signature
+
+            return edited_signature(self.edited_from.signature, self.edited_from.edits)
+        data = self._geometry_dict()
+        if self.box_ids != default_box_ids(self.boxes) or self.gate_ids != default_gate_ids(len(self.gates)):
+            data = self.to_dict()
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _require_fields(entry: Any, fields: Sequence[str], where: str) -> None:
-    """Raise ValueError unless ``entry`` is a mapping with exactly ``fields``."""
+def _require_fields(entry: Any, fields: Sequence[str], where: str, optional: Sequence[str] = ()) -> None:
+    """Raise ValueError unless ``entry`` is a mapping with exactly ``fields`` (and maybe ``optional``)."""
     if not isinstance(entry, Mapping):
         raise ValueError(f"{where} must be a JSON object, got {type(entry).__name__}")
     missing = [name for name in fields if name not in entry]
     if missing:
         raise ValueError(f"{where} is missing field(s): {', '.join(missing)}")
-    unexpected = sorted(str(name) for name in entry if name not in fields)
+    unexpected = sorted(str(name) for name in entry if name not in fields and name not in optional)
     if unexpected:
         raise ValueError(f"{where} has unexpected field(s): {', '.join(unexpected)}")
 
 
 def _rebuild(kind: type, entry: Any, fields: Sequence[str], where: str) -> Any:
     """Construct ``kind`` from a dict with exactly ``fields``, prefixing errors with ``where``."""
-    _require_fields(entry, fields, where)
+    _require_fields(entry, fields, where, optional=("id",))
     try:
         return kind(**{name: entry[name] for name in fields})
     except ValueError as error:
