@@ -317,6 +317,16 @@ class World:
             raise KeyError(f"no box has the id {box_id!r}")
         return self.box_ids.index(box_id)
 
+    def box_by_id(self, box_id: str) -> Box:
+        """The box with id ``box_id`` (KeyError when unknown)."""
+        return self.boxes[self.box_index(box_id)]
+
+    def gate_by_id(self, gate_id: str) -> Gate:
+        """The gate with id ``gate_id`` (KeyError when unknown)."""
+        if gate_id not in self.gate_ids:
+            raise KeyError(f"no gate has the id {gate_id!r}")
+        return self.gates[self.gate_ids.index(gate_id)]
+
     def with_edits(self, edits: "Sequence[Edit] | Edit") -> "World":
         """This world after ``edits`` (see :mod:`shrink_sampler.world.edits`); itself for none.
 
