@@ -223,3 +223,15 @@ def test_changes_files_round_trip_and_name_what_is_wrong(world, tmp_path):
     (tmp_path / "junk.json").write_bytes(b"\xff{")
     with pytest.raises(FileFormatError, match="UTF-8 JSON"):
         load_changes(tmp_path / "junk.json")
+
+
+def test_the_top_down_drawing_labels_boxes_and_gates_by_id(world):
+    from shrink_sampler.drawing.world_drawing import draw_world_top_down
+
+    edited = world.with_edits(RemoveObstacle("gate-1"))
+    texts = {text.get_text() for text in draw_world_top_down(edited, show_ids=True).texts}
+    expected = {i for i, box in zip(edited.box_ids, edited.boxes) if box.kind != "lintel"} | set(edited.gate_ids)
+    assert expected <= texts and "gate-1-door" in texts and "gate-1" not in texts
+    assert not expected & {text.get_text() for text in draw_world_top_down(edited).texts}
+    with pytest.raises(ConfigurationError, match="show_ids must be true or false"):
+        draw_world_top_down(edited, show_ids=1)

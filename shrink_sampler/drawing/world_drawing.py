@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write
+from shrink_sampler.validation import require_bool
 from shrink_sampler.world import World
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -73,6 +74,12 @@ def _checked_carved(carved: Mapping[str, Any] | None) -> tuple[np.ndarray, str] 
     return mask, label
 
 
+def _readable_degrees(yaw: float) -> float:
+    """A text angle along ``yaw`` that never reads upside down, degrees in (-90, 90]."""
+    degrees = float(np.degrees(yaw)) % 180.0
+    return degrees - 180.0 if degrees > 90.0 else degrees
+
+
 def draw_world_top_down(
     world: World,
     *,
@@ -83,6 +90,7 @@ def draw_world_top_down(
     carved: Mapping[str, Any] | None = None,
     title: str | None = None,
     ax: "Axes | None" = None,
+    show_ids: bool = False,
 ) -> "Axes":
     """Draw a world seen from above, with optional paths, start, goals and a carved region.
 
@@ -107,6 +115,9 @@ def draw_world_top_down(
         Axes title; defaults to the world's seed and room count.
     ax : matplotlib.axes.Axes, optional
         Where to draw; a new Agg-backed figure is made if omitted.
+    show_ids : bool
+        Write each box's and gate's id (what world edits name them by) in small type on it;
+        lintels are named by their gate, so only walls, perimeter walls and gates are labelled.
 
     Returns
     -------
@@ -170,6 +181,15 @@ def draw_world_top_down(
             patch = Polygon(box.footprint_corners(), closed=True, facecolor=colour,
                             edgecolor=colour, linewidth=0.5, zorder=3)
         ax.add_patch(patch)
+    if require_bool("show_ids", show_ids):
+        for box, box_id in zip(world.boxes, world.box_ids):
+            if box.kind != "lintel":
+                ax.text(box.center[0], box.center[1], box_id, fontsize=4.5, color="white", ha="center",
+                        va="center", rotation=_readable_degrees(box.yaw), rotation_mode="anchor", zorder=6)
+        for gate, gate_id in zip(world.gates, world.gate_ids):
+            normal = np.array([-np.sin(gate.yaw), np.cos(gate.yaw)])
+            at = np.array(gate.center) - 0.12 * normal
+            ax.text(at[0], at[1], gate_id, fontsize=5, color="#7a5410", ha="center", va="center", zorder=6)
 
     for gate in world.gates:
         ends = gate.endpoints()
