@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from shrink_sampler.errors import ConfigurationError, FileFormatError
-from shrink_sampler.world import Box, World, generate_world
+from shrink_sampler.world import Box, World, WorldOptions, generate_world
 from shrink_sampler.world.changes import Changes, load_changes
 from shrink_sampler.world.edits import (AddBox, AddGate, MoveObstacle, RemoveObstacle, edited_signature,
                                         world_difference)
@@ -235,3 +235,47 @@ def test_the_top_down_drawing_labels_boxes_and_gates_by_id(world):
     assert not expected & {text.get_text() for text in draw_world_top_down(edited).texts}
     with pytest.raises(ConfigurationError, match="show_ids must be true or false"):
         draw_world_top_down(edited, show_ids=1)
+
+
+def _answers(scene, q) -> list:
+    return sorted((r.obstacle, r.robot_link, r.footprint) for r in scene.collisions(q))
+
+
+def test_a_scene_that_follows_the_edits_answers_as_a_scene_built_from_the_edited_world(world):
+    from conftest import random_configurations
+
+    from shrink_sampler.collision.bullet_scene import BulletScene
+
+    gate = world.gates[3]
+    crate = Box((1.0, -0.5, 0.35), (0.6, 0.4, 0.7), 0.4, "wall")
+    wall = world.box_by_id("wall-5")
+    edited = world.with_edits([RemoveObstacle("wall-3"), RemoveObstacle("gate-1"), AddBox(crate, "crate"),
+                               MoveObstacle("wall-5", (wall.center[0] + 0.3, wall.center[1] - 0.2), yaw=wall.yaw + 0.2),
+                               MoveObstacle("gate-3", tuple(np.array(gate.center) + 0.1 * np.array(
+                                   [math.cos(gate.yaw), math.sin(gate.yaw)])))])
+    rng = np.random.default_rng(5)
+    uniform = random_configurations(rng, 1500)
+    # Half the configurations stand within a metre of an edited box, where the answers change.
+    changed = world_difference(world, edited)
+    centres = np.array([(world if i in world.box_ids else edited).box_by_id(i).center[:2]
+                        for i in changed.removed_boxes + changed.added_boxes])
+    near = random_configurations(rng, 1500)
+    near[:, :2] = np.clip(centres[rng.integers(len(centres), size=1500)] + rng.uniform(-1.0, 1.0, (1500, 2)),
+                          [-4.9, -2.9], [4.9, 2.9])
+    configurations = np.concatenate([uniform, near])
+    with BulletScene(world) as followed, BulletScene(edited) as fresh:
+        before = [bool(followed.collisions(q)) for q in near[:300]]
+        followed.link_clearances(near[0], 0.5)  # builds the clearance body of the old boxes
+        wall_body = followed.box_body_ids[world.box_index("wall-5")]
+        difference = followed.follow_world(edited)
+        assert difference == changed and followed.world is edited
+        assert followed.box_body_ids[edited.box_index("wall-5")] == wall_body  # moved, not rebuilt
+        for q in configurations:
+            assert _answers(followed, q) == _answers(fresh, q)
+        for q in configurations[::10]:
+            assert np.array_equal(followed.link_clearances(q, 0.5), fresh.link_clearances(q, 0.5))
+        after = [bool(followed.collisions(q)) for q in near[:300]]
+        disagreements = sum(a != b for a, b in zip(before, after))
+        assert disagreements > 10  # the edits change what collides: the comparison is not vacuous
+        with pytest.raises(ConfigurationError, match="keeps its floor"):
+            followed.follow_world(generate_world(3, WorldOptions(width=8.0)))

@@ -31,8 +31,10 @@ import numpy as np
 from shrink_sampler.collision.pybullet_client import closest_distance, connect_direct, pybullet
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.collision.robot_checker import RobotCheckerOptions, RobotCollisionChecker
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.robot.model import JOINT_NAMES, ROBOT_LINK_NAMES, check_urdf, urdf_path
 from shrink_sampler.world import World
+from shrink_sampler.world.edits import WorldDifference, world_difference
 
 _WALL_RGBA = {"wall": (0.75, 0.72, 0.65, 1.0), "perimeter": (0.55, 0.55, 0.6, 1.0),
               "lintel": (0.85, 0.45, 0.3, 1.0)}
@@ -174,6 +176,13 @@ class BulletScene:
                                         baseVisualShapeIndex=visual,
                                         basePosition=[float(c) for c in box.center],
                                         baseOrientation=orientation, physicsClientId=client_id)
+        self._read_footprint(body)
+        return body
+
+    def _read_footprint(self, body: int) -> None:
+        """Store the footprint of box ``body`` (none for a tilted box)."""
+        client_id = self._client_id
+        self._footprints.pop(body, None)
         # The footprint comes from pybullet's own shape data, so carving sees exactly the
         # geometry that collision checking sees.
         shape = pybullet.getCollisionShapeData(body, -1, physicsClientId=client_id)[0]
@@ -181,14 +190,73 @@ class BulletScene:
         position, orientation = pybullet.getBasePositionAndOrientation(body, physicsClientId=client_id)
         roll, pitch, yaw = pybullet.getEulerFromQuaternion(orientation)
         if abs(roll) > 1e-9 or abs(pitch) > 1e-9:
-            return body  # a tilted box has no rectangular footprint to carve
+            return  # a tilted box has no rectangular footprint to carve
         self._footprints[body] = ObstacleFootprint(
             center=(position[0], position[1]),
             half_extents=(0.5 * dims[0], 0.5 * dims[1]),
             yaw=yaw,
             z_range=(position[2] - 0.5 * dims[2], position[2] + 0.5 * dims[2]),
         )
-        return body
+
+    # -- world edits --------------------------------------------------------------------------
+
+    def follow_world(self, world: World) -> WorldDifference:
+        """Make the scene hold ``world``'s boxes: an edited stage of :attr:`world` (same floor).
+
+        Boxes are matched by id (:func:`~shrink_sampler.world.edits.world_difference`): a box
+        that is gone loses its body, a new one gets one, and a box that only moved (same size
+        and kind) keeps its body, put in place by ``resetBasePositionAndOrientation``. The
+        checker re-reads its obstacles and the clearance body :attr:`obstacles_body` is built
+        again on its next use, so every answer is that of a scene built from ``world``
+        (tested). Reports name boxes ``box:<index>`` by their index in the new ``world``.
+
+        Returns
+        -------
+        WorldDifference
+            The ids removed and added (a moved box is in both), for the caches that must
+            follow: the certified motion validator's clearances, the arm rule's known boxes.
+        """
+        if not isinstance(world, World):
+            raise ConfigurationError(f"world must be a World, got {type(world).__name__}")
+        old = self.world
+        if (world.width, world.length) != (old.width, old.length):
+            raise ConfigurationError(f"an edited world keeps its floor ({old.width:g} x {old.length:g} m), "
+                             f"got {world.width:g} x {world.length:g} m")
+        difference = world_difference(old, world)
+        if difference.empty and world.box_ids == old.box_ids:
+            self.world = world
+            return difference
+        client_id = self._client_id
+        bodies = dict(zip(old.box_ids, self.box_body_ids))
+        removed, added = set(difference.removed_boxes), set(difference.added_boxes)
+        for box_id in removed:
+            old_box = old.box_by_id(box_id)
+            if box_id in added and self._same_shape(old_box, world.box_by_id(box_id)):
+                new_box = world.box_by_id(box_id)
+                pybullet.resetBasePositionAndOrientation(
+                    bodies[box_id], [float(c) for c in new_box.center],
+                    pybullet.getQuaternionFromEuler((0.0, 0.0, float(new_box.yaw))), physicsClientId=client_id)
+                self._read_footprint(bodies[box_id])
+                added.discard(box_id)
+                continue
+            body = bodies.pop(box_id)
+            pybullet.removeBody(body, physicsClientId=client_id)
+            self._footprints.pop(body, None)
+        for box_id in sorted(added):
+            bodies[box_id] = self._add_box(world.box_by_id(box_id))
+        self.world = world
+        self.box_body_ids = [bodies[box_id] for box_id in world.box_ids]
+        self._body_to_box = {body: index for index, body in enumerate(self.box_body_ids)}
+        self.checker.obstacle_bodies = tuple(self.box_body_ids)
+        self.checker.refresh_obstacles()
+        if self._obstacles_body is not None:
+            pybullet.removeBody(self._obstacles_body, physicsClientId=client_id)
+            self._obstacles_body = None
+        return difference
+
+    @staticmethod
+    def _same_shape(first, second) -> bool:
+        return first.size == second.size and first.kind == second.kind
 
     def _add_visual_floor(self) -> None:
         xmin, xmax, ymin, ymax = self.world.bounds
