@@ -96,7 +96,7 @@ class KnownArmObstacles:
         self.safety_margin = float(safety_margin)
         self.footprints: dict[str, ObstacleFootprint] = {}
         self.mutation_count = 0
-        self.grow_count = 0  # known boxes are never forgotten
+        self.grow_count = 0  # grows when a world edit makes it forget boxes
         self._index: _ReachIndex | None = None  # rebuilt lazily after boxes were added
         for name, footprint in (footprints or {}).items():
             self._add(name, footprint)
@@ -123,6 +123,24 @@ class KnownArmObstacles:
         self.footprints[name] = footprint
         self._index = None
         self.mutation_count += 1
+
+    def follow_renames(self, names: dict[str, str | None]) -> int:
+        """Follow a world edit: rename known boxes (``"box:<old index>"`` to ``"box:<new index>"``),
+        forgetting those mapped to None (removed or moved) and keeping unlisted ones; returns
+        how many were forgotten. Forgetting only grows what is free (``grow_count``)."""
+        kept, forgotten = {}, 0
+        for name, footprint in self.footprints.items():
+            new = names.get(name, name)
+            if new is None:
+                forgotten += 1
+            else:
+                kept[new] = footprint
+        if forgotten or kept.keys() != self.footprints.keys():
+            self.footprints = kept
+            self._index = None  # the reach grid is rebuilt on the next query
+            self.mutation_count += 1
+            self.grow_count += 1 if forgotten else 0
+        return forgotten
 
     def collides(self, q: np.ndarray) -> np.ndarray:
         """(n,) bool: configurations (n, >= 6) that certainly put an arm link into a known box.

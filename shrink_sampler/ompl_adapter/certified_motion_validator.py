@@ -235,6 +235,24 @@ class CertifiedMotionValidator(ob.MotionValidator):
         """Forget every cached clearance (after the world changed)."""
         self._cache.clear()
 
+    def forget_near(self, center, radius: float) -> int:
+        """Forget the cached end states a box put near ``center`` may touch; returns how many.
+
+        After a box is added or moved to within ``radius`` of the floor point ``center`` (the
+        robot's horizontal reach from its base axis plus the box's half-diagonal), a cached
+        clearance at q may be too large only if the base (q[0], q[1]) stands within
+        ``radius`` plus that entry's cap of ``center``: elsewhere every link stays farther than
+        the cap from the box, and a value measured with cap c is exact only below c anyway.
+        Removing a box only grows clearances, so the cached values stay lower bounds (sound)
+        and need no call.
+        """
+        cx, cy = float(center[0]), float(center[1])
+        stale = [key for key, entry in self._cache.items()
+                 if math.hypot(*(np.frombuffer(key, dtype=float)[:2] - (cx, cy))) < float(radius) + entry[0]]
+        for key in stale:
+            del self._cache[key]
+        return len(stale)
+
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
         valid, reached = self._walk(s1, s2, end_first=not last_valid)
         if not valid and last_valid:

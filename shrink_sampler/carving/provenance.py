@@ -1,0 +1,341 @@
+"""Which obstacles justify each carved region, and how a tree forgets what a removed obstacle justified.
+
+Every region carved into a :class:`~shrink_sampler.tree.sample_space_tree.SampleSpaceTree`
+through a :class:`CarveProvenance` is recorded with its *justification*: the boxes (by their
+stable world ids, :attr:`World.box_ids`) whose presence proves the region collides. A
+justification is a set of alternatives, each a set of boxes that must all stand; the region
+stays carved while some alternative stands entirely:
+
+- one box, ``{"wall-3"}``: the footprint of the box a base collision hit, or a contact disc
+  on that box (what the ``obstacle`` and ``contact`` rules carve, :func:`base_regions`);
+- either of two boxes, ``any_of=("wall-3", "wall-4")``: a region each box proves on its own;
+- all of several boxes, ``all_of=(...)``: a region that only their union proves.
+
+:meth:`CarveProvenance.remove` takes a box away: the regions it was the last justification of
+are *dead*. :meth:`CarveProvenance.forget_box` then restores the dead regions in the tree (the
+tree's ``restore_region``, which frees exactly the voxels lying entirely inside each: the same
+voxels ``carve_region`` removed) and carves again every live region whose bounds meet a dead
+one's, since the restore freed their shared voxels too. Afterwards the removed voxels are
+exactly the union, over the live regions, of the voxels lying entirely inside each:
+
+- sound: a removed voxel lies inside a live region, which a standing box justifies;
+- complete: a voxel inside a live region is removed (it was never freed, or it lay in a dead
+  region, so its live region met that dead one's bounds and was carved again).
+
+This holds when every carve of the tree goes through the provenance; a carve that does not
+(e.g. a flood-filled pocket) is never restored by it unless it lies inside a dead region,
+which can only free space, never carve any. Tests check it against a dense voxel reference
+over random sequences of carves and removals (``tests/test_provenance.py``).
+
+The live regions that may meet a dead one are found in a uniform grid over two axes of the
+tree, so an edit costs what the removed box carved and its neighbours, not what the other
+missions learnt (``benchmarks/bench_world_edits.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from shrink_sampler.carving.base_carving import BaseCarvingOptions
+from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
+from shrink_sampler.collision.reports import CollisionReport
+from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.tree.regions import Region
+from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
+
+__all__ = ["CarveProvenance", "Removal", "base_regions", "record_reports", "report_box_id", "report_name_mapping"]
+
+#: Grid cells per grid axis of the tree when no cell size is given.
+_DEFAULT_CELLS_PER_AXIS = 32
+
+
+@dataclass(frozen=True)
+class Removal:
+    """What taking a box away means for the carved regions (handles of :class:`CarveProvenance`).
+
+    Attributes
+    ----------
+    box_id : str
+    restore : tuple of int
+        Regions only that box still justified: restore them.
+    recarve : tuple of int
+        Live regions whose bounds meet a restored region's: carve them again.
+    """
+
+    box_id: str
+    restore: tuple[int, ...]
+    recarve: tuple[int, ...]
+
+
+class CarveProvenance:
+    """The regions carved into one tree and the boxes that justify each.
+
+    Parameters
+    ----------
+    tree : SampleSpaceTree
+    grid_axes : sequence of int, optional
+        The (one or two) tree axes of the grid that finds overlapping regions; default the
+        first two (the base's x and y in the rooms' trees).
+    cell_size : float or sequence of float, optional
+        Grid cell side per grid axis; default 1/32 of the tree's extent.
+    """
+
+    def __init__(self, tree: SampleSpaceTree, grid_axes: Sequence[int] | None = None,
+                 cell_size: float | Sequence[float] | None = None) -> None:
+        self.tree = tree
+        axes = tuple(range(min(2, tree.d))) if grid_axes is None else tuple(int(a) for a in grid_axes)
+        if not 1 <= len(axes) <= 2 or len(set(axes)) != len(axes) or not all(0 <= a < tree.d for a in axes):
+            raise ConfigurationError(f"grid_axes must be one or two distinct axes of the {tree.d}-D tree, got {axes}")
+        self._axes = list(axes)
+        extent = (tree.high - tree.low)[self._axes]
+        cell = extent / _DEFAULT_CELLS_PER_AXIS if cell_size is None else np.broadcast_to(
+            np.asarray(cell_size, dtype=float), (len(axes),)).copy()
+        if not (np.isfinite(cell).all() and (cell > 0).all()):
+            raise ConfigurationError(f"cell_size must be positive and finite, got {cell_size!r}")
+        self._cell = cell
+        self._origin = tree.low[self._axes]
+        self._regions: dict[int, Region] = {}
+        self._lo: dict[int, np.ndarray] = {}  # full-dimensional bounds, clipped to the tree
+        self._hi: dict[int, np.ndarray] = {}
+        self._alternatives: dict[int, list[frozenset[str]]] = {}
+        self._by_box: dict[str, set[int]] = {}
+        self._cells_of: dict[int, list[tuple[int, ...]]] = {}
+        self._grid: dict[tuple[int, ...], set[int]] = {}
+        self._next = 0
+
+    # -- recording -----------------------------------------------------------------------------
+
+    def __len__(self) -> int:
+        """Regions recorded and alive."""
+        return len(self._regions)
+
+    @property
+    def boxes(self) -> frozenset[str]:
+        """Every box some live region names."""
+        return frozenset(box for box, handles in self._by_box.items() if handles)
+
+    def carve(self, region: Region, any_of: Iterable[str] = (), all_of: Iterable[str] = ()) -> tuple[int, int]:
+        """Carve ``region`` into the tree and record its justification; (handle, voxels removed).
+
+        ``any_of``: boxes each of which justifies the region alone; ``all_of``: boxes that
+        justify it together. At least one of them must name a box.
+        """
+        handle = self.record(region, any_of, all_of)
+        return handle, self.tree.carve_region(region)
+
+    def record(self, region: Region, any_of: Iterable[str] = (), all_of: Iterable[str] = ()) -> int:
+        """Record a region that is (or is about to be) carved; returns its handle."""
+        alternatives = [frozenset((box,)) for box in _ids(any_of, "any_of")]
+        together = frozenset(_ids(all_of, "all_of"))
+        if together:
+            alternatives.append(together)
+        if not alternatives:
+            raise ConfigurationError("a carved region needs a justification: name a box in any_of or all_of")
+        handle = self._next
+        self._next += 1
+        lo, hi = self._full_bounds(region)
+        self._regions[handle] = region
+        self._lo[handle], self._hi[handle] = lo, hi
+        self._alternatives[handle] = list(dict.fromkeys(alternatives))
+        for alternative in alternatives:
+            for box in alternative:
+                self._by_box.setdefault(box, set()).add(handle)
+        cells = self._cells(lo, hi)
+        self._cells_of[handle] = cells
+        for cell in cells:
+            self._grid.setdefault(cell, set()).add(handle)
+        return handle
+
+    def justify(self, handle: int, box_id: str) -> None:
+        """Let ``box_id`` alone justify the recorded region ``handle`` too."""
+        if handle not in self._regions:
+            raise KeyError(f"no live region has the handle {handle}")
+        alternative = frozenset(_ids((box_id,), "box_id"))
+        if alternative not in self._alternatives[handle]:
+            self._alternatives[handle].append(alternative)
+            self._by_box.setdefault(box_id, set()).add(handle)
+
+    def region(self, handle: int) -> Region:
+        """The live region ``handle``."""
+        return self._regions[handle]
+
+    def handles_of(self, box_id: str) -> frozenset[int]:
+        """The live regions whose justification names ``box_id``."""
+        return frozenset(self._by_box.get(box_id, ()))
+
+    # -- removing -------------------------------------------------------------------------------
+
+    def remove(self, box_id: str) -> Removal:
+        """Take ``box_id`` away from every justification; the regions to restore and carve again.
+
+        The dead regions are dropped from the record; the tree is not touched (see
+        :meth:`forget_box`, which also applies the answer).
+        """
+        dead = []
+        for handle in sorted(self._by_box.pop(box_id, ())):
+            alternatives = [a for a in self._alternatives[handle] if box_id not in a]
+            if alternatives:
+                self._alternatives[handle] = alternatives
+            else:
+                dead.append(handle)
+        candidates: set[int] = set()
+        dead_bounds = []
+        for handle in dead:
+            dead_bounds.append((self._lo[handle], self._hi[handle]))
+            for cell in self._cells_of[handle]:
+                candidates |= self._grid[cell]
+            self._drop(handle)
+        recarve = sorted(h for h in candidates - set(dead)
+                         if any(_meet(self._lo[h], self._hi[h], lo, hi) for lo, hi in dead_bounds))
+        return Removal(box_id, tuple(dead), tuple(recarve))
+
+    def forget_box(self, box_id: str) -> tuple[int, int]:
+        """Remove ``box_id`` and apply it to the tree; (voxels freed, voxels carved again).
+
+        Net effect: the voxels only ``box_id`` justified are free, every other carved voxel
+        stays removed. The tree's ``grow_count`` increases when anything was freed, so the
+        samplers' pre-drawn batches are drawn again.
+        """
+        dead_regions = [self._regions[h] for h in sorted(self._by_box.get(box_id, ()))
+                        if all(box_id in a for a in self._alternatives[h])]
+        removal = self.remove(box_id)
+        freed = sum(self.tree.restore_region(region) for region in dead_regions)
+        recarved = sum(self.tree.carve_region(self._regions[h]) for h in removal.recarve)
+        return freed - recarved, recarved
+
+    def _drop(self, handle: int) -> None:
+        for alternative in self._alternatives.pop(handle):
+            for box in alternative:
+                handles = self._by_box.get(box)
+                if handles is not None:
+                    handles.discard(handle)
+                    if not handles:
+                        del self._by_box[box]
+        for cell in self._cells_of.pop(handle):
+            members = self._grid[cell]
+            members.discard(handle)
+            if not members:
+                del self._grid[cell]
+        del self._regions[handle], self._lo[handle], self._hi[handle]
+
+    # -- geometry --------------------------------------------------------------------------------
+
+    def _full_bounds(self, region: Region) -> tuple[np.ndarray, np.ndarray]:
+        """The region's bounding box over all tree axes, clipped to the tree (the whole tree on
+        axes the region does not bound, or everywhere when it gives no bounds)."""
+        lo, hi = self.tree.low.copy(), self.tree.high.copy()
+        axes = getattr(region, "axes", None)
+        bounds = region.bounds() if axes is not None else None
+        if bounds is not None:
+            axes = list(axes)
+            region_lo, region_hi = (np.asarray(b, dtype=float).reshape(-1) for b in bounds)
+            lo[axes] = np.maximum(lo[axes], region_lo)
+            hi[axes] = np.minimum(hi[axes], region_hi)
+        return lo, hi
+
+    def _cells(self, lo: np.ndarray, hi: np.ndarray) -> list[tuple[int, ...]]:
+        first = np.floor((lo[self._axes] - self._origin) / self._cell).astype(np.int64)
+        last = np.floor((hi[self._axes] - self._origin) / self._cell).astype(np.int64)
+        last = np.maximum(first, last)  # an empty (clipped away) region still gets one cell
+        ranges = [range(int(a), int(b) + 1) for a, b in zip(first, last)]
+        if len(ranges) == 1:
+            return [(i,) for i in ranges[0]]
+        return [(i, j) for i in ranges[0] for j in ranges[1]]
+
+
+def _ids(values: Iterable[str], field: str) -> list[str]:
+    if isinstance(values, str):
+        values = (values,)
+    result = list(values)
+    for value in result:
+        if not isinstance(value, str) or not value:
+            raise ConfigurationError(f"{field} must name boxes by non-empty string ids, got {value!r}")
+    return result
+
+
+def _meet(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> bool:
+    """Closed boxes share a point (touching counts: carving a live region again is harmless)."""
+    return bool((lo_a <= hi_b).all() and (lo_b <= hi_a).all())
+
+
+# ---- from collision reports -------------------------------------------------------------------
+
+
+def report_box_id(report: CollisionReport, box_ids: Sequence[str]) -> str | None:
+    """The world id of the box a report names (``"box:<index>"`` into ``box_ids``); None for a
+    self-collision or a name of another kind."""
+    name = report.obstacle
+    if not name.startswith("box:"):
+        return None
+    index = name[4:]
+    if not index.isdigit() or int(index) >= len(box_ids):
+        return None
+    return box_ids[int(index)]
+
+
+def report_name_mapping(before_ids: Sequence[str], after_ids: Sequence[str],
+                        changed: Iterable[str] = ()) -> dict[str, str | None]:
+    """How report names ``"box:<index>"`` move across a world edit, for caches keyed by them.
+
+    ``before_ids`` and ``after_ids`` are :attr:`World.box_ids` of the two stages; ``changed``
+    the ids whose geometry changed (moved: ``WorldDifference.removed_boxes``). A box that is
+    gone or changed maps to None, the others to their new index.
+    """
+    after = {box_id: index for index, box_id in enumerate(after_ids)}
+    changed = set(changed)
+    return {f"box:{index}": (f"box:{after[box_id]}" if box_id in after and box_id not in changed else None)
+            for index, box_id in enumerate(before_ids)}
+
+
+def base_regions(report: CollisionReport, options: BaseCarvingOptions,
+                 axes: tuple[int, int]) -> list[Region]:
+    """The regions the ``contact`` or ``obstacle`` rule carves for one base collision report.
+
+    The same regions :class:`~shrink_sampler.carving.base_carving.BaseCarver` carves (its
+    skip of repeated contacts aside): ``contact``, a disc of radius R - m around every contact
+    point in the height band [m, H - m]; ``obstacle``, the footprint of the upright box hit
+    grown by R - m, when the box reaches into that band. Empty for reports of other links.
+    """
+    if not report.is_base_collision:
+        return []
+    margin = options.safety_margin
+    radius = options.base_radius - margin
+    if options.mode == "contact":
+        points = np.asarray(report.points_on_obstacle, dtype=float).reshape(-1, 3)
+        in_band = (points[:, 2] >= margin) & (points[:, 2] <= options.base_height - margin)
+        return [DiscRegion(center=point[:2], radius=radius, axes=axes) for point in points[in_band]]
+    footprint = report.footprint
+    if footprint is None:
+        return []
+    z_low, z_high = footprint.z_range
+    if not (z_low < options.base_height - margin and z_high > margin):
+        return []
+    return [RoundedRectangleRegion(center=footprint.center, half_extents=footprint.half_extents,
+                                   yaw=footprint.yaw, radius=radius, axes=axes)]
+
+
+def record_reports(provenance: CarveProvenance, reports: Sequence[CollisionReport], box_ids: Sequence[str],
+                   options: BaseCarvingOptions, axes: tuple[int, int],
+                   known: dict[str, int] | None = None) -> int:
+    """Carve the base regions of ``reports`` with their boxes as justification; voxels removed.
+
+    ``known`` (box id -> handle), when given, keeps the ``obstacle`` rule to one region per
+    box: a box already carved is skipped, and a newly carved one is entered.
+    """
+    removed = 0
+    for report in reports:
+        box_id = report_box_id(report, box_ids)
+        if box_id is None:
+            continue
+        if options.mode == "obstacle" and known is not None and box_id in known:
+            continue
+        for region in base_regions(report, options, axes):
+            handle, count = provenance.carve(region, any_of=(box_id,))
+            removed += count
+            if options.mode == "obstacle" and known is not None:
+                known[box_id] = handle
+    return removed
+

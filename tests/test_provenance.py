@@ -1,0 +1,193 @@
+"""Carve provenance: removing a box restores what only it justified, against dense voxel references."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dense_tree_model import DenseModel
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
+from shrink_sampler.carving.base_carving import BaseCarver, BaseCarvingOptions
+from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
+from shrink_sampler.carving.provenance import (CarveProvenance, base_regions, record_reports, report_box_id,
+                                               report_name_mapping)
+from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
+from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.robot.model import configuration_bounds
+from shrink_sampler.tree.regions import BoxRegion
+from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
+from shrink_sampler.world import generate_world
+
+BOXES = ("b0", "b1", "b2", "b3", "b4")
+
+
+def small_tree(periodic_third: bool = False) -> SampleSpaceTree:
+    if periodic_third:
+        return SampleSpaceTree([0.0, 0.0, -np.pi], [4.0, 4.0, np.pi], 4, periodic=[False, False, True])
+    return SampleSpaceTree([0.0, 0.0], [4.0, 4.0], 6)
+
+
+region_spec = st.one_of(
+    st.tuples(st.just("disc"), st.floats(-0.5, 4.5), st.floats(-0.5, 4.5), st.floats(0.0, 1.5)),
+    st.tuples(st.just("rect"), st.floats(-0.5, 4.5), st.floats(-0.5, 4.5), st.floats(0.0, 1.2),
+              st.floats(0.0, 0.4), st.floats(-3.2, 3.2), st.floats(0.0, 0.5)),
+    st.tuples(st.just("box"), st.floats(-0.5, 4.0), st.floats(-0.5, 4.0), st.floats(0.05, 2.0), st.floats(0.05, 2.0)),
+)
+justification = st.tuples(st.lists(st.sampled_from(BOXES), max_size=2, unique=True),
+                          st.lists(st.sampled_from(BOXES), max_size=2, unique=True)).filter(lambda j: j[0] or j[1])
+operation = st.one_of(st.tuples(st.just("carve"), region_spec, justification),
+                      st.tuples(st.just("remove"), st.sampled_from(BOXES)))
+
+
+def build_region(spec, d: int):
+    kind = spec[0]
+    if kind == "disc":
+        return DiscRegion(center=spec[1:3], radius=spec[3])
+    if kind == "rect":
+        return RoundedRectangleRegion(center=spec[1:3], half_extents=spec[3:5], yaw=spec[5], radius=spec[6])
+    lo = np.full(d, -np.inf)
+    hi = np.full(d, np.inf)
+    lo[:2], hi[:2] = spec[1:3], np.add(spec[1:3], spec[3:5])
+    return BoxRegion(lo, hi)
+
+
+def run_against_the_reference(tree: SampleSpaceTree, operations, cell_size=None) -> None:
+    """Apply the operations through a provenance and check, after each, that the removed voxels
+    are exactly the union of the voxels inside the live regions (dense reference)."""
+    provenance = CarveProvenance(tree, cell_size=cell_size)
+    model = DenseModel(tree)
+    live: list[tuple[np.ndarray, list[frozenset[str]]]] = []
+    for op in operations:
+        if op[0] == "carve":
+            region = build_region(op[1], tree.d)
+            any_of, all_of = op[2]
+            provenance.carve(region, any_of=any_of, all_of=all_of)
+            alternatives = [frozenset((b,)) for b in any_of] + ([frozenset(all_of)] if all_of else [])
+            live.append((model.voxel_mask_region(region), alternatives))
+        else:
+            provenance.forget_box(op[1])
+            live = [(mask, [a for a in alts if op[1] not in a]) for mask, alts in live]
+            live = [(mask, alts) for mask, alts in live if alts]
+        expected = np.zeros(model.removed.shape, dtype=bool)
+        for mask, _ in live:
+            expected |= mask
+        removed = ~tree.is_free_voxel(model.keys).reshape(model.removed.shape)
+        assert np.array_equal(removed, expected)
+        assert len(provenance) == len(live)
+    tree.check_invariants()
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(operation, min_size=1, max_size=14), st.sampled_from([None, 0.3, 5.0]))
+def test_removals_leave_exactly_the_voxels_of_regions_a_standing_box_justifies(operations, cell_size):
+    run_against_the_reference(small_tree(), operations, cell_size)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(operation, min_size=1, max_size=10))
+def test_the_same_holds_for_planar_regions_extruded_over_a_periodic_axis(operations):
+    run_against_the_reference(small_tree(periodic_third=True), operations)
+
+
+def test_a_region_justified_by_two_boxes_stays_while_either_stands():
+    tree = small_tree()
+    provenance = CarveProvenance(tree)
+    shared, _ = provenance.carve(DiscRegion(center=(2.0, 2.0), radius=1.0), any_of=("b0", "b1"))
+    own, carved = provenance.carve(RoundedRectangleRegion(center=(2.6, 2.0), half_extents=(0.5, 0.1), yaw=0.0,
+                                                          radius=0.2), any_of=("b2",))
+    together, _ = provenance.carve(DiscRegion(center=(0.5, 0.5), radius=0.4), all_of=("b3", "b4"))
+    assert carved > 0
+    before = tree.removed_voxels
+    removal = provenance.remove("b0")
+    assert removal.restore == () and removal.recarve == ()
+    assert tree.removed_voxels == before
+    grow = tree.grow_count
+    freed, recarved = provenance.forget_box("b1")
+    assert freed > 0 and recarved > 0  # the rectangle overlapped the disc: carved again
+    assert tree.grow_count > grow and provenance.handles_of("b1") == frozenset()
+    assert not tree.is_free(np.array([[2.6, 2.0]]))[0] and tree.is_free(np.array([[1.2, 2.0]]))[0]
+    assert provenance.remove("b4").restore == (together,)
+    assert provenance.remove("b3").restore == ()
+    assert shared not in (own,) and len(provenance) == 2 - 1  # the rectangle; the all-of pocket is dead
+    provenance.justify(own, "b0")
+    assert provenance.remove("b2").restore == ()
+    with pytest.raises(ConfigurationError, match="needs a justification"):
+        provenance.carve(DiscRegion(center=(1.0, 1.0), radius=0.1))
+    with pytest.raises(ConfigurationError, match="grid_axes"):
+        CarveProvenance(tree, grid_axes=(0, 5))
+
+
+def _reports(world, box_ids, base_link=True):
+    """One base collision report per box, with contact points along its footprint at mid-height."""
+    reports = []
+    for box_id in box_ids:
+        index = world.box_index(box_id)
+        box = world.boxes[index]
+        corners = box.footprint_corners()
+        points = np.column_stack([np.concatenate([corners, 0.5 * (corners + np.roll(corners, 1, axis=0))]),
+                                  np.full(8, 0.1)])
+        reports.append(CollisionReport(configuration=np.zeros(7), robot_link="base_link" if base_link else "forearm",
+                                       obstacle=f"box:{index}", points_on_obstacle=points,
+                                       points_on_robot=points, distances=np.full(8, -0.01),
+                                       footprint=ObstacleFootprint.of_box(box)))
+    return reports
+
+
+def _rooms_tree(world) -> SampleSpaceTree:
+    low, high = configuration_bounds(world.bounds)
+    return SampleSpaceTree(low[:3], high[:3], 7, periodic=[False, False, True])
+
+
+@pytest.mark.parametrize("mode", ["obstacle", "contact"])
+def test_base_rules_carve_what_the_base_carver_carves_and_removals_match_a_fresh_tree(mode):
+    world = generate_world(41)
+    walls = [i for i, box in zip(world.box_ids, world.boxes) if box.kind in ("wall", "perimeter")]
+    options = BaseCarvingOptions(mode=mode)
+    reports = _reports(world, walls)
+    carver_tree, provenance_tree = _rooms_tree(world), _rooms_tree(world)
+    carver = BaseCarver(carver_tree, (0, 1), options)
+    for report in reports:
+        carver._carved_cells.clear()  # the carver skips repeated contact cells; compare the regions
+        carver.carve([report])
+    provenance = CarveProvenance(provenance_tree)
+    known: dict[str, int] = {}
+    record_reports(provenance, reports, world.box_ids, options, (0, 1), known)
+    record_reports(provenance, reports[:3], world.box_ids, options, (0, 1), known)  # repeats
+    assert provenance_tree == carver_tree
+    assert report_box_id(reports[0], world.box_ids) == walls[0]
+    assert base_regions(_reports(world, walls[:1], base_link=False)[0], options, (0, 1)) == []
+
+    gone = set(walls[4:9])
+    for box_id in sorted(gone):
+        provenance.forget_box(box_id)
+    fresh = _rooms_tree(world)
+    record_reports(CarveProvenance(fresh), [r for r, w in zip(reports, walls) if w not in gone], world.box_ids,
+                   options, (0, 1))
+    assert provenance_tree == fresh  # the canonical node tables are equal: same voxels, same tree
+    assert provenance_tree.free_voxels > carver_tree.free_voxels
+
+
+def test_report_names_follow_an_edit_and_the_arm_rule_forgets_boxes_that_went():
+    world = generate_world(41)
+    from shrink_sampler.world.edits import RemoveObstacle, world_difference
+
+    wall = world.box_by_id("wall-5")
+    from shrink_sampler.world.edits import MoveObstacle
+
+    edited = world.with_edits([RemoveObstacle("wall-3"), MoveObstacle("wall-5", (wall.center[0] + 0.1, wall.center[1]))])
+    mapping = report_name_mapping(world.box_ids, edited.box_ids, world_difference(world, edited).removed_boxes)
+    assert mapping[f"box:{world.box_index('wall-3')}"] is None and mapping[f"box:{world.box_index('wall-5')}"] is None
+    assert mapping[f"box:{world.box_index('wall-7')}"] == f"box:{edited.box_index('wall-7')}"
+    known = KnownArmObstacles(0.005, {name: ObstacleFootprint.of_box(world.boxes[int(name[4:])])
+                                      for name in mapping})
+    rng = np.random.default_rng(3)
+    low, high = configuration_bounds(world.bounds)
+    q = rng.uniform(low, high, (4000, 7))
+    grow = known.grow_count
+    assert known.follow_renames(mapping) == 2 and known.grow_count == grow + 1
+    reference = KnownArmObstacles(0.005, {f"box:{k}": ObstacleFootprint.of_box(box) for k, box in enumerate(edited.boxes)
+                                          if edited.box_ids[k] != "wall-5"})
+    assert set(known.footprints) == set(reference.footprints)
+    assert np.array_equal(known.collides(q), reference.collides(q))
