@@ -279,3 +279,39 @@ def test_a_scene_that_follows_the_edits_answers_as_a_scene_built_from_the_edited
         assert disagreements > 10  # the edits change what collides: the comparison is not vacuous
         with pytest.raises(ConfigurationError, match="keeps its floor"):
             followed.follow_world(generate_world(3, WorldOptions(width=8.0)))
+
+
+def test_certified_clearances_near_an_added_box_are_forgotten_and_the_rest_still_hold(world):
+    from shrink_sampler.collision.bullet_scene import BulletScene
+    from shrink_sampler.ompl_adapter.bindings import ob
+    from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
+    from shrink_sampler.ompl_adapter.motion_clearances import RoomsClearances
+    from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, array_to_state, make_state_space
+    from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
+    from shrink_sampler.robot.model import ARM_REACH, BASE_RADIUS, configuration_bounds
+
+    crate = Box((0.5, 0.5, 0.4), (0.8, 0.6, 0.8), 0.3, "wall")
+    edited = world.with_edits(AddBox(crate, "crate"))
+    with BulletScene(world) as scene, BulletScene(edited) as fresh:
+        space = make_state_space(StateSpaceOptions(bounds=world.bounds))
+        si = ob.SpaceInformation(space)
+        checker = PybulletValidityChecker(si, scene)
+        si.setStateValidityChecker(checker)
+        validator = CertifiedMotionValidator(si, RoomsClearances(scene, checker))
+        si.setup()
+        rng = np.random.default_rng(11)
+        low, high = configuration_bounds(world.bounds)
+        for _ in range(150):
+            a, b = rng.uniform(low, high), rng.uniform(low, high)
+            b = a + 0.3 * (b - a)
+            s1, s2 = array_to_state(space, a), array_to_state(space, b)  # alive while OMPL reads them
+            validator.checkMotion(s1(), s2())
+        cached = len(validator._cache)
+        # Every point of the robot lies within BASE_RADIUS + ARM_REACH of its base axis (the
+        # shoulder stands on it); the box's half-diagonal reaches the rest.
+        radius = BASE_RADIUS + ARM_REACH + 0.5 * math.hypot(*crate.size[:2])
+        forgotten = validator.forget_near(crate.center[:2], radius)
+        assert 0 < forgotten < cached and len(validator._cache) == cached - forgotten
+        for key, (cap, links, _) in validator._cache.items():
+            q = np.frombuffer(key, dtype=float)
+            assert np.array_equal(np.minimum(fresh.link_clearances(q, cap), cap), np.minimum(links, cap))
