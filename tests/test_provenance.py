@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from dense_tree_model import DenseModel
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
@@ -76,11 +76,15 @@ def run_against_the_reference(tree: SampleSpaceTree, operations, cell_size=None)
         removed = ~tree.is_free_voxel(model.keys).reshape(model.removed.shape)
         assert np.array_equal(removed, expected)
         assert len(provenance) == len(live)
+        assert provenance.boxes == frozenset(b for _, alts in live for a in alts for b in a)
     tree.check_invariants()
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(operation, min_size=1, max_size=14), st.sampled_from([None, 0.3, 5.0]))
+@example([("carve", ("disc", 0.0, 0.0, 0.0), (["b0", "b1"], ["b0", "b3"])), ("remove", "b0"),
+          ("carve", ("disc", 0.0, 0.0, 0.0), ([], ["b0"])), ("remove", "b1"),
+          ("carve", ("disc", 0.0, 0.0, 0.0), ([], ["b0"])), ("remove", "b3")], None)
 def test_removals_leave_exactly_the_voxels_of_regions_a_standing_box_justifies(operations, cell_size):
     run_against_the_reference(small_tree(), operations, cell_size)
 
@@ -91,7 +95,7 @@ def test_the_same_holds_for_planar_regions_extruded_over_a_periodic_axis(operati
     run_against_the_reference(small_tree(periodic_third=True), operations)
 
 
-def test_a_region_justified_by_two_boxes_stays_while_either_stands():
+def _three_regions():
     tree = small_tree()
     provenance = CarveProvenance(tree)
     shared, _ = provenance.carve(DiscRegion(center=(2.0, 2.0), radius=1.0), any_of=("b0", "b1"))
@@ -99,24 +103,37 @@ def test_a_region_justified_by_two_boxes_stays_while_either_stands():
                                                           radius=0.2), any_of=("b2",))
     together, _ = provenance.carve(DiscRegion(center=(0.5, 0.5), radius=0.4), all_of=("b3", "b4"))
     assert carved > 0
+    return tree, provenance, shared, own, together
+
+
+def test_a_region_justified_by_two_boxes_stays_while_either_stands():
+    tree, provenance, shared, own, together = _three_regions()
     before = tree.removed_voxels
-    removal = provenance.remove("b0")
-    assert removal.restore == () and removal.recarve == ()
-    assert tree.removed_voxels == before
+    assert provenance.forget_box("b0") == 0 and tree.removed_voxels == before
     grow = tree.grow_count
-    freed, recarved = provenance.forget_box("b1")
-    assert freed > 0 and recarved > 0  # the rectangle overlapped the disc: carved again
+    assert provenance.forget_box("b1") > 0
     assert tree.grow_count > grow and provenance.handles_of("b1") == frozenset()
     assert not tree.is_free(np.array([[2.6, 2.0]]))[0] and tree.is_free(np.array([[1.2, 2.0]]))[0]
     assert provenance.remove("b4").restore == (together,)
     assert provenance.remove("b3").restore == ()
-    assert shared not in (own,) and len(provenance) == 2 - 1  # the rectangle; the all-of pocket is dead
+    assert len(provenance) == 1  # the rectangle
     provenance.justify(own, "b0")
     assert provenance.remove("b2").restore == ()
+    assert provenance.remove("b0").restore == (own,)
     with pytest.raises(ConfigurationError, match="needs a justification"):
         provenance.carve(DiscRegion(center=(1.0, 1.0), radius=0.1))
     with pytest.raises(ConfigurationError, match="grid_axes"):
         CarveProvenance(tree, grid_axes=(0, 5))
+
+
+def test_a_removal_plan_names_the_regions_to_restore_and_the_overlapping_ones_to_keep():
+    tree, provenance, shared, own, together = _three_regions()
+    before = tree.removed_voxels
+    first = provenance.remove("b0")
+    assert first.restore == () and first.recarve == ()
+    second = provenance.remove("b1")
+    assert second.restore == (shared,) and second.recarve == (own,)  # the rectangle meets the disc
+    assert tree.removed_voxels == before  # a plan only: the tree is not touched
 
 
 def _reports(world, box_ids, base_link=True):

@@ -12,15 +12,16 @@ stays carved while some alternative stands entirely:
 - all of several boxes, ``all_of=(...)``: a region that only their union proves.
 
 :meth:`CarveProvenance.remove` takes a box away: the regions it was the last justification of
-are *dead*. :meth:`CarveProvenance.forget_box` then restores the dead regions in the tree (the
-tree's ``restore_region``, which frees exactly the voxels lying entirely inside each: the same
-voxels ``carve_region`` removed) and carves again every live region whose bounds meet a dead
-one's, since the restore freed their shared voxels too. Afterwards the removed voxels are
-exactly the union, over the live regions, of the voxels lying entirely inside each:
+are *dead*. :meth:`CarveProvenance.forget_box` then frees in the tree (its ``restore_region``)
+the voxels lying entirely inside a dead region (the voxels ``carve_region`` removed for it)
+except those lying entirely inside a live region whose bounds meet a dead one's: what
+restoring the dead regions and carving those live ones again would do, in one descent.
+Afterwards the removed voxels are exactly the union, over the live regions, of the voxels
+lying entirely inside each:
 
 - sound: a removed voxel lies inside a live region, which a standing box justifies;
-- complete: a voxel inside a live region is removed (it was never freed, or it lay in a dead
-  region, so its live region met that dead one's bounds and was carved again).
+- complete: a voxel inside a live region is removed (it was not freed: if it lies in a dead
+  region, its live region meets that dead one's bounds and was kept).
 
 This holds when every carve of the tree goes through the provenance; a carve that does not
 (e.g. a flood-filled pocket) is never restored by it unless it lies inside a dead region,
@@ -43,10 +44,10 @@ from shrink_sampler.carving.base_carving import BaseCarvingOptions
 from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
 from shrink_sampler.collision.reports import CollisionReport
 from shrink_sampler.errors import ConfigurationError
-from shrink_sampler.tree.regions import Region
+from shrink_sampler.tree.regions import Region, checked_answer
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
-__all__ = ["CarveProvenance", "Removal", "base_regions", "record_reports", "report_box_id", "report_name_mapping"]
+__all__ = ["CarveProvenance", "Removal", "RestoreDifference", "base_regions", "record_reports", "report_box_id", "report_name_mapping"]
 
 #: Grid cells per grid axis of the tree when no cell size is given.
 _DEFAULT_CELLS_PER_AXIS = 32
@@ -62,7 +63,8 @@ class Removal:
     restore : tuple of int
         Regions only that box still justified: restore them.
     recarve : tuple of int
-        Live regions whose bounds meet a restored region's: carve them again.
+        Live regions whose bounds meet a restored region's: what the restore must leave
+        carved (carve them again after restoring, or subtract them from the restore).
     """
 
     box_id: str
@@ -178,6 +180,11 @@ class CarveProvenance:
         for handle in sorted(self._by_box.pop(box_id, ())):
             alternatives = [a for a in self._alternatives[handle] if box_id not in a]
             if alternatives:
+                # The other boxes of the alternatives that fell no longer justify this region.
+                still = set().union(*alternatives)
+                for alternative in self._alternatives[handle]:
+                    for box in alternative - still - {box_id}:
+                        self._discard(box, handle)
                 self._alternatives[handle] = alternatives
             else:
                 dead.append(handle)
@@ -192,28 +199,35 @@ class CarveProvenance:
                          if any(_meet(self._lo[h], self._hi[h], lo, hi) for lo, hi in dead_bounds))
         return Removal(box_id, tuple(dead), tuple(recarve))
 
-    def forget_box(self, box_id: str) -> tuple[int, int]:
-        """Remove ``box_id`` and apply it to the tree; (voxels freed, voxels carved again).
+    def forget_box(self, box_id: str) -> int:
+        """Remove ``box_id`` and apply it to the tree; returns the voxels freed.
 
         Net effect: the voxels only ``box_id`` justified are free, every other carved voxel
-        stays removed. The tree's ``grow_count`` increases when anything was freed, so the
+        stays removed. One restore does it: of the region "inside a dead region and inside no
+        overlapping live one" (:class:`RestoreDifference`), which frees the same voxels as
+        restoring each dead region and carving each overlapping live region again, in one
+        descent. The tree's ``grow_count`` increases when anything was freed, so the
         samplers' pre-drawn batches are drawn again.
         """
         dead_regions = [self._regions[h] for h in sorted(self._by_box.get(box_id, ()))
                         if all(box_id in a for a in self._alternatives[h])]
         removal = self.remove(box_id)
-        freed = sum(self.tree.restore_region(region) for region in dead_regions)
-        recarved = sum(self.tree.carve_region(self._regions[h]) for h in removal.recarve)
-        return freed - recarved, recarved
+        if not dead_regions:
+            return 0
+        kept = [self._regions[h] for h in removal.recarve]
+        return self.tree.restore_region(RestoreDifference(dead_regions, kept, self.tree.voxel_size))
+
+    def _discard(self, box: str, handle: int) -> None:
+        handles = self._by_box.get(box)
+        if handles is not None:
+            handles.discard(handle)
+            if not handles:
+                del self._by_box[box]
 
     def _drop(self, handle: int) -> None:
         for alternative in self._alternatives.pop(handle):
             for box in alternative:
-                handles = self._by_box.get(box)
-                if handles is not None:
-                    handles.discard(handle)
-                    if not handles:
-                        del self._by_box[box]
+                self._discard(box, handle)
         for cell in self._cells_of.pop(handle):
             members = self._grid[cell]
             members.discard(handle)
@@ -244,6 +258,112 @@ class CarveProvenance:
         if len(ranges) == 1:
             return [(i,) for i in ranges[0]]
         return [(i, j) for i in ranges[0] for j in ranges[1]]
+
+
+class RestoreDifference(Region):
+    """The voxels inside some ``dead`` region and inside no ``kept`` one, as a region to restore.
+
+    ``classify`` answers for the tree's boxes: 0 when every dead region is disjoint from the
+    box or a kept region contains it; 1 (split) when a dead region meets it and it is not
+    settled; 2 when a dead region contains it and no kept region meets it. At a single voxel
+    (a box no larger than a voxel on the axes) only containment counts, so a voxel is freed
+    exactly when a dead region contains it and no kept region does: the voxels the dead
+    regions carved, less those the kept ones carved.
+
+    Parameters
+    ----------
+    dead, kept : sequence of Region
+    voxel_size : (d,) float array
+        The tree's voxels, to tell single voxels from larger boxes.
+    """
+
+    def __init__(self, dead: Sequence[Region], kept: Sequence[Region], voxel_size: np.ndarray) -> None:
+        self.dead, self.kept = list(dead), list(kept)
+        declared = [getattr(r, "axes", None) for r in self.dead + self.kept]
+        self._axes = None if any(a is None for a in declared) else tuple(sorted({a for ax in declared for a in ax}))
+        self._voxel = np.asarray(voxel_size, dtype=float) * (1.0 + 1e-9)
+        self._bounds_cache: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+
+    @property
+    def axes(self) -> tuple[int, ...] | None:
+        return self._axes
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The dead regions' common bounding box over :attr:`axes` (None if one lacks bounds)."""
+        if self._axes is None:
+            return None
+        lo = np.full(len(self._axes), np.inf)
+        hi = np.full(len(self._axes), -np.inf)
+        for region in self.dead:
+            bounds = region.bounds()
+            if bounds is None or tuple(region.axes) != self._axes:
+                return None
+            lo, hi = np.minimum(lo, bounds[0]), np.maximum(hi, bounds[1])
+        return lo, hi
+
+    def classify(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        n = lo.shape[0]
+        d = lo.shape[1]
+        status = np.zeros(n, dtype=np.int8)
+        for region in self.dead:
+            np.maximum(status, checked_answer(region.classify(lo, hi), n, "classify", np.int8), out=status)
+        if not self.kept:
+            return status
+        # Only boxes a dead region meets can change, and only by a kept region that meets them.
+        rows = np.flatnonzero(status)
+        if rows.size == 0:
+            return status
+        sub_lo, sub_hi = lo[rows], hi[rows]
+        # Each kept region is asked about the boxes that meet its bounding box alone.
+        kept = _classify_near(self.kept, self._all_bounds(self.kept, d), sub_lo, sub_hi)
+        axes = range(lo.shape[1]) if self._axes is None else self._axes
+        single = np.ones(rows.size, dtype=bool)
+        for a in axes:
+            single &= sub_hi[:, a] - sub_lo[:, a] <= self._voxel[a]
+        sub = status[rows]
+        sub[(kept == 1) & (sub == 2) & ~single] = 1
+        sub[kept == 2] = 0
+        status[rows] = sub
+        return status
+
+    def _all_bounds(self, regions: list[Region], d: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Each region's bounding box over all d axes (infinite where unknown), made once."""
+        key = id(regions)
+        if key not in self._bounds_cache:
+            self._bounds_cache[key] = [_region_box(region, d) for region in regions]
+        return self._bounds_cache[key]
+
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return self.classify(lo, hi) == 2
+
+    def intersects(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return self.classify(lo, hi) >= 1
+
+
+def _region_box(region: Region, d: int) -> tuple[np.ndarray, np.ndarray]:
+    box_lo, box_hi = np.full(d, -np.inf), np.full(d, np.inf)
+    axes = getattr(region, "axes", None)
+    bounds = region.bounds() if axes is not None else None
+    if bounds is not None:
+        box_lo[list(axes)], box_hi[list(axes)] = bounds
+    return box_lo, box_hi
+
+
+def _classify_near(regions: list[Region], boxes: list[tuple[np.ndarray, np.ndarray]], lo: np.ndarray,
+                   hi: np.ndarray) -> np.ndarray:
+    """The largest of the regions' classify answers for every box (0 for a box that a region's
+    bounding box does not meet: it is disjoint from that region)."""
+    status = np.zeros(lo.shape[0], dtype=np.int8)
+    for region, (box_lo, box_hi) in zip(regions, boxes):
+        near = np.ones(lo.shape[0], dtype=bool)
+        for a in range(lo.shape[1]):
+            if np.isfinite(box_lo[a]) or np.isfinite(box_hi[a]):
+                near &= (lo[:, a] <= box_hi[a]) & (hi[:, a] >= box_lo[a])
+        at = np.flatnonzero(near)
+        if at.size:
+            answer = checked_answer(region.classify(lo[at], hi[at]), at.size, "classify", np.int8)
+            status[at] = np.maximum(status[at], answer)
+    return status
 
 
 def _ids(values: Iterable[str], field: str) -> list[str]:
