@@ -7,10 +7,12 @@ the same 2 cm voxels on the larger floor), and one box, the *target*, is carved 
 rule carves it (``obstacle``: its footprint grown by the base radius; ``contact``: discs of
 contact points every 5 cm along its faces). Before it, k carves of *other* boxes are made
 (k = 1, 10, 100: the knowledge of earlier missions; for ``obstacle`` one region per box of a
-30-room 20 x 12 m world, nearest boxes first so that the target's neighbours are among them).
+30-room 20 x 12 m world, nearest boxes first so that the target's neighbours are among them;
+the target is the wall of median length, then the longest).
 Then :meth:`CarveProvenance.forget_box` removes the target; the target is carved again
 before the next repeat. Printed per rule and k: the median and maximum process time of the
-removal (ms), the regions restored and the voxels freed (deterministic:
+removal (ms), the median time of carving the target's regions in the first place and the
+ratio (machine load cancels in it), the regions restored and the voxels freed (deterministic:
 equal at every k once the neighbours are in, which is what makes the cost independent of the
 history).
 """
@@ -65,18 +67,21 @@ def measure(world, depth: int, mode: str, target: str, others: list[str], k: int
     for box_id, region in other_regions[:k]:
         provenance.carve(region, any_of=(box_id,))
     target_regions = base_regions(contact_report(world, target), options, (0, 1))
-    times, counts = [], None
+    times, carve_times, counts = [], [], None
     for _ in range(repeats):
+        start = time.process_time()
         for region in target_regions:
             provenance.carve(region, any_of=(target,))
+        carve_times.append(1e3 * (time.process_time() - start))
         restored = len(provenance.handles_of(target))
         start = time.process_time()
         freed = provenance.forget_box(target)
         times.append(1e3 * (time.process_time() - start))
         counts = {"restored": restored, "freed_voxels": freed}
     tree.check_invariants()
-    return {"rule": mode, "k": k, "target_regions": len(target_regions), "median_ms": statistics.median(times),
-            "max_ms": max(times), **(counts or {})}
+    median, carve = statistics.median(times), statistics.median(carve_times)
+    return {"rule": mode, "k": k, "target_regions": len(target_regions), "median_ms": median, "max_ms": max(times),
+            "carve_ms": carve, "edit_per_carve": median / carve, **(counts or {})}
 
 
 def nearest_others(world, target: str) -> list[str]:
@@ -95,16 +100,21 @@ def main() -> None:
     walls = [i for i, box in zip(small.box_ids, small.boxes) if box.kind == "wall"]
     target = max(walls, key=lambda i: small.box_by_id(i).size[0])  # the longest wall: the largest footprint
     for k in (1, 10, 100):
-        rows.append(measure(small, 9, "contact", target, nearest_others(small, target), k, args.repeats))
+        row = measure(small, 9, "contact", target, nearest_others(small, target), k, args.repeats)
+        rows.append({**row, "rule": f"contact (longest wall, {small.box_by_id(target).size[0]:.2f} m)"})
     large = generate_world(1, WorldOptions(rooms=30, width=20.0, length=12.0))
-    walls = [i for i, box in zip(large.box_ids, large.boxes) if box.kind == "wall"]
-    target = max(walls, key=lambda i: large.box_by_id(i).size[0])
-    for k in (1, 10, 100):
-        rows.append(measure(large, 10, "obstacle", target, nearest_others(large, target), k, args.repeats))
-    print(f"{'rule':9} {'k':>4} {'target regions':>14} {'restored':>8} {'freed':>7} {'median ms':>9} {'max ms':>7}")
+    walls = sorted((i for i, box in zip(large.box_ids, large.boxes) if box.kind == "wall"),
+                   key=lambda i: large.box_by_id(i).size[0])
+    for name, target in (("median", walls[len(walls) // 2]), ("longest", walls[-1])):
+        for k in (1, 10, 100):
+            row = measure(large, 10, "obstacle", target, nearest_others(large, target), k, args.repeats)
+            rows.append({**row, "rule": f"obstacle ({name} wall, {large.box_by_id(target).size[0]:.2f} m)"})
+    print(f"{'rule':36} {'k':>4} {'target regions':>14} {'restored':>8} {'freed':>7} {'median ms':>9} {'max ms':>7} "
+          f"{'carve ms':>8} {'edit/carve':>10}")
     for row in rows:
-        print(f"{row['rule']:9} {row['k']:>4} {row['target_regions']:>14} {row['restored']:>8} "
-              f"{row['freed_voxels']:>7} {row['median_ms']:>9.2f} {row['max_ms']:>7.2f}")
+        print(f"{row['rule']:36} {row['k']:>4} {row['target_regions']:>14} {row['restored']:>8} "
+              f"{row['freed_voxels']:>7} {row['median_ms']:>9.2f} {row['max_ms']:>7.2f} {row['carve_ms']:>8.2f} "
+              f"{row['edit_per_carve']:>10.2f}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump(rows, handle, indent=1)
