@@ -208,3 +208,64 @@ def test_report_names_follow_an_edit_and_the_arm_rule_forgets_boxes_that_went():
                                           if edited.box_ids[k] != "wall-5"})
     assert set(known.footprints) == set(reference.footprints)
     assert np.array_equal(known.collides(q), reference.collides(q))
+
+
+def _collisions(scene, rng, n, world):
+    from conftest import random_configurations
+
+    found = []
+    for q in random_configurations(rng, n, world.bounds):
+        reports = scene.collisions(q)
+        if reports:
+            found.append(reports)
+    return found
+
+
+@pytest.mark.parametrize("mode", ["obstacle", "contact"])
+def test_after_edits_what_stays_carved_collides_in_the_changed_world_and_nothing_is_lost(mode):
+    from conftest import BaseOnlyChecker
+
+    from shrink_sampler.carving.provenance import BaseProvenanceCarver
+    from shrink_sampler.collision.bullet_scene import BulletScene
+    from shrink_sampler.world import Box
+    from shrink_sampler.world.edits import AddBox, MoveObstacle, RemoveObstacle
+
+    world = generate_world(41)
+    wall = world.box_by_id("wall-5")
+    edited = world.with_edits([RemoveObstacle("wall-3"), RemoveObstacle("wall-8"), RemoveObstacle("gate-1"),
+                               MoveObstacle("wall-5", (wall.center[0] + 0.25, wall.center[1] - 0.1)),
+                               AddBox(Box((1.0, -0.5, 0.3), (0.6, 0.4, 0.6), 0.4, "wall"), "crate")])
+    options = BaseCarvingOptions(mode=mode)
+    rng = np.random.default_rng(8)
+    tree = _rooms_tree(world)
+    carver = BaseProvenanceCarver(tree, (0, 1), world, options)
+    with BulletScene(world) as scene:
+        before = _collisions(scene, rng, 3000, world)
+        for reports in before:
+            carver.on_collision(reports)
+        carved_before = tree.removed_voxels
+        scene.follow_world(edited)
+        assert carver.follow_world(edited) > 0 and tree.removed_voxels < carved_before
+        after = _collisions(scene, rng, 1500, edited)
+        for reports in after:
+            carver.on_collision(reports)
+    # Complete: the same as knowledge built from the reports on boxes that still stand, unchanged.
+    gone = {"wall-3", "wall-8", "wall-5"}
+    fresh_tree = _rooms_tree(world)
+    fresh = BaseProvenanceCarver(fresh_tree, (0, 1), world, options)
+    for reports in before:
+        fresh.on_collision([r for r in reports if report_box_id(r, world.box_ids) not in gone])
+    fresh.follow_world(edited)
+    for reports in after:
+        fresh.on_collision(reports)
+    assert tree == fresh_tree
+    # Sound: configurations drawn inside what stays carved all collide in the changed world.
+    checker = BaseOnlyChecker(edited)
+    try:
+        low, high = tree.low, tree.high
+        points = rng.uniform(low, high, (400_000, 3))
+        carved = points[~tree.is_free(points)][:20_000, :2]
+        assert len(carved) == 20_000
+        assert checker.collides(carved).all()
+    finally:
+        checker.close()

@@ -47,7 +47,7 @@ from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.tree.regions import Region, checked_answer
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
-__all__ = ["CarveProvenance", "Removal", "RestoreDifference", "base_regions", "record_reports", "report_box_id", "report_name_mapping"]
+__all__ = ["BaseProvenanceCarver", "CarveProvenance", "Removal", "RestoreDifference", "base_regions", "record_reports", "report_box_id", "report_name_mapping"]
 
 #: Grid cells per grid axis of the tree when no cell size is given.
 _DEFAULT_CELLS_PER_AXIS = 32
@@ -459,3 +459,65 @@ def record_reports(provenance: CarveProvenance, reports: Sequence[CollisionRepor
                 known[box_id] = handle
     return removed
 
+
+
+class BaseProvenanceCarver:
+    """A collision listener carving the base rules' regions with provenance, following world edits.
+
+    What :class:`~shrink_sampler.carving.base_carving.BaseCarver` does for a world that may
+    change: every region is justified by the box the report names (its id in the current
+    world), the ``obstacle`` rule carves each box once and the ``contact`` rule skips a
+    contact whose cell that box already carved (both per box, so that a removed box's skips
+    go with it), and :meth:`follow_world` restores what removed or moved boxes justified.
+
+    Parameters
+    ----------
+    tree : SampleSpaceTree
+    axes : (int, int)
+        Tree axes of base x and y.
+    world : World
+        The world the reports' ``box:<index>`` names refer to.
+    options : BaseCarvingOptions, optional
+    """
+
+    def __init__(self, tree: SampleSpaceTree, axes: tuple[int, int], world,
+                 options: BaseCarvingOptions | None = None) -> None:
+        self.tree, self.axes, self.world = tree, (int(axes[0]), int(axes[1])), world
+        self.options = options or BaseCarvingOptions()
+        self.provenance = CarveProvenance(tree, grid_axes=self.axes)
+        self._skip_cell = np.maximum(np.asarray(tree.voxel_size, dtype=float)[list(self.axes)], 0.01)
+        self._carved: dict[str, set] = {}  # box id -> skip keys (cells, or "whole" for obstacle)
+
+    def on_collision(self, reports: Sequence[CollisionReport]) -> int:
+        """Carve what the reports of one configuration prove; returns voxels newly removed."""
+        removed = 0
+        for report in reports:
+            box_id = report_box_id(report, self.world.box_ids)
+            if box_id is None:
+                continue
+            seen = self._carved.setdefault(box_id, set())
+            for region in base_regions(report, self.options, self.axes):
+                key = ("whole",) if self.options.mode == "obstacle" else tuple(
+                    np.floor(np.asarray(region.center) / self._skip_cell).astype(np.int64).tolist())
+                if key in seen:
+                    continue
+                seen.add(key)
+                removed += self.provenance.carve(region, any_of=(box_id,))[1]
+        return removed
+
+    def follow_world(self, world) -> int:
+        """Make the knowledge fit ``world``, an edited stage of :attr:`world`; returns voxels freed.
+
+        Every box gone or moved (by id) is forgotten: the space only it justified is free
+        again, the rest stays carved. A box that is new or moved carves once collisions
+        reveal it, as in a static world.
+        """
+        from shrink_sampler.world.edits import world_difference
+
+        difference = world_difference(self.world, world)
+        freed = 0
+        for box_id in difference.removed_boxes:
+            freed += self.provenance.forget_box(box_id)
+            self._carved.pop(box_id, None)
+        self.world = world
+        return freed
