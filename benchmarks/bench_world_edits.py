@@ -28,7 +28,8 @@ import time
 import numpy as np
 
 from shrink_sampler.carving.base_carving import BaseCarvingOptions
-from shrink_sampler.carving.provenance import CarveProvenance, base_regions
+from shrink_sampler.carving.base_provenance import base_regions
+from shrink_sampler.carving.provenance import CarveProvenance
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.model import configuration_bounds
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from dense_tree_model import DenseModel
@@ -11,10 +13,11 @@ from hypothesis import strategies as st
 from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
 from shrink_sampler.carving.base_carving import BaseCarver, BaseCarvingOptions
 from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
-from shrink_sampler.carving.provenance import (CarveProvenance, base_regions, record_reports, report_box_id,
-                                               report_name_mapping)
+from shrink_sampler.carving.base_provenance import (BaseProvenanceCarver, base_regions, infer_footprint_provenance,
+                                                    record_reports, report_box_id, report_name_mapping)
+from shrink_sampler.carving.provenance import CarveProvenance
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
-from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.robot.model import configuration_bounds
 from shrink_sampler.tree.regions import BoxRegion
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
@@ -225,7 +228,6 @@ def _collisions(scene, rng, n, world):
 def test_after_edits_what_stays_carved_collides_in_the_changed_world_and_nothing_is_lost(mode):
     from conftest import BaseOnlyChecker
 
-    from shrink_sampler.carving.provenance import BaseProvenanceCarver
     from shrink_sampler.collision.bullet_scene import BulletScene
     from shrink_sampler.world import Box
     from shrink_sampler.world.edits import AddBox, MoveObstacle, RemoveObstacle
@@ -269,3 +271,32 @@ def test_after_edits_what_stays_carved_collides_in_the_changed_world_and_nothing
         assert checker.collides(carved).all()
     finally:
         checker.close()
+
+
+def test_provenance_round_trips_through_json_and_can_be_inferred_for_the_obstacle_rule():
+    world = generate_world(41)
+    walls = [i for i, box in zip(world.box_ids, world.boxes) if box.kind in ("wall", "perimeter")]
+    options = BaseCarvingOptions(mode="obstacle")
+    tree = _rooms_tree(world)
+    carver = BaseProvenanceCarver(tree, (0, 1), world, options)
+    for report in _reports(world, walls[::2]):
+        carver.on_collision([report])
+    box = BoxRegion(np.array([0.0, 0.0, -np.inf]), np.array([0.5, 0.5, np.inf]))
+    carver.provenance.carve(box, any_of=("wall-1", "crate"), all_of=("a", "b"))
+    records = json.loads(json.dumps(carver.provenance.to_json(), allow_nan=False))
+    again = CarveProvenance.from_json(tree, records)
+    assert again.to_json() == carver.provenance.to_json()
+    with pytest.raises(FileFormatError, match=r"provenance\[0\] is malformed"):
+        CarveProvenance.from_json(tree, [{"region": {"kind": "blob"}, "alternatives": [["x"]]}])
+    # A tree saved without its record: the boxes whose footprints are carved whole are found.
+    inferred = infer_footprint_provenance(SampleSpaceTree.from_bytes(tree.to_bytes()), world, (0, 1), options)
+    assert set(inferred.boxes) >= set(walls[::2]) and len(inferred.boxes) < len(walls)
+    plain = SampleSpaceTree.from_bytes(tree.to_bytes())
+    inferred = infer_footprint_provenance(plain, world, (0, 1), options)
+    removed = walls[2]
+    inferred.forget_box(removed)
+    fresh = _rooms_tree(world)
+    record_reports(CarveProvenance(fresh), [r for r in _reports(world, walls[::2]) if report_box_id(r, world.box_ids)
+                                            != removed], world.box_ids, options, (0, 1))
+    fresh.carve_region(box)
+    assert plain == fresh

@@ -30,24 +30,25 @@ over random sequences of carves and removals (``tests/test_provenance.py``).
 
 The live regions that may meet a dead one are found in a uniform grid over two axes of the
 tree, so an edit costs what the removed box carved and its neighbours, not what the other
-missions learnt (``benchmarks/bench_world_edits.py``).
+missions learnt (``benchmarks/bench_world_edits.py``). :meth:`CarveProvenance.to_json` and
+:meth:`CarveProvenance.from_json` keep the record next to a saved tree. The base rules'
+regions from collision reports, and a listener that carves them with provenance, are in
+:mod:`shrink_sampler.carving.base_provenance`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from shrink_sampler.carving.base_carving import BaseCarvingOptions
 from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
-from shrink_sampler.collision.reports import CollisionReport
-from shrink_sampler.errors import ConfigurationError
-from shrink_sampler.tree.regions import Region, checked_answer
+from shrink_sampler.errors import ConfigurationError, FileFormatError
+from shrink_sampler.tree.regions import BoxRegion, Region, checked_answer
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
-__all__ = ["BaseProvenanceCarver", "CarveProvenance", "Removal", "RestoreDifference", "base_regions", "record_reports", "report_box_id", "report_name_mapping"]
+__all__ = ["CarveProvenance", "Removal", "RestoreDifference", "region_from_json", "region_to_json"]
 
 #: Grid cells per grid axis of the tree when no cell size is given.
 _DEFAULT_CELLS_PER_AXIS = 32
@@ -155,10 +156,7 @@ class CarveProvenance:
         """Let ``box_id`` alone justify the recorded region ``handle`` too."""
         if handle not in self._regions:
             raise KeyError(f"no live region has the handle {handle}")
-        alternative = frozenset(_ids((box_id,), "box_id"))
-        if alternative not in self._alternatives[handle]:
-            self._alternatives[handle].append(alternative)
-            self._by_box.setdefault(box_id, set()).add(handle)
+        self._add_alternative(handle, frozenset(_ids((box_id,), "box_id")))
 
     def region(self, handle: int) -> Region:
         """The live region ``handle``."""
@@ -167,6 +165,45 @@ class CarveProvenance:
     def handles_of(self, box_id: str) -> frozenset[int]:
         """The live regions whose justification names ``box_id``."""
         return frozenset(self._by_box.get(box_id, ()))
+
+    # -- persistence ----------------------------------------------------------------------------
+
+    def to_json(self) -> list[dict[str, Any]]:
+        """The live regions and their justifications as JSON-ready records (exact floats)."""
+        return [{"region": region_to_json(self._regions[h]),
+                 "alternatives": [sorted(a) for a in self._alternatives[h]]} for h in sorted(self._regions)]
+
+    @classmethod
+    def from_json(cls, tree: SampleSpaceTree, records: Any, where: str = "provenance",
+                  grid_axes: Sequence[int] | None = None) -> "CarveProvenance":
+        """The record :meth:`to_json` wrote, for ``tree`` (whose voxels it describes: nothing is
+        carved); FileFormatError naming ``where`` and the record for malformed data."""
+        provenance = cls(tree, grid_axes)
+        if not isinstance(records, list):
+            raise FileFormatError(f"{where} must be a list of records")
+        for k, record in enumerate(records):
+            try:
+                alternatives = record["alternatives"]
+                region = region_from_json(record["region"])
+                if not isinstance(alternatives, list) or not all(isinstance(a, list) for a in alternatives):
+                    raise ValueError("alternatives must be lists of box ids")
+                handle = None
+                for alternative in alternatives:
+                    if handle is None:
+                        handle = provenance.record(region, all_of=alternative)
+                    else:
+                        provenance._add_alternative(handle, frozenset(_ids(alternative, "alternative")))
+                if handle is None:
+                    raise ValueError("no justification")
+            except (KeyError, TypeError, ValueError) as error:
+                raise FileFormatError(f"{where}[{k}] is malformed: {error}") from None
+        return provenance
+
+    def _add_alternative(self, handle: int, alternative: frozenset[str]) -> None:
+        if alternative and alternative not in self._alternatives[handle]:
+            self._alternatives[handle].append(alternative)
+            for box in alternative:
+                self._by_box.setdefault(box, set()).add(handle)
 
     # -- removing -------------------------------------------------------------------------------
 
@@ -381,143 +418,35 @@ def _meet(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray
     return bool((lo_a <= hi_b).all() and (lo_b <= hi_a).all())
 
 
-# ---- from collision reports -------------------------------------------------------------------
+def _finite_or_none(values: np.ndarray) -> list[float | None]:
+    return [float(v) if np.isfinite(v) else None for v in values]
 
 
-def report_box_id(report: CollisionReport, box_ids: Sequence[str]) -> str | None:
-    """The world id of the box a report names (``"box:<index>"`` into ``box_ids``); None for a
-    self-collision or a name of another kind."""
-    name = report.obstacle
-    if not name.startswith("box:"):
-        return None
-    index = name[4:]
-    if not index.isdigit() or int(index) >= len(box_ids):
-        return None
-    return box_ids[int(index)]
+def region_to_json(region: Region) -> dict[str, Any]:
+    """A disc, rounded rectangle or box region as a JSON-ready dict (infinite bounds as null)."""
+    if isinstance(region, DiscRegion):
+        return {"kind": "disc", "center": region.center.tolist(), "radius": region.radius, "axes": list(region.axes)}
+    if isinstance(region, RoundedRectangleRegion):
+        return {"kind": "rounded_rectangle", "center": region.center.tolist(),
+                "half_extents": region.half_extents.tolist(), "yaw": region.yaw, "radius": region.radius,
+                "axes": list(region.axes)}
+    if isinstance(region, BoxRegion):
+        # A lower bound of None is -inf, an upper one +inf.
+        return {"kind": "box", "lo": _finite_or_none(region.lo), "hi": _finite_or_none(region.hi)}
+    raise ConfigurationError(f"a {type(region).__name__} cannot be saved with its provenance "
+                             f"(discs, rounded rectangles and boxes can)")
 
 
-def report_name_mapping(before_ids: Sequence[str], after_ids: Sequence[str],
-                        changed: Iterable[str] = ()) -> dict[str, str | None]:
-    """How report names ``"box:<index>"`` move across a world edit, for caches keyed by them.
-
-    ``before_ids`` and ``after_ids`` are :attr:`World.box_ids` of the two stages; ``changed``
-    the ids whose geometry changed (moved: ``WorldDifference.removed_boxes``). A box that is
-    gone or changed maps to None, the others to their new index.
-    """
-    after = {box_id: index for index, box_id in enumerate(after_ids)}
-    changed = set(changed)
-    return {f"box:{index}": (f"box:{after[box_id]}" if box_id in after and box_id not in changed else None)
-            for index, box_id in enumerate(before_ids)}
-
-
-def base_regions(report: CollisionReport, options: BaseCarvingOptions,
-                 axes: tuple[int, int]) -> list[Region]:
-    """The regions the ``contact`` or ``obstacle`` rule carves for one base collision report.
-
-    The same regions :class:`~shrink_sampler.carving.base_carving.BaseCarver` carves (its
-    skip of repeated contacts aside): ``contact``, a disc of radius R - m around every contact
-    point in the height band [m, H - m]; ``obstacle``, the footprint of the upright box hit
-    grown by R - m, when the box reaches into that band. Empty for reports of other links.
-    """
-    if not report.is_base_collision:
-        return []
-    margin = options.safety_margin
-    radius = options.base_radius - margin
-    if options.mode == "contact":
-        points = np.asarray(report.points_on_obstacle, dtype=float).reshape(-1, 3)
-        in_band = (points[:, 2] >= margin) & (points[:, 2] <= options.base_height - margin)
-        return [DiscRegion(center=point[:2], radius=radius, axes=axes) for point in points[in_band]]
-    footprint = report.footprint
-    if footprint is None:
-        return []
-    z_low, z_high = footprint.z_range
-    if not (z_low < options.base_height - margin and z_high > margin):
-        return []
-    return [RoundedRectangleRegion(center=footprint.center, half_extents=footprint.half_extents,
-                                   yaw=footprint.yaw, radius=radius, axes=axes)]
-
-
-def record_reports(provenance: CarveProvenance, reports: Sequence[CollisionReport], box_ids: Sequence[str],
-                   options: BaseCarvingOptions, axes: tuple[int, int],
-                   known: dict[str, int] | None = None) -> int:
-    """Carve the base regions of ``reports`` with their boxes as justification; voxels removed.
-
-    ``known`` (box id -> handle), when given, keeps the ``obstacle`` rule to one region per
-    box: a box already carved is skipped, and a newly carved one is entered.
-    """
-    removed = 0
-    for report in reports:
-        box_id = report_box_id(report, box_ids)
-        if box_id is None:
-            continue
-        if options.mode == "obstacle" and known is not None and box_id in known:
-            continue
-        for region in base_regions(report, options, axes):
-            handle, count = provenance.carve(region, any_of=(box_id,))
-            removed += count
-            if options.mode == "obstacle" and known is not None:
-                known[box_id] = handle
-    return removed
-
-
-
-class BaseProvenanceCarver:
-    """A collision listener carving the base rules' regions with provenance, following world edits.
-
-    What :class:`~shrink_sampler.carving.base_carving.BaseCarver` does for a world that may
-    change: every region is justified by the box the report names (its id in the current
-    world), the ``obstacle`` rule carves each box once and the ``contact`` rule skips a
-    contact whose cell that box already carved (both per box, so that a removed box's skips
-    go with it), and :meth:`follow_world` restores what removed or moved boxes justified.
-
-    Parameters
-    ----------
-    tree : SampleSpaceTree
-    axes : (int, int)
-        Tree axes of base x and y.
-    world : World
-        The world the reports' ``box:<index>`` names refer to.
-    options : BaseCarvingOptions, optional
-    """
-
-    def __init__(self, tree: SampleSpaceTree, axes: tuple[int, int], world,
-                 options: BaseCarvingOptions | None = None) -> None:
-        self.tree, self.axes, self.world = tree, (int(axes[0]), int(axes[1])), world
-        self.options = options or BaseCarvingOptions()
-        self.provenance = CarveProvenance(tree, grid_axes=self.axes)
-        self._skip_cell = np.maximum(np.asarray(tree.voxel_size, dtype=float)[list(self.axes)], 0.01)
-        self._carved: dict[str, set] = {}  # box id -> skip keys (cells, or "whole" for obstacle)
-
-    def on_collision(self, reports: Sequence[CollisionReport]) -> int:
-        """Carve what the reports of one configuration prove; returns voxels newly removed."""
-        removed = 0
-        for report in reports:
-            box_id = report_box_id(report, self.world.box_ids)
-            if box_id is None:
-                continue
-            seen = self._carved.setdefault(box_id, set())
-            for region in base_regions(report, self.options, self.axes):
-                key = ("whole",) if self.options.mode == "obstacle" else tuple(
-                    np.floor(np.asarray(region.center) / self._skip_cell).astype(np.int64).tolist())
-                if key in seen:
-                    continue
-                seen.add(key)
-                removed += self.provenance.carve(region, any_of=(box_id,))[1]
-        return removed
-
-    def follow_world(self, world) -> int:
-        """Make the knowledge fit ``world``, an edited stage of :attr:`world`; returns voxels freed.
-
-        Every box gone or moved (by id) is forgotten: the space only it justified is free
-        again, the rest stays carved. A box that is new or moved carves once collisions
-        reveal it, as in a static world.
-        """
-        from shrink_sampler.world.edits import world_difference
-
-        difference = world_difference(self.world, world)
-        freed = 0
-        for box_id in difference.removed_boxes:
-            freed += self.provenance.forget_box(box_id)
-            self._carved.pop(box_id, None)
-        self.world = world
-        return freed
+def region_from_json(data: Any) -> Region:
+    """The inverse of :func:`region_to_json`; ValueError for malformed data."""
+    kind = data["kind"]
+    if kind == "disc":
+        return DiscRegion(center=data["center"], radius=data["radius"], axes=tuple(data["axes"]))
+    if kind == "rounded_rectangle":
+        return RoundedRectangleRegion(center=data["center"], half_extents=data["half_extents"], yaw=data["yaw"],
+                                      radius=data["radius"], axes=tuple(data["axes"]))
+    if kind == "box":
+        lo = [-np.inf if v is None else v for v in data["lo"]]
+        hi = [np.inf if v is None else v for v in data["hi"]]
+        return BoxRegion(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
+    raise ValueError(f"unknown region kind {kind!r}")
