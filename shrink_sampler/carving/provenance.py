@@ -341,9 +341,9 @@ class RestoreDifference(Region):
     def classify(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         n = lo.shape[0]
         d = lo.shape[1]
-        status = np.zeros(n, dtype=np.int8)
-        for region in self.dead:
-            np.maximum(status, checked_answer(region.classify(lo, hi), n, "classify", np.int8), out=status)
+        # Each region is asked about the boxes that meet its bounding box alone: most boxes
+        # meet few of many small regions (contact discs).
+        status = _classify_near(self.dead, self._all_bounds(self.dead, d), lo, hi)
         if not self.kept:
             return status
         # Only boxes a dead region meets can change, and only by a kept region that meets them.
@@ -389,15 +389,25 @@ def _region_box(region: Region, d: int) -> tuple[np.ndarray, np.ndarray]:
 def _classify_near(regions: list[Region], boxes: list[tuple[np.ndarray, np.ndarray]], lo: np.ndarray,
                    hi: np.ndarray) -> np.ndarray:
     """The largest of the regions' classify answers for every box (0 for a box that a region's
-    bounding box does not meet: it is disjoint from that region)."""
-    status = np.zeros(lo.shape[0], dtype=np.int8)
-    for region, (box_lo, box_hi) in zip(regions, boxes):
-        near = np.ones(lo.shape[0], dtype=bool)
-        for a in range(lo.shape[1]):
-            if np.isfinite(box_lo[a]) or np.isfinite(box_hi[a]):
-                near &= (lo[:, a] <= box_hi[a]) & (hi[:, a] >= box_lo[a])
-        at = np.flatnonzero(near)
-        if at.size:
+    bounding box does not meet: it is disjoint from that region).
+
+    Which boxes meet which bounding box is one broadcast comparison over the axes some
+    region bounds; each region is then asked about its own boxes only."""
+    n, d = lo.shape
+    status = np.zeros(n, dtype=np.int8)
+    if not regions:
+        return status
+    region_lo = np.array([box[0] for box in boxes])  # (m, d)
+    region_hi = np.array([box[1] for box in boxes])
+    near = np.ones((len(regions), n), dtype=bool)
+    for a in range(d):
+        if np.isfinite(region_lo[:, a]).any() or np.isfinite(region_hi[:, a]).any():
+            near &= (lo[None, :, a] <= region_hi[:, a, None]) & (hi[None, :, a] >= region_lo[:, a, None])
+    for region, row in zip(regions, near):
+        at = np.flatnonzero(row)
+        if at.size == n:
+            np.maximum(status, checked_answer(region.classify(lo, hi), n, "classify", np.int8), out=status)
+        elif at.size:
             answer = checked_answer(region.classify(lo[at], hi[at]), at.size, "classify", np.int8)
             status[at] = np.maximum(status[at], answer)
     return status
