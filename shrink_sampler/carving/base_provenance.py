@@ -139,6 +139,8 @@ class BaseProvenanceCarver:
             if box_id is None:
                 continue
             seen = self._carved.setdefault(box_id, set())
+            if self.options.mode == "obstacle" and seen:
+                continue  # one footprint per box (before building regions: the common case)
             for region in base_regions(report, self.options, self.axes):
                 key = ("whole",) if self.options.mode == "obstacle" else tuple(
                     np.floor(np.asarray(region.center) / self._skip_cell).astype(np.int64).tolist())
