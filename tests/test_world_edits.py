@@ -198,6 +198,10 @@ def test_changes_files_round_trip_and_name_what_is_wrong(world, tmp_path):
     assert "crate" in after.box_ids and "wall-3" not in after.box_ids
     assert changes.signature_before(world.signature(), 5) == after.signature()
     assert changes.signature_before(world.signature(), 0) == world.signature()
+    assert changes.stage_of(world.signature(), world.signature()) == 0
+    assert changes.stage_of(changes.world_before(world, 2).signature(), world.signature()) == 1
+    assert changes.stage_of(after.signature(), world.signature()) == 3
+    assert changes.stage_of(generate_world(3).signature(), world.signature()) is None
 
     def broken(change) -> str:
         data = changes.to_dict()

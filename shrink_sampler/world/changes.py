@@ -85,6 +85,19 @@ class Changes:
         """:meth:`World.signature` of :meth:`world_before` from the original signature alone."""
         return edited_signature(base_signature, self.edits_through(mission))
 
+    def stage_of(self, signature: str, base_signature: str) -> int | None:
+        """The first mission whose world has ``signature`` (knowledge saved then fits it), None if none.
+
+        Mission 0 when it is the original world's (or that of the edits before mission 0);
+        a knowledge file stamped with the world of mission m loads for mission m and, with
+        the edits from there on applied to it, for every later one.
+        """
+        candidates = [0] + [m for m in self.missions if m > 0]
+        for mission in candidates:
+            if self.signature_before(base_signature, mission) == signature:
+                return mission
+        return None
+
     def validate_for(self, world: "World") -> None:
         """Apply every step to ``world``; ConfigurationError naming the step, mission and edit."""
         current = world
