@@ -339,7 +339,6 @@ class RestoreDifference(Region):
         return lo, hi
 
     def classify(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        n = lo.shape[0]
         d = lo.shape[1]
         # Each region is asked about the boxes that meet its bounding box alone: most boxes
         # meet few of many small regions (contact discs).

@@ -33,15 +33,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import pathlib
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Mapping, Sequence, Union
 
 import numpy as np
 
-from shrink_sampler.errors import ConfigurationError, FileFormatError
-from shrink_sampler.world.fields import finite_float, float_tuple, integer
+from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.world.fields import finite_float, float_tuple
 from shrink_sampler.world.ids import check_id
 
 if TYPE_CHECKING:
