@@ -300,3 +300,22 @@ def test_provenance_round_trips_through_json_and_can_be_inferred_for_the_obstacl
                                             != removed], world.box_ids, options, (0, 1))
     fresh.carve_region(box)
     assert plain == fresh
+
+
+def test_the_provenance_carver_counts_as_the_base_carver_and_carves_the_oracle_footprints():
+    world = generate_world(41)
+    walls = [i for i, box in zip(world.box_ids, world.boxes) if box.kind in ("wall", "perimeter")]
+    reports = _reports(world, walls[:6])
+    self_report = CollisionReport(configuration=np.zeros(7), robot_link="forearm", obstacle="self:base_link",
+                                  points_on_obstacle=np.zeros((0, 3)), points_on_robot=np.zeros((0, 3)),
+                                  distances=np.zeros(0))
+    plain, tracked = _rooms_tree(world), _rooms_tree(world)
+    carver = BaseCarver(plain, (0, 1), BaseCarvingOptions(mode="obstacle"))
+    listener = BaseProvenanceCarver(tracked, (0, 1), world, BaseCarvingOptions(mode="obstacle"))
+    for batch in (reports, reports[:2], [self_report], _reports(world, walls[:1], base_link=False)):
+        assert carver.carve(batch) == listener.carve(batch)
+    assert carver.statistics == listener.statistics and plain == tracked
+    oracle = BaseProvenanceCarver(_rooms_tree(world), (0, 1), world)
+    for box_id in walls:
+        oracle.carve_footprint(ObstacleFootprint.of_box(world.box_by_id(box_id)), box_id)
+    assert oracle.provenance.boxes == frozenset(walls)

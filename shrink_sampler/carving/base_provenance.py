@@ -16,7 +16,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from shrink_sampler.carving.base_carving import BaseCarvingOptions
+from shrink_sampler.carving.base_carving import BaseCarvingOptions, CarvingStatistics
 from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
 from shrink_sampler.carving.provenance import CarveProvenance
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
@@ -128,26 +128,56 @@ class BaseProvenanceCarver:
         self.tree, self.axes, self.world = tree, (int(axes[0]), int(axes[1])), world
         self.options = options or BaseCarvingOptions()
         self.provenance = CarveProvenance(tree, grid_axes=self.axes)
+        #: The same running totals as :class:`BaseCarver`'s.
+        self.statistics = CarvingStatistics()
         self._skip_cell = np.maximum(np.asarray(tree.voxel_size, dtype=float)[list(self.axes)], 0.01)
         self._carved: dict[str, set] = {}  # box id -> skip keys (cells, or "whole" for obstacle)
 
     def on_collision(self, reports: Sequence[CollisionReport]) -> int:
         """Carve what the reports of one configuration prove; returns voxels newly removed."""
         removed = 0
+        stats = self.statistics
         for report in reports:
+            if report.is_self_collision or not report.is_base_collision:
+                if report.is_self_collision:
+                    stats.self_reports += 1
+                else:
+                    stats.arm_reports += 1
+                continue
             box_id = report_box_id(report, self.world.box_ids)
             if box_id is None:
                 continue
             seen = self._carved.setdefault(box_id, set())
             if self.options.mode == "obstacle" and seen:
+                stats.skipped += 1
                 continue  # one footprint per box (before building regions: the common case)
             for region in base_regions(report, self.options, self.axes):
                 key = ("whole",) if self.options.mode == "obstacle" else tuple(
                     np.floor(np.asarray(region.center) / self._skip_cell).astype(np.int64).tolist())
                 if key in seen:
+                    stats.skipped += 1
                     continue
                 seen.add(key)
                 removed += self.provenance.carve(region, any_of=(box_id,))[1]
+                stats.carves += 1
+        stats.voxels_removed += removed
+        return removed
+
+    carve = on_collision  # BaseCarver's name for it
+
+    def carve_footprint(self, footprint: ObstacleFootprint, box_id: str) -> int:
+        """Carve a box's grown footprint justified by ``box_id`` (what the oracle carves up front)."""
+        options = BaseCarvingOptions(mode="obstacle", safety_margin=self.options.safety_margin,
+                                     base_radius=self.options.base_radius, base_height=self.options.base_height)
+        report = CollisionReport(configuration=np.zeros(7), robot_link="base_link", obstacle="box:0",
+                                 points_on_obstacle=np.zeros((0, 3)), points_on_robot=np.zeros((0, 3)),
+                                 distances=np.zeros(0), footprint=footprint)
+        removed = 0
+        for region in base_regions(report, options, self.axes):
+            removed += self.provenance.carve(region, any_of=(box_id,))[1]
+            self.statistics.carves += 1
+            self._carved.setdefault(box_id, set()).add(("whole",))
+        self.statistics.voxels_removed += removed
         return removed
 
     def follow_world(self, world) -> int:
