@@ -226,6 +226,20 @@ def _collisions(scene, rng, n, world):
 
 @pytest.mark.parametrize("mode", ["obstacle", "contact"])
 def test_after_edits_what_stays_carved_collides_in_the_changed_world_and_nothing_is_lost(mode):
+    _edit_and_probe(mode, 20_000)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["obstacle", "contact"])
+def test_a_hundred_thousand_probes_in_what_stays_carved_collide_in_the_changed_world(mode):
+    _edit_and_probe(mode, 100_000)
+
+
+def _edit_and_probe(mode: str, probes: int) -> None:
+    """Learn from collisions in world 41, edit it (remove walls, close a gate, move a wall, add
+    a box), learn in the changed world, then check the tree against one learnt only from the
+    standing boxes' reports (complete) and ``probes`` configurations in what stays carved
+    against an independent base check of the changed world (sound)."""
     from conftest import BaseOnlyChecker
 
     from shrink_sampler.collision.bullet_scene import BulletScene
@@ -251,6 +265,18 @@ def test_after_edits_what_stays_carved_collides_in_the_changed_world_and_nothing
         after = _collisions(scene, rng, 1500, edited)
         for reports in after:
             carver.on_collision(reports)
+    # Sound: configurations drawn inside what stays carved all collide in the changed world.
+    checker = BaseOnlyChecker(edited)
+    try:
+        low, high = tree.low, tree.high
+        carved = np.zeros((0, 2))
+        while len(carved) < probes:
+            points = rng.uniform(low, high, (400_000, 3))
+            carved = np.concatenate([carved, points[~tree.is_free(points)][:, :2]])
+        carved = carved[:probes]
+        assert checker.collides(carved).all()
+    finally:
+        checker.close()
     # Complete: the same as knowledge built from the reports on boxes that still stand, unchanged.
     gone = {"wall-3", "wall-8", "wall-5"}
     fresh_tree = _rooms_tree(world)
@@ -261,16 +287,6 @@ def test_after_edits_what_stays_carved_collides_in_the_changed_world_and_nothing
     for reports in after:
         fresh.on_collision(reports)
     assert tree == fresh_tree
-    # Sound: configurations drawn inside what stays carved all collide in the changed world.
-    checker = BaseOnlyChecker(edited)
-    try:
-        low, high = tree.low, tree.high
-        points = rng.uniform(low, high, (400_000, 3))
-        carved = points[~tree.is_free(points)][:20_000, :2]
-        assert len(carved) == 20_000
-        assert checker.collides(carved).all()
-    finally:
-        checker.close()
 
 
 def test_provenance_round_trips_through_json_and_can_be_inferred_for_the_obstacle_rule():
