@@ -229,7 +229,11 @@ def test_same_seed_same_world_and_different_seeds_differ(worlds):
 
 def test_signature_is_sha256_of_canonical_json_and_stable_across_processes(worlds):
     signature = worlds[7].signature()
-    canonical = json.dumps(worlds[7].to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    # The geometry is hashed: the JSON without the (default) ids of boxes and gates.
+    geometry = worlds[7].to_dict()
+    for entry in geometry["boxes"] + geometry["gates"]:
+        del entry["id"]
+    canonical = json.dumps(geometry, sort_keys=True, separators=(",", ":"), allow_nan=False)
     assert signature == hashlib.sha256(canonical.encode("utf-8")).hexdigest()
     assert re.fullmatch(r"[0-9a-f]{64}", signature)
     assert dataclasses.replace(worlds[7], wall_height=worlds[7].wall_height + 1e-9).signature() != signature
