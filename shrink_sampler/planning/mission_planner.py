@@ -1,26 +1,41 @@
-"""Missions of OMPL's RRT* through a world, with the metrics the paper compares.
+"""Missions of OMPL's RRT* (or another of ``PLANNERS``) through a world, with the metrics the paper compares.
 
 One :class:`MissionPlanner` holds one world: its pybullet scene, the compound state space and
-the validity checker. Each mission gets a fresh planner (RRT*'s tree is not kept), while
-whatever the sampling strategy has learned lives in the strategy and so outlives missions.
+the validity checker. Each mission gets a fresh planner (RRT*'s tree is not kept), except the
+``ROADMAP_PLANNERS``, whose one planner keeps its roadmap across the missions (``clearQuery``
+between them); whatever the sampling strategy has learned lives in the strategy and so
+outlives missions. How each planner is built: :mod:`shrink_sampler.planning.ompl_planners`.
 
 How each metric is counted (``MissionResult``):
 
 - ``iterations``: RRT*'s own loop counter (``RRTstar::numIterations``). The termination
   condition is evaluated once at the top of every loop pass, so it doubles as an exact
-  iteration budget.
+  iteration budget. The roadmap planners report the roadmap iterations of this mission
+  (``getIterationCount`` difference); PRM* also asks the termination condition inside its
+  roadmap growth, so an iteration budget is approximate for it. Planners without a counter:
+  termination checks minus one.
 - ``rejected_nodes``: iterations whose new state did not enter the tree. RRT* adds the new
   state exactly when the motion from its nearest neighbour is valid, and nothing else removes
   or refuses vertices in the configuration used here (no pruning, no sample or new-state
   rejection), so this is ``iterations - (vertices - 1)``: every one of them failed a collision
-  check.
+  check. None for planners other than ``TREE_COUNTING_PLANNERS``.
 - ``first_solution_iteration``: the 1-based iteration during which the first exact solution
   was found (OMPL's intermediate-solution callback fires inside that iteration); None if none.
   An exact solution needs the goal state itself in the tree, so the first solution can only
   come on a goal-bias iteration; the goal-bias coin uses OMPL's RNG, which every sampler of a
   run shares, so paired differences of this metric are often exactly 0.
+  The roadmap planners report no intermediate solutions: LazyPRM*'s first solution is seen at
+  the first termination check after its best cost became finite (at most one roadmap iteration
+  late); PRM* tells its best cost to nobody before ``solve`` returns, so its first solution is
+  known only in missions stopped at the first solution (None otherwise, also when solved).
 - ``first_solution_time_s`` / ``first_solution_cpu_s``: wall and process CPU time from the start
   of ``solve`` to that solution.
+- ``time_split_first`` / ``time_split``: the seconds of pybullet, the motion validator, the
+  validity checker, the sampler, carving and OMPL up to the first solution and over the whole
+  mission (:mod:`shrink_sampler.planning.cpu_split`; ``time_split_first`` is None when
+  unsolved), and ``time_split_calls`` the wrapped calls timed (the measuring overhead).
+- ``vertices``: vertices of the planner's graph at the end (for a kept roadmap: all missions' so
+  far), ``roadmap_vertices_at_start`` those a kept roadmap had before the mission.
 - ``rewires``: vertices whose parent RRT* changed to the new state, counted by the instrumented
   motion validator (:mod:`shrink_sampler.ompl_adapter.motion_validator`), with
   ``rewire_checks`` (attempts) and ``motion_checks`` (every motion check); ``rejected_invalid_state``
@@ -50,6 +65,7 @@ import numpy as np
 
 from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
 from shrink_sampler.collision.reports import CollisionReport
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter.bindings import ob, og
 from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
 from shrink_sampler.ompl_adapter.motion_clearances import RoomsClearances
@@ -63,8 +79,15 @@ from shrink_sampler.ompl_adapter.state_space import (
     state_to_array,
 )
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
+from shrink_sampler.planning.cpu_split import TimeSplit
 from shrink_sampler.planning.missions import mission_number
-from shrink_sampler.planning.planner_options import PlannerOptions
+from shrink_sampler.planning.ompl_planners import make_objective, make_planner
+from shrink_sampler.planning.planner_options import (
+    ROADMAP_PLANNERS,
+    TREE_COUNTING_PLANNERS,
+    PlannerOptions,
+    check_planner_sampler,
+)
 from shrink_sampler.robot.model import STATE_DIMENSION
 from shrink_sampler.world import World
 
@@ -175,8 +198,9 @@ class MissionPlanner:
 
     Raises
     ------
-    ValueError
-        For a strategy that is :class:`OffTheClock` with a time budget in ``options``.
+    ConfigurationError
+        For a strategy that is :class:`OffTheClock` with a time budget in ``options``, or a
+        strategy with a planner that never calls it (``UNIFORM_ONLY_PLANNERS``).
     """
 
     def __init__(self, world: World, options: PlannerOptions | None = None,
@@ -184,8 +208,9 @@ class MissionPlanner:
         self.world = world
         self.options = options or PlannerOptions()
         if isinstance(strategy, OffTheClock) and self.options.time_budget_s is not None:
-            raise ValueError(f"the {strategy.name} sampler runs on iteration budgets only (its own checks are "
-                             f"kept off the clock), got time_budget_s={self.options.time_budget_s}")
+            raise ConfigurationError(f"the {strategy.name} sampler runs on iteration budgets only (its own checks "
+                                     f"are kept off the clock), got time_budget_s={self.options.time_budget_s}")
+        check_planner_sampler(self.options.planner, "uniform" if strategy is None else strategy.name)
         self.strategy = strategy
         self._owns_scene = scene is None
         self.scene = scene if scene is not None else BulletScene(world, BulletSceneOptions())
@@ -208,6 +233,16 @@ class MissionPlanner:
         self.space_information.setMotionValidator(self.motion_validator)
         self.space_information.setup()
         self.missions_planned = 0
+        #: Exclusive timers of the mission's parts (see :mod:`shrink_sampler.planning.cpu_split`).
+        self.time_split = TimeSplit()
+        self.time_split.wrap(self.scene, ("collisions", "in_collision", "link_clearances", "some_link_clearances",
+                                          "link_pair_clearances", "set_configuration"), "pybullet")
+        self.time_split.wrap(self.checker, ("check_configuration",), "validity_checker")
+        self.time_split.wrap(self.motion_validator, ("_check",), "motion_validator")
+        # One objective for every mission: a kept roadmap planner holds on to the one it was set up with.
+        self.objective = make_objective(self.space_information, self.options)
+        #: The planner of the last mission; the roadmap planners plan every mission with it.
+        self.planner: ob.Planner | None = None
 
     @property
     def sampler_name(self) -> str:
@@ -220,12 +255,21 @@ class MissionPlanner:
             return float(self.options.max_distance)
         return 0.2 * float(self.space.getMaximumExtent())
 
-    def _make_planner(self) -> ob.Planner:
-        name = self.options.planner
-        planner = getattr(og, name)(self.space_information)
-        planner.setRange(self.planner_range)
-        if name != "RRTConnect":
-            planner.setGoalBias(self.options.goal_bias)
+    @property
+    def keeps_roadmap(self) -> bool:
+        return self.options.planner in ROADMAP_PLANNERS
+
+    def _mission_planner(self, pdef: ob.ProblemDefinition) -> ob.Planner:
+        """A planner set up for ``pdef``: a new one, or the kept roadmap planner with its query cleared."""
+        if self.keeps_roadmap and self.planner is not None:
+            planner = self.planner
+            planner.clearQuery()
+            planner.setProblemDefinition(pdef)
+            return planner
+        planner = make_planner(self.space_information, self.options, self.planner_range)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        self.planner = planner
         return planner
 
     def plan(self, start: np.ndarray, goal: np.ndarray, seed: int,
@@ -242,7 +286,7 @@ class MissionPlanner:
 
         Raises
         ------
-        ValueError
+        ConfigurationError
             When the start or the goal is out of bounds or in collision.
         MissionInterrupted
             When ``stop_requested()`` turned true during the mission.
@@ -253,16 +297,17 @@ class MissionPlanner:
             reports = self.scene.collisions(state_to_array(state))
             if reports:
                 hits = ", ".join(sorted({f"{r.robot_link} hits {r.obstacle}" for r in reports}))
-                raise ValueError(f"mission {self.missions_planned} {label} configuration "
-                                 f"{np.round(state_to_array(state), 4).tolist()} is in collision ({hits})")
+                raise ConfigurationError(f"mission {self.missions_planned} {label} configuration "
+                                         f"{np.round(state_to_array(state), 4).tolist()} is in collision ({hits})")
         seed_ompl(seed)
         if self.strategy is not None:
             self.strategy.begin_mission()
         pdef = ob.ProblemDefinition(self.space_information)
         pdef.setStartAndGoalStates(start_state, goal_state)
-        planner = self._make_planner()
-        planner.setProblemDefinition(pdef)
-        planner.setup()
+        pdef.setOptimizationObjective(self.objective)
+        planner = self._mission_planner(pdef)
+        vertices_at_start = self._vertices(planner) if self.keeps_roadmap else 0
+        iterations_at_start = self._roadmap_iterations(planner)
 
         iteration = 0
         first_solution: list[float] = []  # [iteration, wall seconds, CPU seconds]
@@ -276,6 +321,15 @@ class MissionPlanner:
         next_report = began + 5.0
 
         off_the_clock = self.strategy if isinstance(self.strategy, OffTheClock) else None
+        time_split = self.time_split
+        time_split.start()
+        split_first: list[dict[str, float]] = []
+        strategy = self.strategy
+
+        def split() -> dict[str, float]:
+            if strategy is None:
+                return time_split.split()
+            return time_split.split(strategy.sampler_time_s, getattr(strategy, "carve_time_s", 0.0))
 
         def excluded() -> tuple[float, float]:
             """Wall and CPU seconds of the strategy's work this mission that is not planning."""
@@ -288,17 +342,22 @@ class MissionPlanner:
                 excluded_time, excluded_cpu = excluded()
                 first_solution.extend((iteration, time.perf_counter() - began - excluded_time,
                                        time.process_time() - cpu_began - excluded_cpu))
+                split_first.append(split())
 
         pdef.setIntermediateSolutionCallback(ob.ReportIntermediateSolutionFn(on_solution))
 
         on_iteration = self.strategy.on_iteration if self.strategy is not None else None
         interrupted = False
+        # The roadmap planners call no intermediate-solution callback: LazyPRM*'s best cost is polled.
+        best_cost = planner.getBestCost if self.options.planner == "LazyPRMstar" else None
 
         def should_stop() -> bool:
             nonlocal iteration, next_report, interrupted
             if stop_requested is not None and stop_requested():
                 interrupted = True
                 return True
+            if best_cost is not None and not first_solution and math.isfinite(float(best_cost())):
+                on_solution(None, None, None)
             iteration += 1
             motion_validator.begin_iteration()
             if iteration > budget or time.process_time() - cpu_began > cpu_budget:
@@ -320,11 +379,13 @@ class MissionPlanner:
         if trivial:
             pdef.addSolutionPath(og.PathGeometric(self.space_information, start_state(), goal_state()))
             first_solution.extend((0, 0.0, 0.0))
+            split_first.append(split())
         else:
             planner.solve(ob.PlannerTerminationCondition(ob.PlannerTerminationConditionFn(should_stop)))
             if interrupted:
                 raise MissionInterrupted(f"mission {mission_number(self.missions_planned)} was stopped "
                                          f"at iteration {iteration}")
+        split_mission = split()
         excluded_time, excluded_cpu = excluded()
         planning_time = time.perf_counter() - began - excluded_time
         planning_cpu = time.process_time() - cpu_began - excluded_cpu
@@ -332,7 +393,7 @@ class MissionPlanner:
 
         data = ob.PlannerData(self.space_information)
         planner.getPlannerData(data)
-        iterations = 0 if trivial else self._iterations(planner, iteration)
+        iterations = 0 if trivial else self._iterations(planner, iteration, iterations_at_start)
         solved = bool(pdef.hasExactSolution())
         path: list[list[float]] = []
         path_length = None
@@ -340,8 +401,13 @@ class MissionPlanner:
             solution = pdef.getSolutionPath()
             path_length = float(solution.length())
             path = [state_to_array(solution.getState(i)).tolist() for i in range(solution.getStateCount())]
-        if not solved or not first_solution:
+        if solved and not first_solution and (self.options.stop_at_first_solution or best_cost is not None):
+            # A roadmap planner that found its (first) solution after the last termination check.
+            first_solution.extend((iteration, planning_time, planning_cpu))
+            split_first.append(split_mission)
+        if not solved:
             first_solution.clear()
+            split_first.clear()
         result = MissionResult(
             mission=self.missions_planned,
             sampler=self.sampler_name,
@@ -364,7 +430,10 @@ class MissionPlanner:
             first_solution_cpu_s=first_solution[2] if first_solution else None,
             range=self.planner_range,
             **self.motion_validator.counters.to_dict(),
-            extra={**(self.strategy.mission_metrics() if self.strategy is not None else {}),
+            extra={"time_split_first": split_first[0] if split_first else None, "time_split": split_mission,
+                   "time_split_calls": time_split.calls, "vertices": int(data.numVertices()),
+                   **({"roadmap_vertices_at_start": vertices_at_start} if self.keeps_roadmap else {}),
+                   **(self.strategy.mission_metrics() if self.strategy is not None else {}),
                    **({f"certified_{k}": v for k, v in self.certified_validator.statistics.to_dict().items()}
                       if self.certified_validator is not None else {})},
         )
@@ -390,8 +459,8 @@ class MissionPlanner:
         """
         configurations = np.asarray(configurations, dtype=float)
         if configurations.ndim != 2 or configurations.shape[0] < 2 or configurations.shape[1] != STATE_DIMENSION:
-            raise ValueError(f"configurations must have shape (m + 1, {STATE_DIMENSION}) with m >= 1, "
-                             f"got {configurations.shape}")
+            raise ConfigurationError(f"configurations must have shape (m + 1, {STATE_DIMENSION}) with m >= 1, "
+                                     f"got {configurations.shape}")
         results = []
         for k in range(len(configurations) - 1):
             if stop_requested is not None and stop_requested():
@@ -407,19 +476,31 @@ class MissionPlanner:
                          f"{'solved' if result.solved else 'not solved'} in {result.planning_time_s:.1f} s")
         return results
 
-    def _iterations(self, planner: ob.Planner, ptc_calls: int) -> int:
+    def _iterations(self, planner: ob.Planner, ptc_calls: int, roadmap_iterations_at_start: int) -> int:
         if hasattr(planner, "numIterations"):
             return int(planner.numIterations())
+        if self.keeps_roadmap:
+            return self._roadmap_iterations(planner) - roadmap_iterations_at_start
         # RRT and RRTConnect keep no counter; the last termination check ended the loop.
         return max(ptc_calls - 1, 0)
 
+    def _roadmap_iterations(self, planner: ob.Planner) -> int:
+        """A roadmap planner's iterations so far (all missions'); 0 for other planners."""
+        return int(planner.getIterationCount()) if self.keeps_roadmap else 0
+
+    def _vertices(self, planner: ob.Planner) -> int:
+        data = ob.PlannerData(self.space_information)
+        planner.getPlannerData(data)
+        return int(data.numVertices())
+
     def _rejected_nodes(self, iterations: int, data: ob.PlannerData) -> int | None:
-        if self.options.planner == "RRTConnect":
-            # Two trees and a connect step: an iteration can add several vertices, so the
-            # difference would not count rejections. Not a metric for that planner.
+        if self.options.planner not in TREE_COUNTING_PLANNERS:
+            # Two trees and a connect step, roadmaps, pruning: vertices are added and removed
+            # other than one per accepted iteration, so the difference would not count rejections.
             return None
         return max(iterations - (int(data.numVertices()) - 1), 0)
 
     def close(self) -> None:
+        self.time_split.unwrap()
         if self._owns_scene:
             self.scene.close()

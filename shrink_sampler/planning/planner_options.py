@@ -7,12 +7,42 @@ settings without importing either.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import numpy as np
+from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.validation import require_bool, require_choice, require_integer, require_number
 
-PLANNERS = ("RRTstar", "RRT", "RRTConnect")
+#: OMPL's geometric planners a mission can be planned with. RRTstar is the subject; the others
+#: are what a user compares it with.
+PLANNERS = ("RRTstar", "RRT", "RRTConnect", "LazyPRMstar", "PRMstar", "InformedRRTstar", "BITstar")
+
+#: Planners whose roadmap is kept across the missions of one run (``clearQuery`` between
+#: missions): what they learn of C-free carries over as the sampler's knowledge does.
+ROADMAP_PLANNERS = ("LazyPRMstar", "PRMstar")
+
+#: Planners that draw from an informed sampler and never from the space's state sampler, with
+#: the reason: a custom sampler would be ignored, so these run with OMPL's uniform sampling only.
+#: On the compound SE2 x R^3 x SO2 space OMPL's direct path-length informed sampler refuses to
+#: start ("PathLengthDirectInfSampler only supports RealVector, SE2, SE3, Dubins, and
+#: ReedsShepp"); they plan under a path-length objective whose informed sets are
+#: rejection-sampled (:mod:`shrink_sampler.planning.ompl_planners`), and OMPL's rejection sampler
+#: draws from the space's default sampler, whatever sampler the space was given.
+UNIFORM_ONLY_PLANNERS = {
+    "InformedRRTstar": "its informed sets are rejection-sampled from OMPL's default state sampler, which never "
+                       "calls a custom sampler",
+    "BITstar": "it draws every batch from an informed sampler (rejection-sampled from OMPL's default state "
+               "sampler), which never calls a custom sampler",
+}
+
+#: Planners with RRT*'s loop, for which ``rejected_nodes = iterations - (vertices - 1)`` holds
+#: (one new state per iteration at most, nothing pruned).
+TREE_COUNTING_PLANNERS = ("RRTstar", "RRT")
+
+#: Planners that take a goal bias (``setGoalBias``).
+GOAL_BIAS_PLANNERS = ("RRTstar", "RRT", "InformedRRTstar")
+
+#: Planners that take a range (``setRange``).
+RANGE_PLANNERS = ("RRTstar", "RRT", "RRTConnect", "LazyPRMstar", "InformedRRTstar")
 
 #: How a motion is checked: ``discrete`` = OMPL's own, every state at the space's resolution;
 #: ``certified`` = stretches proven free by clearance certificates, discrete where the clearance
@@ -44,7 +74,10 @@ class PlannerOptions:
         state sits exactly at the range whenever the sample is farther: a short range (1.5)
         makes RRT* almost never rewire, i.e. it plans like RRT (``docs/results.md``).
     planner : str
-        One of ``PLANNERS``; RRTstar is the subject, the others check the sampler plugs in.
+        One of ``PLANNERS``; RRTstar is the subject, the others are what a user compares it with
+        (``ROADMAP_PLANNERS`` keep their roadmap across missions, ``UNIFORM_ONLY_PLANNERS`` never
+        call a custom sampler). The range applies to ``RANGE_PLANNERS``, the goal bias to
+        ``GOAL_BIAS_PLANNERS``.
     longest_valid_segment : float
         Motion-check resolution, see :class:`StateSpaceOptions`.
     motion_check : str
@@ -52,6 +85,10 @@ class PlannerOptions:
         time (``docs/results.md``, "Choosing the defaults"): more missions solved, earlier
         first solutions and shorter paths than OMPL's discrete check, at identical soundness
         guarantees (stronger: no tunnelling between resolution states).
+    stop_at_first_solution : bool
+        End each mission at its first exact solution: the objective's cost threshold is
+        infinite, so any path satisfies it and every OMPL planner stops there. The budgets still
+        cap a mission that finds none.
     """
 
     iterations: int | None = 1000
@@ -62,23 +99,33 @@ class PlannerOptions:
     longest_valid_segment: float = 0.04
     time_budget_s: float | None = None
     motion_check: str = "certified"
+    stop_at_first_solution: bool = False
 
     def __post_init__(self) -> None:
-        if self.iterations is not None and (isinstance(self.iterations, bool)
-                                            or not isinstance(self.iterations, (int, np.integer))
-                                            or self.iterations < 1):
-            raise ValueError(f"iterations must be a positive integer or None, got {self.iterations!r}")
-        if self.time_budget_s is not None and not (self.time_budget_s > 0 and math.isfinite(self.time_budget_s)):
-            raise ValueError(f"time_budget_s must be a positive number or None, got {self.time_budget_s}")
+        if self.iterations is not None:
+            require_integer("iterations", self.iterations, minimum=1)
+        if self.time_budget_s is not None:
+            require_number("time_budget_s", self.time_budget_s, positive=True)
         if self.iterations is None and self.time_budget_s is None:
-            raise ValueError("a mission needs a budget: set iterations, time_budget_s or both")
-        if not (self.time_limit_s > 0 and math.isfinite(self.time_limit_s)):
-            raise ValueError(f"time_limit_s must be positive, got {self.time_limit_s}")
-        if not 0.0 <= self.goal_bias <= 1.0:
-            raise ValueError(f"goal_bias must lie in [0, 1], got {self.goal_bias}")
-        if self.max_distance is not None and not (self.max_distance > 0 and math.isfinite(self.max_distance)):
-            raise ValueError(f"max_distance must be positive or None (OMPL's default), got {self.max_distance}")
-        if self.planner not in PLANNERS:
-            raise ValueError(f"planner must be one of {PLANNERS}, got {self.planner!r}")
-        if self.motion_check not in MOTION_CHECKS:
-            raise ValueError(f"motion_check must be one of {MOTION_CHECKS}, got {self.motion_check!r}")
+            raise ConfigurationError("a mission needs a budget: set iterations, time_budget_s or both")
+        require_number("time_limit_s", self.time_limit_s, positive=True)
+        require_number("goal_bias", self.goal_bias, minimum=0.0, maximum=1.0)
+        if self.max_distance is not None:
+            require_number("max_distance", self.max_distance, positive=True)
+        require_choice("planner", self.planner, PLANNERS)
+        require_choice("motion_check", self.motion_check, MOTION_CHECKS)
+        require_bool("stop_at_first_solution", self.stop_at_first_solution)
+
+
+def check_planner_sampler(planner: str, sampler: str) -> None:
+    """Refuse a planner that would ignore ``sampler`` (any sampler but OMPL's uniform one).
+
+    Raises
+    ------
+    ConfigurationError
+        For a planner of ``UNIFORM_ONLY_PLANNERS`` with a sampler other than ``uniform``, saying why.
+    """
+    reason = UNIFORM_ONLY_PLANNERS.get(planner)
+    if reason is not None and sampler != "uniform":
+        raise ConfigurationError(f"the {planner} planner runs with the uniform sampler only: {reason}; "
+                                 f"got sampler {sampler!r}")

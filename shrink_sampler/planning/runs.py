@@ -31,7 +31,8 @@ import numpy as np
 
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
-from shrink_sampler.planning.planner_options import PlannerOptions
+from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.planning.planner_options import PlannerOptions, check_planner_sampler
 from shrink_sampler.world import World, WorldOptions, generate_world
 
 if TYPE_CHECKING:
@@ -55,6 +56,10 @@ TREE_SAMPLERS = ("shrink", "oracle")
 #: knowledge costs nothing on the planner's clock (carved up front, or checked in a scene of
 #: their own), so at equal time they would be handed free work: they run on iteration budgets.
 TIME_BUDGET_SAMPLERS = ("uniform", "shrink")
+
+#: Run-spec fields a spec may lack, with the value every run had before the field existed (so
+#: that resumed benches still find their runs): missions ran to their budgets.
+IMPLIED_FIELDS = {"stop_at_first_solution": False}
 
 #: Task ids and suite names: they name files.
 ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
@@ -161,7 +166,7 @@ class RunSpec:
     carve : str
         One of ``CARVE_MODES``; ignored (and left out of the key) outside ``TREE_SAMPLERS``.
     planner : str
-        One of ``PLANNERS``.
+        One of ``PLANNERS``; those of ``UNIFORM_ONLY_PLANNERS`` with the uniform sampler only.
     max_distance : float or None
         RRT*'s range; None = OMPL's default (0.2 x the space's maximum extent).
     time_budget_s : float or None
@@ -169,13 +174,15 @@ class RunSpec:
         whichever ends first.
     motion_check : str
         One of ``MOTION_CHECKS``.
+    stop_at_first_solution : bool
+        End every mission at its first solution (``PlannerOptions.stop_at_first_solution``).
 
     Raises
     ------
     ValueError
         Naming the field: an unknown sampler, carve rule or motion check, a negative seed, a
-        time budget for a sampler outside ``TIME_BUDGET_SAMPLERS``, or planner settings
-        :class:`PlannerOptions` refuses.
+        time budget for a sampler outside ``TIME_BUDGET_SAMPLERS``, a planner that would ignore
+        the sampler, or planner settings :class:`PlannerOptions` refuses.
     """
 
     task: TaskSpec
@@ -188,6 +195,7 @@ class RunSpec:
     max_distance: float | None = PlannerOptions.max_distance
     time_budget_s: float | None = PlannerOptions.time_budget_s
     motion_check: str = PlannerOptions.motion_check
+    stop_at_first_solution: bool = PlannerOptions.stop_at_first_solution
 
     def __post_init__(self) -> None:
         if not isinstance(self.task, TaskSpec):
@@ -201,11 +209,12 @@ class RunSpec:
             raise ValueError(f"time_budget_s: the {self.sampler} sampler runs on iteration budgets only "
                              f"(time budgets are for {TIME_BUDGET_SAMPLERS}), got {self.time_budget_s}")
         self.planner_options()
+        check_planner_sampler(self.planner, self.sampler)
 
     def planner_options(self) -> PlannerOptions:
         return PlannerOptions(iterations=self.iterations, time_limit_s=self.time_limit_s, planner=self.planner,
                               max_distance=self.max_distance, time_budget_s=self.time_budget_s,
-                              motion_check=self.motion_check)
+                              motion_check=self.motion_check, stop_at_first_solution=self.stop_at_first_solution)
 
     @property
     def variant(self) -> str:
@@ -214,7 +223,8 @@ class RunSpec:
         Runs of one task and seed differ in nothing else, so this names a planner configuration
         (the benchmark logs use it). Settings, in this order: the carve rule (``TREE_SAMPLERS``),
         the planner, ``range<r>``, ``it<n>`` (``itnone`` for no iteration budget),
-        ``cpu<s>`` (CPU-time budget), ``wall<s>`` (wall-time cap), the motion check.
+        ``cpu<s>`` (CPU-time budget), ``wall<s>`` (wall-time cap), the motion check, ``first``
+        (missions stopped at their first solution).
         """
         parts = [self.sampler]
         if _uses_carve(self.sampler) and self.carve != ShrinkingSamplingOptions.carve:
@@ -231,6 +241,8 @@ class RunSpec:
             parts.append(f"wall{_number(self.time_limit_s)}")
         if self.motion_check != PlannerOptions.motion_check:
             parts.append(self.motion_check)
+        if self.stop_at_first_solution:
+            parts.append("first")
         return "-".join(parts)
 
     @property
@@ -264,7 +276,9 @@ class RunSpec:
     def from_dict(cls, data: Mapping[str, Any]) -> "RunSpec":
         """Inverse of :meth:`to_dict`. Every field is required: a spec written before a field
         existed was made with whatever that field's value was then, which need not be today's
-        default (run files of the range-1.5 era lack ``time_budget_s`` and are redone).
+        default (run files of the range-1.5 era lack ``time_budget_s`` and are redone). The
+        exceptions are ``IMPLIED_FIELDS``: a spec without one of them was made when every run had
+        that field's value.
 
         Raises
         ------
@@ -274,6 +288,7 @@ class RunSpec:
         if not isinstance(data, Mapping):
             raise ValueError(f"a run spec must be a mapping, got {type(data).__name__}")
         names = [f.name for f in fields(cls)]
+        data = {**IMPLIED_FIELDS, **data}
         missing = [n for n in names if n not in data]
         unknown = sorted(set(data) - set(names))
         if missing or unknown:
