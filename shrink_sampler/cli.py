@@ -31,7 +31,7 @@ from shrink_sampler.atomic_files import atomic_write_text, check_writable, check
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.planning.missions import mission_number
-from shrink_sampler.planning.planner_options import MOTION_CHECKS, PlannerOptions
+from shrink_sampler.planning.planner_options import MOTION_CHECKS, PLANNERS, PlannerOptions
 from shrink_sampler.planning.runs import (
     LEARNING_SAMPLERS,
     SAMPLERS,
@@ -223,7 +223,11 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                              "whichever ends first. Not with the oracle samplers: they run on iteration budgets only")
     parser.add_argument("--time-limit", type=_positive_float, default=120.0,
                         help="wall-time cap per mission in s (default 120)")
-    parser.add_argument("--planner", choices=("RRTstar", "RRT"), default="RRTstar")
+    parser.add_argument("--planner", choices=PLANNERS, default=PlannerOptions.planner,
+                        help="OMPL planner (default RRTstar); LazyPRMstar and PRMstar keep their roadmap across the "
+                             "missions; InformedRRTstar and BITstar run with the uniform sampler only")
+    parser.add_argument("--first-solution", action="store_true", dest="first_solution",
+                        help="end every mission at its first solution (the budgets still cap it)")
     parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
                         help=f"RRT* range in OMPL's metric (default OMPL's own: {OMPL_DEFAULT_RANGE_HELP})")
     parser.add_argument("--motion-check", choices=MOTION_CHECKS, default=PlannerOptions.motion_check,
@@ -340,7 +344,7 @@ def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
     carve = args.carve if args.carve is not None else ShrinkingSamplingOptions.carve
     return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
                    planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
-                   motion_check=args.motion_check)
+                   motion_check=args.motion_check, stop_at_first_solution=args.first_solution)
 
 
 def plan_iterations(args: argparse.Namespace) -> int | None:

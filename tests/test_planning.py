@@ -95,18 +95,10 @@ def test_metrics_of_a_solved_mission_match_what_happened(world41, scene41, next_
     # Discrete motion checks: every query of the planner is then a state check the recording sees.
     planner = MissionPlanner(world41, PlannerOptions(iterations=300, max_distance=RANGE, motion_check="discrete"),
                              scene=recording)
-    made = []  # the OMPL planner of the mission, to read its tree afterwards
-    make_planner = planner._make_planner
-
-    def keep_planner():
-        made.append(make_planner())
-        return made[-1]
-
-    monkeypatch.setattr(planner, "_make_planner", keep_planner)
     try:
         result = planner.plan(start, goal, seed=2)
         data = ob.PlannerData(planner.space_information)
-        made[0].getPlannerData(data)
+        planner.planner.getPlannerData(data)  # the OMPL planner of the mission
         vertices = [state_to_array(data.getVertex(i).getState()) for i in range(data.numVertices())]
     finally:
         planner.close()
@@ -156,10 +148,10 @@ def test_same_seed_same_mission(world41, configurations):
             results.append(planner.plan(configurations[0], configurations[1], seed=7).to_dict())
         finally:
             planner.close()
-    for key in ("planning_time_s", "planning_cpu_s", "first_solution_time_s"):
-        for r in results:
-            r.pop(key)
-    assert results[0] == results[1]
+    timings = [k for k in results[0] if k.endswith("_s")]
+    assert {"planning_time_s", "planning_cpu_s", "time_split_s"} <= set(timings)
+    assert [{k: v for k, v in r.items() if k not in timings} for r in results] == \
+        [{k: v for k, v in results[0].items() if k not in timings}] * 2
 
 
 def test_sequence_chains_goals_and_seeds_per_mission(world41, planner, configurations):

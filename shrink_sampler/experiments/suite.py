@@ -26,7 +26,8 @@ import numpy as np
 
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
-from shrink_sampler.planning.planner_options import MOTION_CHECKS, PlannerOptions
+from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.planning.planner_options import MOTION_CHECKS, PLANNERS, UNIFORM_ONLY_PLANNERS, PlannerOptions
 from shrink_sampler.planning.runs import ID_PATTERN, SAMPLERS, TIME_BUDGET_SAMPLERS, RunSpec, TaskSpec
 
 #: The pair every suite compares: the baseline and the sampler under study.
@@ -36,7 +37,8 @@ PAIR = ("uniform", "shrink")
 DEFAULT_RANGE = "default"
 
 _SUITE_KEYS = {"name", "description", "iterations", "time_limit_s", "carves", "seeds", "samplers",
-               "sampler_seeds", "ranges", "time_budgets_s", "motion_checks", "world", "tasks"}
+               "sampler_seeds", "ranges", "time_budgets_s", "motion_checks", "world", "tasks", "planners",
+               "stop_at_first_solution"}
 _TASK_KEYS = {"id", "rooms", "goals", "world_seed"}
 _WORLD_KEYS = {"width", "length"}
 
@@ -69,6 +71,12 @@ class BenchSuite:
         How motions are checked (``MOTION_CHECKS``): uniform and shrink run with each; the
         ceilings with the first only. The first is the baseline's (uniform with it is what
         every sampler is paired with).
+    planners : tuple of str
+        OMPL planners (``PLANNERS``); every run is made with each, except that the
+        ``UNIFORM_ONLY_PLANNERS`` run the uniform sampler only.
+    stop_at_first_solution : tuple of bool
+        Mission modes: False runs to the budgets, True ends each mission at its first solution;
+        every run is made in each.
     """
 
     name: str
@@ -83,6 +91,8 @@ class BenchSuite:
     sampler_seeds: Mapping[str, tuple[int, ...]] = field(default_factory=dict)
     description: str = ""
     motion_checks: tuple[str, ...] = (PlannerOptions.motion_check,)
+    planners: tuple[str, ...] = (PlannerOptions.planner,)
+    stop_at_first_solution: tuple[bool, ...] = (PlannerOptions.stop_at_first_solution,)
 
     def seeds_of(self, sampler: str) -> tuple[int, ...]:
         return self.sampler_seeds.get(sampler, self.seeds)
@@ -111,12 +121,15 @@ class BenchSuite:
         equal-time pairs, then the other samplers: the ceilings are the part to lose first.
         """
         def specs(samplers: tuple[str, ...], iterations: int | None, budget: float | None) -> list[RunSpec]:
-            return [RunSpec(task, seed, sampler, iterations, self.time_limit_s, carve,
-                            max_distance=max_distance, time_budget_s=budget, motion_check=motion_check)
+            return [RunSpec(task, seed, sampler, iterations, self.time_limit_s, carve, planner,
+                            max_distance=max_distance, time_budget_s=budget, motion_check=motion_check,
+                            stop_at_first_solution=first)
                     for seed in self.seeds for task in self.tasks for max_distance in self.ranges
                     for motion_check in self.motion_checks
+                    for first in self.stop_at_first_solution for planner in self.planners
                     for sampler in samplers if seed in self.seeds_of(sampler)
                     if motion_check in self.motion_checks_of(sampler)
+                    if planner not in UNIFORM_ONLY_PLANNERS or sampler == "uniform"
                     for carve in self.carves_of(sampler)]
 
         ceilings = tuple(s for s in self.samplers if s not in PAIR)
@@ -205,6 +218,10 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     - ``motion_checks``: distinct names from ``MOTION_CHECKS`` (default ``["certified"]``, the planner's);
       uniform and shrink run with each, the ceilings with the first; every sampler is paired
       with uniform checked the first way.
+    - ``planners``: distinct names from ``PLANNERS`` (default ``["RRTstar"]``); every run is made
+      with each (the ``UNIFORM_ONLY_PLANNERS`` with the uniform sampler only).
+    - ``stop_at_first_solution``: true, false or a list of both (default false): whether
+      missions end at their first solution; every run is made in each mode.
     - ``time_limit_s``: wall-time cap per mission (default 120 s).
     - ``name`` (1-64 letters, digits, ``_``, ``-``), ``description``.
 
@@ -280,6 +297,16 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     if bad:
         raise ValueError(f"{where}.motion_checks must be names from {MOTION_CHECKS}, got {bad!r}")
 
+    planners = tuple(_distinct_list(data, "planners", [PlannerOptions.planner], where))
+    bad = [p for p in planners if p not in PLANNERS]
+    if bad:
+        raise ConfigurationError(f"{where}.planners must be names from {PLANNERS}, got {bad!r}")
+    first_modes = data.get("stop_at_first_solution", [PlannerOptions.stop_at_first_solution])
+    first_modes = first_modes if isinstance(first_modes, list) else [first_modes]
+    if not first_modes or any(not isinstance(m, bool) for m in first_modes) or len(set(first_modes)) != len(first_modes):
+        raise ConfigurationError(f"{where}.stop_at_first_solution must be true, false or a list of distinct "
+                                 f"booleans, got {data.get('stop_at_first_solution')!r}")
+
     iterations = data.get("iterations", PlannerOptions.iterations)
     if iterations is not None:
         iterations = _int_field(iterations, f"{where}.iterations", 1)
@@ -302,7 +329,8 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
         name=name, tasks=tuple(tasks), seeds=seeds, iterations=iterations,
         time_limit_s=_positive_number(data.get("time_limit_s", PlannerOptions.time_limit_s), f"{where}.time_limit_s"),
         carves=carves, samplers=samplers, ranges=tuple(ranges), time_budgets_s=time_budgets,
-        sampler_seeds=sampler_seeds, description=description, motion_checks=motion_checks)
+        sampler_seeds=sampler_seeds, description=description, motion_checks=motion_checks, planners=planners,
+        stop_at_first_solution=tuple(first_modes))
     suite.runs()  # every combination is a valid run (RunSpec raises naming the field otherwise)
     return suite
 

@@ -50,10 +50,12 @@ class TimeSplit:
         return self._calls[0]
 
     def wrap(self, owner: Any, names: tuple[str, ...], share: str) -> None:
-        """Time ``owner.<name>`` for each name as ``share`` (an instance attribute shadows the method,
-        so only Python callers that look the method up on ``owner`` are timed)."""
+        """Time ``owner.<name>`` for each name ``owner`` has as ``share`` (an instance attribute
+        shadows the method, so only Python callers that look the method up on ``owner`` are timed)."""
         category = _WRAPPED[share]
         for name in names:
+            if not hasattr(owner, name):
+                continue
             setattr(owner, name, self._timed(getattr(owner, name), category))
             self._restore.append((owner, name))
 

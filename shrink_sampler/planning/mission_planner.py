@@ -30,9 +30,9 @@ How each metric is counted (``MissionResult``):
   known only in missions stopped at the first solution (None otherwise, also when solved).
 - ``first_solution_time_s`` / ``first_solution_cpu_s``: wall and process CPU time from the start
   of ``solve`` to that solution.
-- ``time_split_first`` / ``time_split``: the seconds of pybullet, the motion validator, the
+- ``time_split_first_s`` / ``time_split_s``: the seconds of pybullet, the motion validator, the
   validity checker, the sampler, carving and OMPL up to the first solution and over the whole
-  mission (:mod:`shrink_sampler.planning.cpu_split`; ``time_split_first`` is None when
+  mission (:mod:`shrink_sampler.planning.cpu_split`; ``time_split_first_s`` is None when
   unsolved), and ``time_split_calls`` the wrapped calls timed (the measuring overhead).
 - ``vertices``: vertices of the planner's graph at the end (for a kept roadmap: all missions' so
   far), ``roadmap_vertices_at_start`` those a kept roadmap had before the mission.
@@ -351,7 +351,13 @@ class MissionPlanner:
         # The roadmap planners call no intermediate-solution callback: LazyPRM*'s best cost is polled.
         best_cost = planner.getBestCost if self.options.planner == "LazyPRMstar" else None
 
+        ended_by_condition = [False]
+
         def should_stop() -> bool:
+            ended_by_condition[0] = stop = keep_going_or_stop()
+            return stop
+
+        def keep_going_or_stop() -> bool:
             nonlocal iteration, next_report, interrupted
             if stop_requested is not None and stop_requested():
                 interrupted = True
@@ -393,7 +399,8 @@ class MissionPlanner:
 
         data = ob.PlannerData(self.space_information)
         planner.getPlannerData(data)
-        iterations = 0 if trivial else self._iterations(planner, iteration, iterations_at_start)
+        iterations = 0 if trivial else self._iterations(planner, iteration - ended_by_condition[0],
+                                                             iterations_at_start)
         solved = bool(pdef.hasExactSolution())
         path: list[list[float]] = []
         path_length = None
@@ -430,7 +437,7 @@ class MissionPlanner:
             first_solution_cpu_s=first_solution[2] if first_solution else None,
             range=self.planner_range,
             **self.motion_validator.counters.to_dict(),
-            extra={"time_split_first": split_first[0] if split_first else None, "time_split": split_mission,
+            extra={"time_split_first_s": split_first[0] if split_first else None, "time_split_s": split_mission,
                    "time_split_calls": time_split.calls, "vertices": int(data.numVertices()),
                    **({"roadmap_vertices_at_start": vertices_at_start} if self.keeps_roadmap else {}),
                    **(self.strategy.mission_metrics() if self.strategy is not None else {}),
@@ -476,13 +483,14 @@ class MissionPlanner:
                          f"{'solved' if result.solved else 'not solved'} in {result.planning_time_s:.1f} s")
         return results
 
-    def _iterations(self, planner: ob.Planner, ptc_calls: int, roadmap_iterations_at_start: int) -> int:
+    def _iterations(self, planner: ob.Planner, passes: int, roadmap_iterations_at_start: int) -> int:
+        """The mission's iterations; ``passes`` counts the termination checks that let the loop go on."""
         if hasattr(planner, "numIterations"):
             return int(planner.numIterations())
         if self.keeps_roadmap:
             return self._roadmap_iterations(planner) - roadmap_iterations_at_start
-        # RRT and RRTConnect keep no counter; the last termination check ended the loop.
-        return max(ptc_calls - 1, 0)
+        # RRT and RRTConnect keep no counter: one termination check at the top of every pass.
+        return max(passes, 0)
 
     def _roadmap_iterations(self, planner: ob.Planner) -> int:
         """A roadmap planner's iterations so far (all missions'); 0 for other planners."""
