@@ -27,7 +27,7 @@ import numpy as np
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.errors import ConfigurationError
-from shrink_sampler.planning.planner_options import MOTION_CHECKS, PLANNERS, UNIFORM_ONLY_PLANNERS, PlannerOptions
+from shrink_sampler.planning.planner_options import MOTION_CHECKS, PLANNERS, PlannerOptions
 from shrink_sampler.planning.runs import ID_PATTERN, SAMPLERS, TIME_BUDGET_SAMPLERS, RunSpec, TaskSpec
 
 #: The pair every suite compares: the baseline and the sampler under study.
@@ -72,8 +72,7 @@ class BenchSuite:
         ceilings with the first only. The first is the baseline's (uniform with it is what
         every sampler is paired with).
     planners : tuple of str
-        OMPL planners (``PLANNERS``); every run is made with each, except that the
-        ``UNIFORM_ONLY_PLANNERS`` run the uniform sampler only.
+        OMPL planners (``PLANNERS``); every run is made with each.
     stop_at_first_solution : tuple of bool
         Mission modes: False runs to the budgets, True ends each mission at its first solution;
         every run is made in each.
@@ -129,7 +128,6 @@ class BenchSuite:
                     for first in self.stop_at_first_solution for planner in self.planners
                     for sampler in samplers if seed in self.seeds_of(sampler)
                     if motion_check in self.motion_checks_of(sampler)
-                    if planner not in UNIFORM_ONLY_PLANNERS or sampler == "uniform"
                     for carve in self.carves_of(sampler)]
 
         ceilings = tuple(s for s in self.samplers if s not in PAIR)
@@ -219,7 +217,7 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
       uniform and shrink run with each, the ceilings with the first; every sampler is paired
       with uniform checked the first way.
     - ``planners``: distinct names from ``PLANNERS`` (default ``["RRTstar"]``); every run is made
-      with each (the ``UNIFORM_ONLY_PLANNERS`` with the uniform sampler only).
+      with each.
     - ``stop_at_first_solution``: true, false or a list of both (default false): whether
       missions end at their first solution; every run is made in each mode.
     - ``time_limit_s``: wall-time cap per mission (default 120 s).

@@ -86,7 +86,6 @@ from shrink_sampler.planning.planner_options import (
     ROADMAP_PLANNERS,
     TREE_COUNTING_PLANNERS,
     PlannerOptions,
-    check_planner_sampler,
 )
 from shrink_sampler.robot.model import STATE_DIMENSION
 from shrink_sampler.world import World
@@ -199,8 +198,7 @@ class MissionPlanner:
     Raises
     ------
     ConfigurationError
-        For a strategy that is :class:`OffTheClock` with a time budget in ``options``, or a
-        strategy with a planner that never calls it (``UNIFORM_ONLY_PLANNERS``).
+        For a strategy that is :class:`OffTheClock` with a time budget in ``options``.
     """
 
     def __init__(self, world: World, options: PlannerOptions | None = None,
@@ -210,7 +208,6 @@ class MissionPlanner:
         if isinstance(strategy, OffTheClock) and self.options.time_budget_s is not None:
             raise ConfigurationError(f"the {strategy.name} sampler runs on iteration budgets only (its own checks "
                                      f"are kept off the clock), got time_budget_s={self.options.time_budget_s}")
-        check_planner_sampler(self.options.planner, "uniform" if strategy is None else strategy.name)
         self.strategy = strategy
         self._owns_scene = scene is None
         self.scene = scene if scene is not None else BulletScene(world, BulletSceneOptions())
@@ -438,7 +435,7 @@ class MissionPlanner:
             range=self.planner_range,
             **self.motion_validator.counters.to_dict(),
             extra={"time_split_first_s": split_first[0] if split_first else None, "time_split_s": split_mission,
-                   "time_split_calls": time_split.calls, "vertices": int(data.numVertices()),
+                   "time_split_calls": time_split.calls, "vertices": self._vertices(planner, data),
                    **({"roadmap_vertices_at_start": vertices_at_start} if self.keeps_roadmap else {}),
                    **(self.strategy.mission_metrics() if self.strategy is not None else {}),
                    **({f"certified_{k}": v for k, v in self.certified_validator.statistics.to_dict().items()}
@@ -496,9 +493,14 @@ class MissionPlanner:
         """A roadmap planner's iterations so far (all missions'); 0 for other planners."""
         return int(planner.getIterationCount()) if self.keeps_roadmap else 0
 
-    def _vertices(self, planner: ob.Planner) -> int:
-        data = ob.PlannerData(self.space_information)
-        planner.getPlannerData(data)
+    def _vertices(self, planner: ob.Planner, data: ob.PlannerData | None = None) -> int:
+        """Vertices of the planner's graph; a roadmap's milestones (its planner data leaves out
+        milestones without edges)."""
+        if self.keeps_roadmap:
+            return int(planner.getMilestoneCountString())
+        if data is None:
+            data = ob.PlannerData(self.space_information)
+            planner.getPlannerData(data)
         return int(data.numVertices())
 
     def _rejected_nodes(self, iterations: int, data: ob.PlannerData) -> int | None:

@@ -14,8 +14,8 @@ Every planner plans for path length (OMPL's metric on SE2 x R^3 x SO2). Two obje
   heuristic is the distance (admissible: it is the cost of the straight motion, the cheapest
   between two states) and its cost-to-go the distance to the goal, so the informed set is the
   prolate hyperspheroid of direct sampling, reached by rejection. ``RejectionInfSampler`` draws
-  from the space's *default* sampler, never from a custom one, hence
-  ``UNIFORM_ONLY_PLANNERS``.
+  from the space's state sampler, so a custom sampler (the shrinking one) is used: draws are
+  uniform over the informed set less what that sampler never proposes.
 
 With ``stop_at_first_solution`` the objective's cost threshold is infinite: any path satisfies
 it, so every planner returns at its first exact solution.
@@ -29,7 +29,7 @@ from shrink_sampler.ompl_adapter.bindings import ob, og
 from shrink_sampler.planning.planner_options import (
     GOAL_BIAS_PLANNERS,
     RANGE_PLANNERS,
-    UNIFORM_ONLY_PLANNERS,
+    INFORMED_PLANNERS,
     PlannerOptions,
 )
 
@@ -52,7 +52,7 @@ class RejectionInformedPathLength(ob.StateCostIntegralObjective):
 def make_objective(space_information: ob.SpaceInformation, options: PlannerOptions) -> ob.OptimizationObjective:
     """The path-length objective of ``options.planner``, with an infinite cost threshold when the
     mission stops at its first solution (else OMPL's default: never satisfied, plan to the budget)."""
-    if options.planner in UNIFORM_ONLY_PLANNERS:
+    if options.planner in INFORMED_PLANNERS:
         objective = RejectionInformedPathLength(space_information)
     else:
         objective = ob.PathLengthOptimizationObjective(space_information)

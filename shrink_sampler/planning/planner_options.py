@@ -20,19 +20,14 @@ PLANNERS = ("RRTstar", "RRT", "RRTConnect", "LazyPRMstar", "PRMstar", "InformedR
 #: missions): what they learn of C-free carries over as the sampler's knowledge does.
 ROADMAP_PLANNERS = ("LazyPRMstar", "PRMstar")
 
-#: Planners that draw from an informed sampler and never from the space's state sampler, with
-#: the reason: a custom sampler would be ignored, so these run with OMPL's uniform sampling only.
-#: On the compound SE2 x R^3 x SO2 space OMPL's direct path-length informed sampler refuses to
-#: start ("PathLengthDirectInfSampler only supports RealVector, SE2, SE3, Dubins, and
-#: ReedsShepp"); they plan under a path-length objective whose informed sets are
-#: rejection-sampled (:mod:`shrink_sampler.planning.ompl_planners`), and OMPL's rejection sampler
-#: draws from the space's default sampler, whatever sampler the space was given.
-UNIFORM_ONLY_PLANNERS = {
-    "InformedRRTstar": "its informed sets are rejection-sampled from OMPL's default state sampler, which never "
-                       "calls a custom sampler",
-    "BITstar": "it draws every batch from an informed sampler (rejection-sampled from OMPL's default state "
-               "sampler), which never calls a custom sampler",
-}
+#: Planners that sample informed sets. On the compound SE2 x R^3 x SO2 space OMPL's direct
+#: path-length informed sampler refuses to start ("PathLengthDirectInfSampler only supports
+#: RealVector, SE2, SE3, Dubins, and ReedsShepp"), so they plan under a path-length objective
+#: whose informed sets are rejection-sampled (:mod:`shrink_sampler.planning.ompl_planners`):
+#: OMPL's rejection sampler draws from the space's state sampler (the custom one, when the space
+#: has one) until a draw lies in the informed set, so with the shrinking sampler their draws are
+#: uniform over the informed set less the carved space.
+INFORMED_PLANNERS = ("InformedRRTstar", "BITstar")
 
 #: Planners with RRT*'s loop, for which ``rejected_nodes = iterations - (vertices - 1)`` holds
 #: (one new state per iteration at most, nothing pruned).
@@ -75,8 +70,8 @@ class PlannerOptions:
         makes RRT* almost never rewire, i.e. it plans like RRT (``docs/results.md``).
     planner : str
         One of ``PLANNERS``; RRTstar is the subject, the others are what a user compares it with
-        (``ROADMAP_PLANNERS`` keep their roadmap across missions, ``UNIFORM_ONLY_PLANNERS`` never
-        call a custom sampler). The range applies to ``RANGE_PLANNERS``, the goal bias to
+        (``ROADMAP_PLANNERS`` keep their roadmap across missions, ``INFORMED_PLANNERS`` sample
+        informed sets by rejection). The range applies to ``RANGE_PLANNERS``, the goal bias to
         ``GOAL_BIAS_PLANNERS``.
     longest_valid_segment : float
         Motion-check resolution, see :class:`StateSpaceOptions`.
@@ -116,16 +111,3 @@ class PlannerOptions:
         require_choice("motion_check", self.motion_check, MOTION_CHECKS)
         require_bool("stop_at_first_solution", self.stop_at_first_solution)
 
-
-def check_planner_sampler(planner: str, sampler: str) -> None:
-    """Refuse a planner that would ignore ``sampler`` (any sampler but OMPL's uniform one).
-
-    Raises
-    ------
-    ConfigurationError
-        For a planner of ``UNIFORM_ONLY_PLANNERS`` with a sampler other than ``uniform``, saying why.
-    """
-    reason = UNIFORM_ONLY_PLANNERS.get(planner)
-    if reason is not None and sampler != "uniform":
-        raise ConfigurationError(f"the {planner} planner runs with the uniform sampler only: {reason}; "
-                                 f"got sampler {sampler!r}")

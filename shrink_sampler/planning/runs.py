@@ -32,7 +32,7 @@ import numpy as np
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.errors import ConfigurationError
-from shrink_sampler.planning.planner_options import PlannerOptions, check_planner_sampler
+from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.world import World, WorldOptions, generate_world
 
 if TYPE_CHECKING:
@@ -166,7 +166,7 @@ class RunSpec:
     carve : str
         One of ``CARVE_MODES``; ignored (and left out of the key) outside ``TREE_SAMPLERS``.
     planner : str
-        One of ``PLANNERS``; those of ``UNIFORM_ONLY_PLANNERS`` with the uniform sampler only.
+        One of ``PLANNERS``.
     max_distance : float or None
         RRT*'s range; None = OMPL's default (0.2 x the space's maximum extent).
     time_budget_s : float or None
@@ -181,8 +181,8 @@ class RunSpec:
     ------
     ValueError
         Naming the field: an unknown sampler, carve rule or motion check, a negative seed, a
-        time budget for a sampler outside ``TIME_BUDGET_SAMPLERS``, a planner that would ignore
-        the sampler, or planner settings :class:`PlannerOptions` refuses.
+        time budget for a sampler outside ``TIME_BUDGET_SAMPLERS``, or planner settings
+        :class:`PlannerOptions` refuses.
     """
 
     task: TaskSpec
@@ -209,7 +209,6 @@ class RunSpec:
             raise ValueError(f"time_budget_s: the {self.sampler} sampler runs on iteration budgets only "
                              f"(time budgets are for {TIME_BUDGET_SAMPLERS}), got {self.time_budget_s}")
         self.planner_options()
-        check_planner_sampler(self.planner, self.sampler)
 
     def planner_options(self) -> PlannerOptions:
         return PlannerOptions(iterations=self.iterations, time_limit_s=self.time_limit_s, planner=self.planner,
