@@ -1301,6 +1301,13 @@ def write_report(suite: BenchSuite, out: str | os.PathLike, options: ReportOptio
             written.append(report / "images" / name)
 
     markdown = build_markdown(suite, index, tables, images, options, missing)
+    from shrink_sampler.experiments.planner_comparison import planner_comparison_section
+
+    section = planner_comparison_section(suite, documents, report)  # None with one planner
+    if section is not None:
+        markdown += "\n" + section.markdown
+        images.update(section.images)
+        written += section.files
     csv_files = tables_csv(index, tables)
     for name, text in csv_files.items():
         written.append(atomic_write_text(report / name, text))

@@ -28,12 +28,18 @@ How each metric is counted (``MissionResult``):
   the first termination check after its best cost became finite (at most one roadmap iteration
   late); PRM* tells its best cost to nobody before ``solve`` returns, so its first solution is
   known only in missions stopped at the first solution (None otherwise, also when solved).
+  RRT and RRTConnect report none either, and always stop at their first solution: its time is
+  the end of ``solve``.
 - ``first_solution_time_s`` / ``first_solution_cpu_s``: wall and process CPU time from the start
   of ``solve`` to that solution.
 - ``time_split_first_s`` / ``time_split_s``: the seconds of pybullet, the motion validator, the
   validity checker, the sampler, carving and OMPL up to the first solution and over the whole
   mission (:mod:`shrink_sampler.planning.cpu_split`; ``time_split_first_s`` is None when
   unsolved), and ``time_split_calls`` the wrapped calls timed (the measuring overhead).
+- ``cost_trace``: ``[CPU seconds, cost]`` of the first solution and of every better one after
+  it (path length, in the objective's units), as OMPL's intermediate-solution callback reports
+  them; LazyPRM*'s from its best cost polled at every termination check; a solution no callback
+  reported (PRM*'s) at the end of the mission. Empty when unsolved.
 - ``vertices``: vertices of the planner's graph at the end (for a kept roadmap: all missions' so
   far), ``roadmap_vertices_at_start`` those a kept roadmap had before the mission.
 - ``rewires``: vertices whose parent RRT* changed to the new state, counted by the instrumented
@@ -83,6 +89,7 @@ from shrink_sampler.planning.cpu_split import TimeSplit
 from shrink_sampler.planning.missions import mission_number
 from shrink_sampler.planning.ompl_planners import make_objective, make_planner
 from shrink_sampler.planning.planner_options import (
+    FIRST_SOLUTION_PLANNERS,
     ROADMAP_PLANNERS,
     TREE_COUNTING_PLANNERS,
     PlannerOptions,
@@ -334,12 +341,18 @@ class MissionPlanner:
                 return 0.0, 0.0
             return off_the_clock.excluded_time_s, off_the_clock.excluded_cpu_s
 
-        def on_solution(_planner, _states, _cost) -> None:
+        cost_trace: list[list[float]] = []  # [CPU seconds, cost] of every better solution
+
+        def on_solution(_planner, _states, cost) -> None:
+            value = float(cost.value()) if cost is not None else math.nan
             if not first_solution:
                 excluded_time, excluded_cpu = excluded()
                 first_solution.extend((iteration, time.perf_counter() - began - excluded_time,
                                        time.process_time() - cpu_began - excluded_cpu))
                 split_first.append(split())
+                cost_trace.append([first_solution[2], value])
+            elif not cost_trace or value < cost_trace[-1][1]:
+                cost_trace.append([time.process_time() - cpu_began - excluded()[1], value])
 
         pdef.setIntermediateSolutionCallback(ob.ReportIntermediateSolutionFn(on_solution))
 
@@ -359,8 +372,10 @@ class MissionPlanner:
             if stop_requested is not None and stop_requested():
                 interrupted = True
                 return True
-            if best_cost is not None and not first_solution and math.isfinite(float(best_cost())):
-                on_solution(None, None, None)
+            if best_cost is not None:
+                value = float(best_cost())
+                if math.isfinite(value) and (not cost_trace or value < cost_trace[-1][1]):
+                    on_solution(None, None, ob.Cost(value))
             iteration += 1
             motion_validator.begin_iteration()
             if iteration > budget or time.process_time() - cpu_began > cpu_budget:
@@ -405,13 +420,20 @@ class MissionPlanner:
             solution = pdef.getSolutionPath()
             path_length = float(solution.length())
             path = [state_to_array(solution.getState(i)).tolist() for i in range(solution.getStateCount())]
-        if solved and not first_solution and (self.options.stop_at_first_solution or best_cost is not None):
-            # A roadmap planner that found its (first) solution after the last termination check.
+        if solved and not first_solution and (self.options.stop_at_first_solution or best_cost is not None
+                                              or self.options.planner in FIRST_SOLUTION_PLANNERS):
+            # A planner that reports no intermediate solutions and stopped at its first one.
             first_solution.extend((iteration, planning_time, planning_cpu))
             split_first.append(split_mission)
-        if not solved:
+        if solved:
+            final_cost = float(pdef.getSolutionPath().cost(self.objective).value())
+            if not cost_trace or final_cost < cost_trace[-1][1] or not math.isfinite(cost_trace[-1][1]):
+                # A solution no callback reported (a roadmap's, or RRT*'s last one): at the end.
+                cost_trace.append([planning_cpu, final_cost])
+        else:
             first_solution.clear()
             split_first.clear()
+            cost_trace.clear()
         result = MissionResult(
             mission=self.missions_planned,
             sampler=self.sampler_name,
@@ -435,7 +457,7 @@ class MissionPlanner:
             range=self.planner_range,
             **self.motion_validator.counters.to_dict(),
             extra={"time_split_first_s": split_first[0] if split_first else None, "time_split_s": split_mission,
-                   "time_split_calls": time_split.calls, "vertices": self._vertices(planner, data),
+                   "time_split_calls": time_split.calls, "cost_trace": cost_trace, "vertices": self._vertices(planner, data),
                    **({"roadmap_vertices_at_start": vertices_at_start} if self.keeps_roadmap else {}),
                    **(self.strategy.mission_metrics() if self.strategy is not None else {}),
                    **({f"certified_{k}": v for k, v in self.certified_validator.statistics.to_dict().items()}

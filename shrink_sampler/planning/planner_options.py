@@ -29,6 +29,9 @@ ROADMAP_PLANNERS = ("LazyPRMstar", "PRMstar")
 #: uniform over the informed set less the carved space.
 INFORMED_PLANNERS = ("InformedRRTstar", "BITstar")
 
+#: Planners that do not optimise: they end every mission at their first solution.
+FIRST_SOLUTION_PLANNERS = ("RRT", "RRTConnect")
+
 #: Planners with RRT*'s loop, for which ``rejected_nodes = iterations - (vertices - 1)`` holds
 #: (one new state per iteration at most, nothing pruned).
 TREE_COUNTING_PLANNERS = ("RRTstar", "RRT")
