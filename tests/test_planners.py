@@ -251,3 +251,75 @@ def test_cli_passes_planner_and_first_solution_on():
     assert set(build_parser()._subparsers._group_actions[0].choices["plan"]._option_string_actions["--planner"]
                .choices) == set(PLANNERS)
     assert not plan_run_spec(build_parser().parse_args(["plan", "--seed", "3"]), "uniform").stop_at_first_solution
+
+
+def _mission(index: int, first_cpu: float | None, length: float | None, trace=()) -> dict:
+    split = {"pybullet": 2.0, "motion_validator": 1.0, "validity_checker": 0.5, "sampler": 0.25, "carving": 0.25,
+             "ompl": 1.0, "total": 5.0}
+    return {"mission": index, "solved": first_cpu is not None, "first_solution_cpu_s": first_cpu,
+            "path_length": length, "planning_cpu_s": 1.0, "cost_trace": [list(p) for p in trace],
+            "time_split_first_s": split if first_cpu is not None else None, "time_split_s": split,
+            "time_split_calls": 50}
+
+
+def _comparison_documents():
+    """Two missions per run: RRT* uniform, RRT* shrink (twice as fast), RRTConnect uniform (one unsolved)."""
+    from shrink_sampler.experiments.suite import suite_from_dict
+
+    suite = suite_from_dict({"tasks": [{"id": "a", "rooms": 4, "goals": 2, "world_seed": 3}], "seeds": [0],
+                             "iterations": None, "time_budgets_s": [1.0], "planners": ["RRTstar", "RRTConnect"],
+                             "stop_at_first_solution": [True, False]})
+    firsts = {("RRTstar", "uniform"): [0.4, 0.9], ("RRTstar", "shrink"): [0.2, 0.45],
+              ("RRTConnect", "uniform"): [0.1, None], ("RRTConnect", "shrink"): [0.1, 0.3]}
+    documents = []
+    for spec in suite.runs():
+        values = firsts[(spec.planner, spec.sampler)]
+        missions = [_mission(k, v, None if v is None else 10.0 + k, [(v, 12.0 + k), (0.95, 10.0 + k)] if v else [])
+                    for k, v in enumerate(values)]
+        documents.append({"spec": spec.to_dict(), "missions": missions})
+    return suite, documents
+
+
+def test_geometric_mean_and_paired_ratios_of_the_planner_table():
+    from shrink_sampler.experiments.planner_comparison import geometric_mean_ci, planner_rows
+
+    estimate = geometric_mean_ci([1.0, 4.0, 0.0, float("nan")])  # zero and nan dropped
+    assert estimate.value == pytest.approx(2.0) and estimate.n == 2 and 1.0 <= estimate.ci[0] <= estimate.ci[1] <= 4.0
+    suite, documents = _comparison_documents()
+    rows = {(r.planner, r.sampler): r for r in planner_rows(suite, documents)}
+    assert list(rows)[0] == ("RRTstar", "uniform")
+    base, shrink, connect = rows[("RRTstar", "uniform")], rows[("RRTstar", "shrink")], rows[("RRTConnect", "uniform")]
+    assert base.first_cpu.value == pytest.approx(np.sqrt(0.4 * 0.9)) and base.solved == 2
+    assert shrink.first_cpu_ratio.value == pytest.approx(0.5) and shrink.first_cpu_ratio.n == 2
+    assert connect.solved == 1 and connect.first_cpu_ratio.value == pytest.approx(0.25) and connect.first_cpu_ratio.n == 1
+    assert base.path_length.value == pytest.approx(10.5) and shrink.path_length_ratio.value == pytest.approx(1.0)
+
+
+def test_mission_index_rows_and_shares():
+    from shrink_sampler.experiments.planner_comparison import mission_index_rows
+
+    suite, documents = _comparison_documents()
+    rows = [r for r in mission_index_rows(suite, documents) if r.planner == "RRTstar" and r.first_solution]
+    assert [(r.sampler, r.mission) for r in rows] == [("uniform", 1), ("uniform", 2), ("shrink", 1), ("shrink", 2)]
+    assert rows[2].first_cpu_ratio.value == pytest.approx(0.5) and rows[0].first_cpu_ratio.value is None
+    assert rows[0].shares_first == {"pybullet": 0.4, "motion_validator": 0.2, "validity_checker": 0.1,
+                                    "sampler": 0.05, "carving": 0.05, "ompl": 0.2}
+    assert rows[0].calls_per_second == pytest.approx(10.0)
+
+
+def test_best_cost_over_time_and_the_report_section(tmp_path):
+    from shrink_sampler.experiments.planner_comparison import (
+        COST_PLOT,
+        best_cost_at,
+        planner_comparison_section,
+    )
+
+    costs = best_cost_at([[0.5, 12.0], [0.8, 10.0]], np.array([0.0, 0.5, 0.7, 0.8, 1.0]))
+    np.testing.assert_array_equal(costs, [np.inf, 12.0, 12.0, 10.0, 10.0])
+    suite, documents = _comparison_documents()
+    section = planner_comparison_section(suite, documents, tmp_path)
+    assert "## Against OMPL's planners" in section.markdown and "| RRTConnect | uniform | 1/2 |" in section.markdown
+    assert section.images == {"planners_cost": f"images/{COST_PLOT}"}
+    assert (tmp_path / "images" / COST_PLOT).read_bytes()[:4] == b"\x89PNG"
+    single = suite_from_dict({"tasks": [{"id": "a", "rooms": 4, "goals": 2, "world_seed": 3}], "seeds": [0]})
+    assert planner_comparison_section(single, [], tmp_path) is None
