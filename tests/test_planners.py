@@ -257,7 +257,7 @@ def _mission(index: int, first_cpu: float | None, length: float | None, trace=()
     split = {"pybullet": 2.0, "motion_validator": 1.0, "validity_checker": 0.5, "sampler": 0.25, "carving": 0.25,
              "ompl": 1.0, "total": 5.0}
     return {"mission": index, "solved": first_cpu is not None, "first_solution_cpu_s": first_cpu,
-            "path_length": length, "planning_cpu_s": 1.0, "cost_trace": [list(p) for p in trace],
+            "path_length": length, "planning_cpu_s": 1.0, "cost_trace_s": [list(p) for p in trace],
             "time_split_first_s": split if first_cpu is not None else None, "time_split_s": split,
             "time_split_calls": 50}
 

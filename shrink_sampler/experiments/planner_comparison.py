@@ -288,7 +288,7 @@ def mission_index_rows(suite: BenchSuite, documents: Iterable[Mapping[str, Any]]
 
 
 def best_cost_at(trace: Sequence[Sequence[float]], times: np.ndarray) -> np.ndarray:
-    """The best cost known at each of ``times`` from a ``cost_trace`` (inf before the first)."""
+    """The best cost known at each of ``times`` from a ``cost_trace_s`` (inf before the first)."""
     costs = np.full(len(times), math.inf)
     for cpu, cost in trace:
         costs[times >= cpu] = np.minimum(costs[times >= cpu], cost)
@@ -309,13 +309,13 @@ def plot_cost_over_time(suite: BenchSuite, documents: Iterable[Mapping[str, Any]
     best: dict[MissionKey, float] = {}
     for arm in arms.values():
         for key, mission in arm.missions.items():
-            for _cpu, cost in mission.get("cost_trace") or []:
+            for _cpu, cost in mission.get("cost_trace_s") or []:
                 best[key] = min(best.get(key, math.inf), float(cost))
     figure = Figure(figsize=(9, 7))
     cost_ax, solved_ax = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2, 1]})
     colours = {p: f"C{i}" for i, p in enumerate(PLANNERS)}
     for (planner, sampler, _first), arm in arms.items():
-        relative = np.array([best_cost_at(m.get("cost_trace") or [], times) / best[key]
+        relative = np.array([best_cost_at(m.get("cost_trace_s") or [], times) / best[key]
                              if key in best else np.full(len(times), math.inf)
                              for key, m in arm.missions.items()])
         solved = np.isfinite(relative).mean(axis=0)

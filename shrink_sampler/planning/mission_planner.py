@@ -36,7 +36,7 @@ How each metric is counted (``MissionResult``):
   validity checker, the sampler, carving and OMPL up to the first solution and over the whole
   mission (:mod:`shrink_sampler.planning.cpu_split`; ``time_split_first_s`` is None when
   unsolved), and ``time_split_calls`` the wrapped calls timed (the measuring overhead).
-- ``cost_trace``: ``[CPU seconds, cost]`` of the first solution and of every better one after
+- ``cost_trace_s``: ``[CPU seconds, cost]`` of the first solution and of every better one after
   it (path length, in the objective's units), as OMPL's intermediate-solution callback reports
   them; LazyPRM*'s from its best cost polled at every termination check; a solution no callback
   reported (PRM*'s) at the end of the mission. Empty when unsolved.
@@ -457,7 +457,8 @@ class MissionPlanner:
             range=self.planner_range,
             **self.motion_validator.counters.to_dict(),
             extra={"time_split_first_s": split_first[0] if split_first else None, "time_split_s": split_mission,
-                   "time_split_calls": time_split.calls, "cost_trace": cost_trace, "vertices": self._vertices(planner, data),
+                   "time_split_calls": time_split.calls, "cost_trace_s": cost_trace,
+                   "vertices": self._vertices(planner, data),
                    **({"roadmap_vertices_at_start": vertices_at_start} if self.keeps_roadmap else {}),
                    **(self.strategy.mission_metrics() if self.strategy is not None else {}),
                    **({f"certified_{k}": v for k, v in self.certified_validator.statistics.to_dict().items()}
