@@ -19,7 +19,7 @@ mission index (1-based):
   whole mission (``time_split_s``), see :mod:`shrink_sampler.planning.cpu_split`.
 
 Then the table "against OMPL's planners" of the report, and the measuring overhead: the timed
-calls per second of mission, times the cost of one timer wrapper measured here on a no-op
+calls per CPU second of planning, times the cost of one timer wrapper measured here on a no-op
 (wrapped minus bare), as a share of the mission's time.
 """
 
@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     if rates:
         low, high = min(rates), max(rates)
         print(f"\nMeasuring overhead: one timer wrapper costs {1e6 * cost:.2f} us here; {low:.0f}-{high:.0f} timed "
-              f"calls per second of mission, i.e. {100 * cost * low:.2f}-{100 * cost * high:.2f} % of the time")
+              f"calls per CPU second of planning, i.e. {100 * cost * low:.2f}-{100 * cost * high:.2f} % of the time")
     return 0
 
 

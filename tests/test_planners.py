@@ -304,7 +304,7 @@ def test_mission_index_rows_and_shares():
     assert rows[2].first_cpu_ratio.value == pytest.approx(0.5) and rows[0].first_cpu_ratio.value is None
     assert rows[0].shares_first == {"pybullet": 0.4, "motion_validator": 0.2, "validity_checker": 0.1,
                                     "sampler": 0.05, "carving": 0.05, "ompl": 0.2}
-    assert rows[0].calls_per_second == pytest.approx(10.0)
+    assert rows[0].calls_per_second == pytest.approx(50.0)  # 50 calls in 1 CPU s per mission
 
 
 def test_best_cost_over_time_and_the_report_section(tmp_path):

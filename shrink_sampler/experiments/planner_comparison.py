@@ -258,7 +258,7 @@ class MissionIndexRow:
     first_cpu_ratio: Estimate
     shares_first: dict[str, float] | None
     shares_mission: dict[str, float] | None
-    calls_per_second: float | None
+    calls_per_second: float | None  # timed calls per CPU second of planning (the measuring overhead)
 
 
 def mission_index_rows(suite: BenchSuite, documents: Iterable[Mapping[str, Any]]) -> list[MissionIndexRow]:
@@ -275,7 +275,7 @@ def mission_index_rows(suite: BenchSuite, documents: Iterable[Mapping[str, Any]]
         for index in sorted(by_index):
             missions = by_index[index]
             calls = sum(int(m.get("time_split_calls", 0)) for m in missions.values())
-            seconds = sum(float((m.get("time_split_s") or {}).get("total", 0.0)) for m in missions.values())
+            seconds = sum(float(m["planning_cpu_s"]) for m in missions.values())
             ratio = (_paired_ratio(missions, base.missions, _first_cpu) if base is not None and sampler != "uniform"
                      else Estimate(None, None, 0))
             rows.append(MissionIndexRow(

@@ -13,7 +13,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.robot.model import ARM_JOINT_LIMITS, STATE_DIMENSION
+from shrink_sampler.validation import require_integer
 from shrink_sampler.world import World
 
 #: How many arm poses are tried at one room point before the goal is declared impossible.
@@ -50,19 +52,18 @@ def mission_configurations(world: World, goals: int, rng: np.random.Generator,
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         For a bad ``goals``, a start in collision, or a room where no collision-free goal pose
         was found.
     """
-    if not isinstance(goals, (int, np.integer)) or isinstance(goals, bool) or goals < 1:
-        raise ValueError(f"goals must be a positive integer, got {goals!r}")
+    require_integer("goals", goals, minimum=1)
     points = np.asarray(world.room_points, dtype=float)
     rooms = len(points)
     room = int(rng.integers(rooms))
     start = np.zeros(STATE_DIMENSION)
     start[:2] = points[room]
     if not is_free(start):
-        raise ValueError(f"the start configuration at room {room} point {points[room].tolist()} is in collision")
+        raise ConfigurationError(f"the start configuration at room {room} point {points[room].tolist()} is in collision")
     configurations = [start]
     limits = np.asarray(ARM_JOINT_LIMITS, dtype=float)
     for goal_index in range(1, goals + 1):
@@ -76,7 +77,7 @@ def mission_configurations(world: World, goals: int, rng: np.random.Generator,
             if is_free(q):
                 break
         else:
-            raise ValueError(f"no collision-free goal pose found for goal {goal_index} at room {room} "
+            raise ConfigurationError(f"no collision-free goal pose found for goal {goal_index} at room {room} "
                              f"after {MAX_GOAL_DRAWS} draws")
         configurations.append(q)
     return np.array(configurations)
