@@ -147,7 +147,10 @@ def test_non_optimising_and_roadmap_planners_stop_at_their_first_solution(world,
             planner.close()
     stopped, unstopped = results[True], results[False]
     assert stopped.solved and unstopped.solved and stopped.iterations < 400
-    assert stopped.first_solution_cpu_s <= stopped.planning_cpu_s
+    # Neither reports its solution through OMPL's callback: it is the last iteration of the stopped mission.
+    assert stopped.first_solution_iteration == stopped.iterations
+    assert stopped.first_solution_cpu_s == stopped.planning_cpu_s
+    assert unstopped.first_solution_iteration <= unstopped.iterations
     if name == "LazyPRMstar":
         assert unstopped.iterations > stopped.iterations
     else:

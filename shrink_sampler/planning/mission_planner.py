@@ -21,6 +21,7 @@ How each metric is counted (``MissionResult``):
   check. None for planners other than ``TREE_COUNTING_PLANNERS``.
 - ``first_solution_iteration``: the 1-based iteration during which the first exact solution
   was found (OMPL's intermediate-solution callback fires inside that iteration); None if none.
+  For the roadmap planners, counted as ``iterations`` is.
   An exact solution needs the goal state itself in the tree, so the first solution can only
   come on a goal-bias iteration; the goal-bias coin uses OMPL's RNG, which every sampler of a
   run shares, so paired differences of this metric are often exactly 0.
@@ -347,7 +348,10 @@ class MissionPlanner:
             value = float(cost.value()) if cost is not None else math.nan
             if not first_solution:
                 excluded_time, excluded_cpu = excluded()
-                first_solution.extend((iteration, time.perf_counter() - began - excluded_time,
+                # A roadmap planner asks the termination condition more often than it iterates:
+                # its iterations are its own counter's.
+                at = (self._roadmap_iterations(planner) - iterations_at_start) if self.keeps_roadmap else iteration
+                first_solution.extend((at, time.perf_counter() - began - excluded_time,
                                        time.process_time() - cpu_began - excluded_cpu))
                 split_first.append(split())
                 cost_trace.append([first_solution[2], value])
@@ -423,7 +427,7 @@ class MissionPlanner:
         if solved and not first_solution and (self.options.stop_at_first_solution or best_cost is not None
                                               or self.options.planner in FIRST_SOLUTION_PLANNERS):
             # A planner that reports no intermediate solutions and stopped at its first one.
-            first_solution.extend((iteration, planning_time, planning_cpu))
+            first_solution.extend((iterations, planning_time, planning_cpu))
             split_first.append(split_mission)
         if solved:
             final_cost = float(pdef.getSolutionPath().cost(self.objective).value())
