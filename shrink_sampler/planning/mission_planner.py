@@ -431,7 +431,8 @@ class MissionPlanner:
             split_first.append(split_mission)
         if solved:
             final_cost = float(pdef.getSolutionPath().cost(self.objective).value())
-            if not cost_trace or final_cost < cost_trace[-1][1] or not math.isfinite(cost_trace[-1][1]):
+            # LazyPRM*'s polled cost is printed to 6 digits: only a better solution counts.
+            if not cost_trace or not final_cost >= cost_trace[-1][1] * (1.0 - 1e-6):
                 # A solution no callback reported (a roadmap's, or RRT*'s last one): at the end.
                 cost_trace.append([planning_cpu, final_cost])
         else:
