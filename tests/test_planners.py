@@ -87,6 +87,8 @@ def test_informed_planners_draw_their_informed_sets_from_the_sampler(world, conf
         planner.close()
     assert result.solved and result.first_solution_iteration < result.iterations == 300
     assert knowledge.samplers_allocated >= 1 and knowledge.samples_drawn > 0.8 * result.iterations
+    # The rejection-informed objective is path length: its cost of the final path is the path's length.
+    assert result.extra["cost_trace_s"][-1][1] == pytest.approx(result.path_length, rel=1e-9)
 
 
 @pytest.mark.slow
