@@ -3,6 +3,8 @@ kept across missions, missions stop at the first solution when asked, and the ti
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -100,7 +102,7 @@ def test_roadmap_is_kept_across_missions(name):
     missions = [m.to_dict() for m in result.missions]
     assert len(missions) == TASK.goals and missions[0]["roadmap_vertices_at_start"] == 0
     assert result.missions[1].extra["vertices"] == missions[1]["vertices"]
-    for before, after in zip(missions, missions[1:]):
+    for before, after in itertools.pairwise(missions):
         # The roadmap grows by this mission's milestones and its new start and goal.
         assert after["roadmap_vertices_at_start"] == before["vertices"] > 0
         assert after["vertices"] > after["roadmap_vertices_at_start"]
@@ -292,7 +294,7 @@ def test_geometric_mean_and_paired_ratios_of_the_planner_table():
     assert estimate.value == pytest.approx(2.0) and estimate.n == 2 and 1.0 <= estimate.ci[0] <= estimate.ci[1] <= 4.0
     suite, documents = _comparison_documents()
     rows = {(r.planner, r.sampler): r for r in planner_rows(suite, documents)}
-    assert list(rows)[0] == ("RRTstar", "uniform")
+    assert next(iter(rows)) == ("RRTstar", "uniform")
     base, shrink, connect = rows[("RRTstar", "uniform")], rows[("RRTstar", "shrink")], rows[("RRTConnect", "uniform")]
     assert base.first_cpu.value == pytest.approx(np.sqrt(0.4 * 0.9)) and base.solved == 2
     assert shrink.first_cpu_ratio.value == pytest.approx(0.5) and shrink.first_cpu_ratio.n == 2

@@ -85,7 +85,7 @@ def geometric_mean_ci(values: Iterable[float], *, resamples: int = BOOTSTRAP_RES
     means = logs[rng.integers(0, len(x), size=(resamples, len(x)))].mean(axis=1)
     tail = 50.0 * (1.0 - confidence)
     low, high = np.exp(np.percentile(means, [tail, 100.0 - tail]))
-    return Estimate(value, (float(low), float(high)), int(len(x)))
+    return Estimate(value, (float(low), float(high)), len(x))
 
 
 def median_ci(values: Iterable[float], *, resamples: int = BOOTSTRAP_RESAMPLES, confidence: float = CONFIDENCE,
@@ -101,7 +101,7 @@ def median_ci(values: Iterable[float], *, resamples: int = BOOTSTRAP_RESAMPLES, 
     medians = np.median(x[rng.integers(0, len(x), size=(resamples, len(x)))], axis=1)
     tail = 50.0 * (1.0 - confidence)
     low, high = np.percentile(medians, [tail, 100.0 - tail])
-    return Estimate(float(np.median(x)), (float(low), float(high)), int(len(x)))
+    return Estimate(float(np.median(x)), (float(low), float(high)), len(x))
 
 
 #: (task id, run seed, mission index): one mission, the same for every arm of a suite.
@@ -357,13 +357,13 @@ def planner_comparison_section(suite: BenchSuite, documents: Sequence[Mapping[st
         return None
     rows = planner_rows(suite, documents)
     lines = ["## Against OMPL's planners", "",
-             "Per planner and sampler, pooled over every task, seed and mission: missions solved and CPU "
+             ("Per planner and sampler, pooled over every task, seed and mission: missions solved and CPU "
              "seconds to the first solution (from the missions stopped at their first solution when the suite "
              "has them, else the equal-time ones; geometric mean over the missions solved, 95 % bootstrap "
              "interval; the ratio to RRT* with uniform sampling is over the missions both solved), and path "
              "length at the end of the equal-time budget (median over the missions solved; ratio as before). "
              "LazyPRM* and PRM* keep their roadmap across a run's missions. PRM* reports its first solution "
-             "only when it stops there.", "", planner_markdown(rows), ""]
+             "only when it stops there."), "", planner_markdown(rows), ""]
     images: dict[str, str] = {}
     files: list[Path] = []
     (report / "images").mkdir(parents=True, exist_ok=True)

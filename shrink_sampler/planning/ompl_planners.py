@@ -28,8 +28,8 @@ import math
 from shrink_sampler.ompl_adapter.bindings import ob, og
 from shrink_sampler.planning.planner_options import (
     GOAL_BIAS_PLANNERS,
-    RANGE_PLANNERS,
     INFORMED_PLANNERS,
+    RANGE_PLANNERS,
     PlannerOptions,
 )
 

@@ -31,7 +31,6 @@ import numpy as np
 
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
-from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.world import World, WorldOptions, generate_world
 
