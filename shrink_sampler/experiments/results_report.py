@@ -60,6 +60,7 @@ from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.experiments.benchmark_log import suite_logs, write_benchmark_database, write_benchmark_log
 from shrink_sampler.experiments.report_csv import tables_csv
 from shrink_sampler.experiments.report_markdown import build_markdown, machine_description
+from shrink_sampler.experiments.planner_comparison import planner_comparison_section
 from shrink_sampler.experiments.report_plots import (
     plot_carved_fraction,
     plot_percent_differences,
@@ -150,6 +151,11 @@ def write_report(suite: BenchSuite, out: str | os.PathLike, options: ReportOptio
             written.append(report / "images" / name)
 
     markdown = build_markdown(suite, index, tables, images, options, missing)
+    section = planner_comparison_section(suite, documents, report)  # None with one planner
+    if section is not None:
+        markdown += "\n" + section.markdown
+        images.update(section.images)
+        written += section.files
     csv_files = tables_csv(index, tables)
     for name, text in csv_files.items():
         written.append(atomic_write_text(report / name, text))

@@ -56,6 +56,10 @@ TREE_SAMPLERS = ("shrink", "oracle")
 #: their own), so at equal time they would be handed free work: they run on iteration budgets.
 TIME_BUDGET_SAMPLERS = ("uniform", "shrink")
 
+#: Run-spec fields a spec may lack, with the value every run had before the field existed (so
+#: that resumed benches still find their runs): missions ran to their budgets.
+IMPLIED_FIELDS = {"stop_at_first_solution": False}
+
 #: Task ids and suite names: they name files.
 ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
@@ -169,6 +173,8 @@ class RunSpec:
         whichever ends first.
     motion_check : str
         One of ``MOTION_CHECKS``.
+    stop_at_first_solution : bool
+        End every mission at its first solution (``PlannerOptions.stop_at_first_solution``).
 
     Raises
     ------
@@ -188,6 +194,7 @@ class RunSpec:
     max_distance: float | None = PlannerOptions.max_distance
     time_budget_s: float | None = PlannerOptions.time_budget_s
     motion_check: str = PlannerOptions.motion_check
+    stop_at_first_solution: bool = PlannerOptions.stop_at_first_solution
 
     def __post_init__(self) -> None:
         if not isinstance(self.task, TaskSpec):
@@ -205,7 +212,7 @@ class RunSpec:
     def planner_options(self) -> PlannerOptions:
         return PlannerOptions(iterations=self.iterations, time_limit_s=self.time_limit_s, planner=self.planner,
                               max_distance=self.max_distance, time_budget_s=self.time_budget_s,
-                              motion_check=self.motion_check)
+                              motion_check=self.motion_check, stop_at_first_solution=self.stop_at_first_solution)
 
     @property
     def variant(self) -> str:
@@ -214,7 +221,8 @@ class RunSpec:
         Runs of one task and seed differ in nothing else, so this names a planner configuration
         (the benchmark logs use it). Settings, in this order: the carve rule (``TREE_SAMPLERS``),
         the planner, ``range<r>``, ``it<n>`` (``itnone`` for no iteration budget),
-        ``cpu<s>`` (CPU-time budget), ``wall<s>`` (wall-time cap), the motion check.
+        ``cpu<s>`` (CPU-time budget), ``wall<s>`` (wall-time cap), the motion check, ``first``
+        (missions stopped at their first solution).
         """
         parts = [self.sampler]
         if _uses_carve(self.sampler) and self.carve != ShrinkingSamplingOptions.carve:
@@ -231,6 +239,8 @@ class RunSpec:
             parts.append(f"wall{_number(self.time_limit_s)}")
         if self.motion_check != PlannerOptions.motion_check:
             parts.append(self.motion_check)
+        if self.stop_at_first_solution:
+            parts.append("first")
         return "-".join(parts)
 
     @property
@@ -264,7 +274,9 @@ class RunSpec:
     def from_dict(cls, data: Mapping[str, Any]) -> "RunSpec":
         """Inverse of :meth:`to_dict`. Every field is required: a spec written before a field
         existed was made with whatever that field's value was then, which need not be today's
-        default (run files of the range-1.5 era lack ``time_budget_s`` and are redone).
+        default (run files of the range-1.5 era lack ``time_budget_s`` and are redone). The
+        exceptions are ``IMPLIED_FIELDS``: a spec without one of them was made when every run had
+        that field's value.
 
         Raises
         ------
@@ -274,6 +286,7 @@ class RunSpec:
         if not isinstance(data, Mapping):
             raise ValueError(f"a run spec must be a mapping, got {type(data).__name__}")
         names = [f.name for f in fields(cls)]
+        data = {**IMPLIED_FIELDS, **data}
         missing = [n for n in names if n not in data]
         unknown = sorted(set(data) - set(names))
         if missing or unknown:
