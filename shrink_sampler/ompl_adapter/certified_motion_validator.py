@@ -99,14 +99,13 @@ certified (the rest was checked discretely) and how many queries the cache answe
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from dataclasses import dataclass, fields
 
 import numpy as np
 
 from shrink_sampler.ompl_adapter.bindings import ob
+from shrink_sampler.ompl_adapter.certified_walk import EndpointCache, MotionWalk
 from shrink_sampler.ompl_adapter.motion_clearances import MotionClearances
-from shrink_sampler.robot.model import wrap_angle
 
 __all__ = ["CertifiedMotionOptions", "CertifiedMotionStatistics", "CertifiedMotionValidator"]
 
@@ -223,9 +222,8 @@ class CertifiedMotionValidator(ob.MotionValidator):
         self.statistics = CertifiedMotionStatistics()
         #: Whether the last rejected motion failed at its end state (checked first).
         self.end_state_collided = False
-        self._cache_size = self.options.cache_size
-        #: configuration bits -> (cap, link clearances, pair clearances or None), oldest first.
-        self._cache: OrderedDict[bytes, tuple[float, list[float], list[float] | None]] = OrderedDict()
+        #: End states' clearances (configuration bits -> cap, link and pair clearances).
+        self._cache = EndpointCache(self.options.cache_size)
 
     def reset(self) -> None:
         """Zero the statistics (the cache stays: the world has not changed)."""
@@ -244,199 +242,16 @@ class CertifiedMotionValidator(ob.MotionValidator):
                 self._space.interpolate(s1, s2, reached, pair.first)
         return valid
 
-    # -- the walk -----------------------------------------------------------------------------
-
     def _walk(self, s1, s2, end_first: bool) -> tuple[bool, float]:
         """(valid, t): t is where the free prefix [0, t] that the walk established ends."""
-        stats = self.statistics
-        stats.motions += 1
-        self.end_state_collided = False
-        model = self.clearances
-        q1 = model.configuration(s1)
-        q2 = model.configuration(s2)
-        delta = np.array(q2) - np.array(q1)
-        delta[model.periodic] = wrap_angle(delta[model.periodic])
-        speed = np.abs(delta)
-        if model.translation is not None:  # one planar slide, not two (module docstring, 1)
-            i, j = model.translation
-            speed[i], speed[j] = math.hypot(delta[i], delta[j]), 0.0
-        # The entities: the moving links, then the moving pairs (a still one stays as at s1, 4).
-        links = [(k, v) for k, v in enumerate((model.link_levers @ speed).tolist()) if v > 0]
-        pairs = [(k, v) for k, v in enumerate((model.pair_levers @ speed).tolist()) if v > 0]
-        speeds = [v for _, v in links] + [v for _, v in pairs]
-        count, first_pair = len(speeds), len(links)
-        n = max(int(self._space.validSegmentCount(s1, s2)), 1)
-        step = 1.0 / n
-        margin, max_cap = self.options.margin, self.options.max_cap
-        whole = max(1, math.ceil(0.75 * len(model.link_levers)))  # links asked at once from here on
-        line = list(zip(q1, delta.tolist()))
-
-        def radii(clearances: list[float], entities) -> list[float]:
-            """Certified half-widths (in t) of the entities, -inf for one nearer than the margin."""
-            return [(d - margin) / speeds[e] if d >= margin else -math.inf for d, e in zip(clearances, entities)]
-
-        def at_end(state, q, caps: list[float]) -> list[float]:
-            """Every entity's half-width at an end state, its link clearances through the cache."""
-            cap = max(caps[:first_pair], default=margin)
-            key = np.asarray(q, dtype=float).tobytes() if self._cache_size else None
-            entry = self._cache.get(key) if key is not None else None
-            if entry is not None and entry[0] >= cap:
-                self._cache.move_to_end(key)
-                stats.cache_hits += 1
-                placed = False
-            else:
-                stats.clearance_queries += 1
-                entry, placed = (cap, model.link_clearances(q, cap).tolist(), None), True
-            found = radii([entry[1][k] for k, _ in links], range(first_pair))
-            if pairs and min(found, default=math.inf) >= step:
-                if entry[2] is None:
-                    if not placed:
-                        model.set_configuration(q)
-                    stats.pair_queries += len(model.pair_levers)
-                    entry = (entry[0], entry[1], model.pair_clearances(entry[0]).tolist())
-                found += radii([entry[2][k] for k, _ in pairs], range(first_pair, count))
-            else:
-                found += [-math.inf] * len(pairs)
-            if key is not None:
-                self._cache[key] = entry
-                self._cache.move_to_end(key)
-                if len(self._cache) > self._cache_size:
-                    self._cache.popitem(last=False)
-            return found
-
-        def inside(q, need: list[int], caps: list[float]) -> list[float]:
-            """The half-widths of the entities ``need`` at an interior configuration q."""
-            asked = [e for e in need if e < first_pair]
-            if len(asked) >= whole:
-                stats.clearance_queries += 1
-                measured = model.link_clearances(q, max(caps[e] for e in asked)).tolist()
-                found = [measured[links[e][0]] for e in asked]
-            elif asked:
-                stats.link_queries += len(asked)
-                found = model.some_link_clearances(q, [links[e][0] for e in asked], [caps[e] for e in asked])
-            else:
-                found = []
-                model.set_configuration(q)
-            if len(asked) < len(need):
-                others = need[len(asked):]
-                stats.pair_queries += len(others)
-                found += model.some_pair_clearances([pairs[e - first_pair][0] for e in others],
-                                                    [caps[e] for e in others])
-            return radii(found, need)
-
-        if not count:  # nothing moves: the motion stays at the valid s1
-            return self._accepted(s1, s2, 0.0)
-        # free[e]: entity e is certified on [covered, free[e]]; target[e]: from there on the end
-        # state's certificate covers it; pending[e]: its certificates not yet joined to free[e].
-        # Entities whose free[e] reached target[e] are done and leave ``active``. Plain loops
-        # over Python floats: this runs for every certificate of every motion.
-        target = [1.0] * count
-        pending: list[list[tuple[float, float]]] = [[] for _ in range(count)]
-        end_checked = False
-        if end_first:
-            caps = [min(max_cap, margin + v) for v in speeds]
-            # A new state of RRT* often collides: one check tells that for a fraction of a
-            # clearance query's cost. A cached end (a tree vertex) is known free already.
-            entry = self._cache.get(np.asarray(q2, dtype=float).tobytes()) if self._cache_size else None
-            end_checked = entry is None or entry[0] < max(caps[:first_pair], default=margin)
-            if end_checked:
-                stats.state_checks += 1
-                if not model.check(q2):
-                    self.end_state_collided = True
-                    return False, 0.0
-            found = at_end(s2, q2, caps)
-            if min(found) < step and not end_checked:
-                stats.state_checks += 1
-                if not model.check(q2):
-                    self.end_state_collided = True
-                    return False, 0.0
-            end_checked = min(found) < step
-            target = [1.0 - r if 0.0 < r < 1.0 else (0.0 if r >= 1.0 else 1.0) for r in found]
-        found = at_end(s1, q1, [min(max_cap, margin + v * target[e]) for e, v in enumerate(speeds)])
-        free = [r if r > 0.0 else 0.0 for r in found]
-        # s1 is valid by OMPL's contract; a low-clearance start only means walking discretely.
-        active = [e for e in range(count) if free[e] < target[e]]
-        covered = min([free[e] for e in active], default=1.0)
-        guess = covered
-        discrete = 0.0
-        while covered < 1.0:
-            on_grid = guess < step
-            if not on_grid:
-                t = covered + guess
-                for e in active:
-                    if target[e] < t:
-                        t = target[e]
-            else:  # the next resolution state not yet covered
-                k = math.floor(covered * n) + 1
-                if k / n <= covered:  # covered * n rounded down past a whole number
-                    k += 1
-                t = k / n if k < n else 1.0
-                if t == 1.0 and end_checked:
-                    discrete += 1.0 - covered
-                    break
-            horizon = t + (guess if guess > step else step)
-            need = [e for e in active if free[e] < horizon]
-            caps = [0.0] * count
-            for e in need:
-                ahead = target[e] - t
-                behind = t - free[e]
-                cap = margin + speeds[e] * (ahead if ahead > behind else behind)
-                caps[e] = cap if cap < max_cap else max_cap
-            if t == 1.0:
-                every = at_end(s2, q2, caps)
-                found = [every[e] for e in need]
-            else:
-                found = inside([a + t * d for a, d in line], need, caps)
-            gap = False
-            smallest = math.inf
-            for e, r in zip(need, found):
-                if r < smallest:
-                    smallest = r
-                if r <= 0.0:
-                    continue
-                if t - r <= free[e]:
-                    if t + r > free[e]:
-                        free[e] = t + r
-                else:
-                    pending[e].append((t - r, t + r))
-                    gap = True
-            if smallest < step:
-                # An entity too near to certify a resolution step: check q(t) as OMPL would.
-                stats.state_checks += 1
-                if on_grid:
-                    self._space.interpolate(s1, s2, t, self._scratch)
-                    checked = model.configuration(self._scratch)
-                else:
-                    checked = [a + t * d for a, d in line]
-                if not model.check(checked):
-                    return False, covered
-                if on_grid:  # t is a resolution state: the gap before it holds none
-                    discrete += t - covered
-                    covered = t
-                    for e in active:
-                        if free[e] < t:
-                            free[e] = t
-                guess = 0.0
-            else:
-                guess = (smallest if smallest < 0.5 * guess else 0.5 * guess) if gap else smallest
-            still = []
-            covered_now = 1.0
-            for e in active:
-                waiting = pending[e]
-                if waiting:
-                    waiting.sort()
-                    while waiting and waiting[0][0] <= free[e]:
-                        end = waiting.pop(0)[1]
-                        if end > free[e]:
-                            free[e] = end
-                if free[e] < target[e]:
-                    still.append(e)
-                    if free[e] < covered_now:
-                        covered_now = free[e]
-            active = still
-            if covered_now > covered:
-                covered = covered_now
-        return self._accepted(s1, s2, discrete)
+        self.statistics.motions += 1
+        walk = MotionWalk(self._space, self.clearances, self.options.margin, self.options.max_cap, self._cache,
+                          self.statistics, s1, s2, self._scratch)
+        valid, reached = walk.run(end_first)
+        self.end_state_collided = walk.end_state_collided
+        if valid:
+            return self._accepted(s1, s2, walk.discrete)
+        return valid, reached
 
     def _accepted(self, s1, s2, discrete: float) -> tuple[bool, float]:
         """Count a valid motion, ``discrete`` of whose parameter range was checked state by state."""
