@@ -100,3 +100,56 @@ def test_wrong_shape_is_refused(space):
 def test_bad_bounds_are_refused(bounds):
     with pytest.raises(ValueError, match="bounds"):
         StateSpaceOptions(bounds=bounds)
+
+
+def _python_built_space(bounds) -> ob.CompoundStateSpace:
+    """The same space with every subspace built in Python: the reference for bit-identical answers."""
+    low, high = configuration_bounds(bounds)
+    base = ob.SE2StateSpace()
+    base_bounds = ob.RealVectorBounds(2)
+    for i in range(2):
+        base_bounds.setLow(i, float(low[i]))
+        base_bounds.setHigh(i, float(high[i]))
+    base.setBounds(base_bounds)
+    arm = ob.RealVectorStateSpace(3)
+    arm_bounds = ob.RealVectorBounds(3)
+    for i in range(3):
+        arm_bounds.setLow(i, float(low[3 + i]))
+        arm_bounds.setHigh(i, float(high[3 + i]))
+    arm.setBounds(arm_bounds)
+    space = ob.CompoundStateSpace()
+    for subspace in (base, arm, ob.SO2StateSpace()):
+        space.addSubspace(subspace, 1.0)
+    space.setup()
+    space.setLongestValidSegmentFraction(0.04 / space.getMaximumExtent())
+    space.setup()
+    return space
+
+
+def test_distances_and_interpolations_equal_a_python_built_space_bit_for_bit(space):
+    reference = _python_built_space((-5.0, 5.0, -3.0, 3.0))
+    assert space.getMaximumExtent() == reference.getMaximumExtent()
+    rng = np.random.default_rng(11)
+    ours, theirs = ob.State(space), ob.State(reference)
+    for a, b in zip(random_configurations(rng, 500), random_configurations(rng, 500)):
+        s1, s2, r1, r2 = (array_to_state(sp, q) for sp, q in ((space, a), (space, b), (reference, a), (reference, b)))
+        assert space.distance(s1(), s2()) == reference.distance(r1(), r2())
+        assert space.validSegmentCount(s1(), s2()) == reference.validSegmentCount(r1(), r2())
+        t = float(rng.uniform())
+        space.interpolate(s1(), s2(), t, ours())
+        reference.interpolate(r1(), r2(), t, theirs())
+        assert state_to_array(ours).tolist() == state_to_array(theirs).tolist()
+
+
+def test_the_arm_and_wrist_roll_subspaces_never_ask_python_for_an_override():
+    """A Python-built subspace looks up ``distance`` on its Python object at every call from C++
+    (an attribute set there is called); the C++-allocated arm and roll never do."""
+    for build, python_side in ((lambda: make_state_space(StateSpaceOptions(bounds=(-5.0, 5.0, -3.0, 3.0))), [0]),
+                               (lambda: _python_built_space((-5.0, 5.0, -3.0, 3.0)), [0, 1, 2])):
+        built = build()
+        calls: list[int] = []
+        for i in range(3):
+            built.getSubspace(i).distance = (lambda i: lambda a, b: calls.append(i) or 0.0)(i)
+        s1, s2 = array_to_state(built, np.zeros(7)), array_to_state(built, np.full(7, 0.5))
+        built.distance(s1(), s2())
+        assert calls == python_side

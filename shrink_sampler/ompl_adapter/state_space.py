@@ -4,6 +4,16 @@ The configuration q = (x, y, yaw, shoulder, elbow, wrist_pitch, wrist_roll) live
 SE(2) x R^3 x SO(2). OMPL measures distance on a compound space as the weighted sum of the
 subspace distances; SE(2) is itself R^2 (weight 1) plus SO(2) (weight 0.5). Yaw and wrist roll
 therefore wrap at +-pi in every distance and interpolation.
+
+Where OMPL's calls go. A space built in Python (``ob.RealVectorStateSpace(3)``) is Boost.Python's
+wrapper subclass of the C++ class: every virtual call on it (``distance``, ``interpolate``,
+``enforceBounds``, ...) first asks Python whether a subclass overrides the method, even from C++
+loops such as RRT*'s nearest-neighbour search. A space that C++ itself allocated is the plain C++
+class, and its calls never leave C++. OMPL's own ``SE3StateSpace`` and ``SE2StateSpace`` allocate
+their R^3 and SO(2) components in C++, so the arm and the wrist roll are taken from them
+(:func:`cpp_real_vector_space`, :func:`cpp_so2_space`): the same classes, so the same distances
+and interpolations bit for bit, with two of the four look-ups per call gone. The compound itself
+and its SE(2) have no C++ factory in the bindings and stay Python-built.
 """
 
 from __future__ import annotations
@@ -51,6 +61,25 @@ class StateSpaceOptions:
             raise ValueError(f"longest_valid_segment must be positive, got {self.longest_valid_segment}")
 
 
+def cpp_real_vector_space(dimension: int) -> ob.RealVectorStateSpace:
+    """An ``R^dimension`` space allocated by C++ (module docstring): SE(3)'s R^3 component, grown or kept.
+
+    The returned space keeps itself alive (OMPL holds spaces by shared pointer); the SE(3) that
+    made it is dropped. Set its bounds before use, as for any ``RealVectorStateSpace``.
+    """
+    if dimension < 3:
+        raise ValueError(f"a C++-allocated real vector space has at least 3 dimensions, asked for {dimension}")
+    space = ob.SE3StateSpace().getSubspace(0)
+    for _ in range(dimension - 3):
+        space.addDimension(0.0, 0.0)
+    return space
+
+
+def cpp_so2_space() -> ob.SO2StateSpace:
+    """An SO(2) space allocated by C++ (module docstring): SE(2)'s rotation component."""
+    return ob.SE2StateSpace().getSubspace(1)
+
+
 def make_state_space(options: StateSpaceOptions) -> ob.CompoundStateSpace:
     """Build SE(2) x R^3 x SO(2) with the floor bounds and the arm's joint limits.
 
@@ -62,7 +91,7 @@ def make_state_space(options: StateSpaceOptions) -> ob.CompoundStateSpace:
     -------
     ob.CompoundStateSpace
         Subspace 0 is SE(2) (x, y, yaw), 1 is R^3 (shoulder, elbow, wrist pitch), 2 is SO(2)
-        (wrist roll). All weights 1.
+        (wrist roll). All weights 1. R^3 and SO(2) are C++-allocated (module docstring).
     """
     low, high = configuration_bounds(options.bounds)
     base = ob.SE2StateSpace()
@@ -72,14 +101,14 @@ def make_state_space(options: StateSpaceOptions) -> ob.CompoundStateSpace:
         base_bounds.setHigh(i, float(high[i]))
     base.setBounds(base_bounds)
 
-    arm = ob.RealVectorStateSpace(len(ARM_JOINT_INDICES))
+    arm = cpp_real_vector_space(len(ARM_JOINT_INDICES))
     arm_bounds = ob.RealVectorBounds(len(ARM_JOINT_INDICES))
     for i, joint in enumerate(ARM_JOINT_INDICES):
         arm_bounds.setLow(i, float(low[joint]))
         arm_bounds.setHigh(i, float(high[joint]))
     arm.setBounds(arm_bounds)
 
-    roll = ob.SO2StateSpace()
+    roll = cpp_so2_space()
 
     space = ob.CompoundStateSpace()
     space.addSubspace(base, 1.0)
