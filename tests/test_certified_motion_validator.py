@@ -298,3 +298,36 @@ def test_options_refuse_bad_values():
         CertifiedMotionOptions(max_cap=0.001)
     with pytest.raises(ValueError, match="cache_size must be an integer >= 0"):
         CertifiedMotionOptions(cache_size=-1)
+
+
+def test_known_collisions_reject_without_queries_and_keep_motions_sound():
+    """Knowledge that answers True only where the robot truly collides (here: a separate scene):
+    every motion it passes is still checked soundly (dense check), a rejection costs no query of
+    the validator's scene, and no motion that the walk alone rejects is accepted."""
+    setup = _Setup(101)
+
+    def truly_colliding(q: np.ndarray) -> np.ndarray:
+        return np.array([setup.reference.in_collision(row) for row in q])
+
+    knowing = CertifiedMotionValidator(setup.si, RoomsClearances(setup.scene, setup.checker),
+                                       known_collision=truly_colliding)
+    rng = np.random.default_rng(9)
+    try:
+        known = 0
+        for _ in range(120):
+            s1, s2 = setup.random_motion(rng)
+            plain = setup.certified.checkMotion(s1(), s2())
+            before = knowing.statistics.pybullet_queries
+            verdict = knowing.checkMotion(s1(), s2())
+            if knowing.known_rejection:
+                known += 1
+                assert not verdict and knowing.statistics.pybullet_queries == before
+                assert setup.dense_collision(s1, s2)
+            if verdict:
+                assert plain and not setup.dense_collision(s1, s2)
+            else:
+                assert not plain or setup.dense_collision(s1, s2)
+        assert known > 20 and knowing.statistics.known_rejections == known
+        assert knowing.statistics.pybullet_queries < setup.certified.statistics.pybullet_queries
+    finally:
+        setup.close()

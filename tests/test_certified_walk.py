@@ -9,11 +9,10 @@ formula, and every part with what its definition says.
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 
+from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionStatistics
 from shrink_sampler.ompl_adapter.certified_walk import EndpointCache, MotionWalk
 
 LOW, HIGH = 0.0, 1.0
@@ -70,8 +69,8 @@ class LineClearances:
         return clearance(q[0]) >= 0.0
 
 
-def statistics() -> SimpleNamespace:
-    return SimpleNamespace(clearance_queries=0, link_queries=0, pair_queries=0, state_checks=0, cache_hits=0)
+def statistics() -> CertifiedMotionStatistics:
+    return CertifiedMotionStatistics()
 
 
 def walk(a: float, b: float, cache_size: int = 10, margin: float = 0.005, model=None) -> MotionWalk:
@@ -191,3 +190,40 @@ def test_a_motion_hugging_a_wall_is_checked_state_by_state():
     w.n = 3
     assert w.run(False) == (True, 1.0)
     assert w.discrete == pytest.approx(1.0)
+
+
+def test_known_collisions_reject_a_motion_without_a_query():
+    """The end state first, then interior states q1 + t delta: a known one rejects at once."""
+    asked: list[np.ndarray] = []
+
+    def known(q: np.ndarray) -> np.ndarray:
+        asked.append(q.copy())
+        return (q[:, 0] >= HIGH) | ((q[:, 0] > 0.6) & (q[:, 0] < 0.65))
+
+    model = LineClearances()
+    end = walk(0.5, 1.1, model=model)
+    assert end.run(True, known, interior=4) == (False, 0.0)
+    assert end.end_state_collided and end.known_rejection and end.statistics.known_rejections == 1
+    assert model.checked == [] and model.measured == [] and asked[-1][0, 0] == 1.1
+    model = LineClearances()
+    through = walk(0.5, 0.9, model=model)  # interior states at 0.58, 0.66, ...: 0.62 is none of them
+    assert through.run(True, known, interior=4)[0]
+    assert asked[-1][1:, 0].tolist() == pytest.approx([0.58, 0.66, 0.74, 0.82])
+    model = LineClearances()
+    hit = walk(0.5, 0.75, model=model)  # interior 0.55, 0.6, 0.65, 0.7: 0.6 < x < 0.65 holds none either
+    assert hit.run(True, known, interior=4)[0]
+    model = LineClearances()
+    hit = walk(0.52, 0.77, model=model)  # interior 0.57, 0.62, ...: 0.62 is known
+    assert hit.run(True, known, interior=4) == (False, 0.0)
+    assert not hit.end_state_collided and hit.known_rejection and model.checked == []
+
+
+def test_knowledge_that_knows_nothing_changes_no_verdict_and_no_query():
+    rng = np.random.default_rng(8)
+    for _ in range(100):
+        a, b = float(rng.uniform(LOW + 0.001, HIGH - 0.001)), float(rng.uniform(LOW - 0.2, HIGH + 0.2))
+        plain_model, known_model = LineClearances(), LineClearances()
+        plain = walk(a, b, model=plain_model).run(True)
+        known = walk(a, b, model=known_model).run(True, lambda q: np.zeros(len(q), dtype=bool), interior=4)
+        assert plain == known
+        assert (plain_model.checked, plain_model.measured) == (known_model.checked, known_model.measured)

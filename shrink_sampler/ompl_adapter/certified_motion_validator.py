@@ -99,13 +99,16 @@ certified (the rest was checked discretely) and how many queries the cache answe
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 
 import numpy as np
 
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.ompl_adapter.certified_walk import EndpointCache, MotionWalk
 from shrink_sampler.ompl_adapter.motion_clearances import MotionClearances
+from shrink_sampler.validation import require_integer, require_number
 
 __all__ = ["CertifiedMotionOptions", "CertifiedMotionStatistics", "CertifiedMotionValidator"]
 
@@ -123,20 +126,24 @@ class CertifiedMotionOptions:
         looks (about 25 us at 0.1 m, 90 us at 3 m), and a motion rarely needs more.
     cache_size : int
         End states whose clearances are kept (module docstring); 0 keeps none.
+    known_interior : int
+        States along a motion, besides its end, tested against ``known_collision`` (if given)
+        before the walk: one batched call, a few microseconds, against a failed walk's
+        milliseconds.
     """
 
     margin: float = 0.005
     max_cap: float = 1.0
     cache_size: int = 20000
+    known_interior: int = 4
 
     def __post_init__(self) -> None:
-        if not (self.margin > 0 and math.isfinite(self.margin)):
-            raise ValueError(f"margin must be a positive number of metres, got {self.margin}")
+        require_number("margin (metres)", self.margin, positive=True)
         if not (self.max_cap > self.margin and math.isfinite(self.max_cap)):
-            raise ValueError(f"max_cap must be a finite number of metres above the margin {self.margin}, "
-                             f"got {self.max_cap}")
-        if isinstance(self.cache_size, bool) or not isinstance(self.cache_size, int) or self.cache_size < 0:
-            raise ValueError(f"cache_size must be an integer >= 0, got {self.cache_size!r}")
+            raise ConfigurationError(f"max_cap must be a finite number of metres above the margin {self.margin}, "
+                                     f"got {self.max_cap}")
+        require_integer("cache_size", self.cache_size, minimum=0)
+        require_integer("known_interior", self.known_interior, minimum=0)
 
 
 @dataclass
@@ -160,6 +167,8 @@ class CertifiedMotionStatistics:
         States handed to the validity checker (low clearance).
     cache_hits : int
         Clearance queries of end states answered by the cache (not counted in ``clearance_queries``).
+    known_rejections : int
+        Motions rejected by ``known_collision`` alone, with no pybullet query.
     accepted_length, certified_length : float
         OMPL-metric length of the motions found valid, and the part of it on certified stretches.
     """
@@ -170,6 +179,7 @@ class CertifiedMotionStatistics:
     pair_queries: int = 0
     state_checks: int = 0
     cache_hits: int = 0
+    known_rejections: int = 0
     accepted_length: float = 0.0
     certified_length: float = 0.0
 
@@ -203,18 +213,28 @@ class CertifiedMotionValidator(ob.MotionValidator):
         States of low clearance go to its ``check``, so the checker's listeners hear of every
         collision found.
     options : CertifiedMotionOptions, optional
+    known_collision : callable ((n, d) array) -> (n,) bool, optional
+        True only for configurations that certainly collide (a shrinking sampler's ``is_carved``);
+        a motion one of whose tested states it knows is rejected without a pybullet query (only
+        where OMPL asks no free prefix: a free prefix needs the walk). None (uniform sampling)
+        walks every motion.
     """
 
     def __init__(self, space_information: ob.SpaceInformation, clearances: MotionClearances,
-                 options: CertifiedMotionOptions | None = None) -> None:
+                 options: CertifiedMotionOptions | None = None,
+                 known_collision: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         super().__init__(space_information)
+        self.known_collision = known_collision
+        #: Whether the next motions consult ``known_collision`` (a caller that knows which motions
+        #: are likely to fail, such as RRT*'s extension, can turn it off for the others).
+        self.consult_knowledge = True
         self.options = options or CertifiedMotionOptions()
         self._space = space_information.getStateSpace()
         if clearances.translation is not None:
             i, j = clearances.translation
             for name, levers in (("link", clearances.link_levers), ("pair", clearances.pair_levers)):
                 if not np.array_equal(levers[:, i], levers[:, j]):
-                    raise ValueError(f"the planar translation's two {name} lever arm columns {i} and {j} differ: "
+                    raise ConfigurationError(f"the planar translation's two {name} lever arm columns {i} and {j} differ: "
                                      f"{levers[:, i].tolist()} and {levers[:, j].tolist()}")
         self.clearances = clearances
         self._scratch_state = ob.State(self._space)
@@ -222,6 +242,8 @@ class CertifiedMotionValidator(ob.MotionValidator):
         self.statistics = CertifiedMotionStatistics()
         #: Whether the last rejected motion failed at its end state (checked first).
         self.end_state_collided = False
+        #: Whether the last rejected motion was rejected by ``known_collision`` alone.
+        self.known_rejection = False
         #: End states' clearances (configuration bits -> cap, link and pair clearances).
         self._cache = EndpointCache(self.options.cache_size)
 
@@ -247,8 +269,10 @@ class CertifiedMotionValidator(ob.MotionValidator):
         self.statistics.motions += 1
         walk = MotionWalk(self._space, self.clearances, self.options.margin, self.options.max_cap, self._cache,
                           self.statistics, s1, s2, self._scratch)
-        valid, reached = walk.run(end_first)
+        valid, reached = walk.run(end_first, self.known_collision if self.consult_knowledge else None,
+                                  self.options.known_interior)
         self.end_state_collided = walk.end_state_collided
+        self.known_rejection = walk.known_rejection
         if valid:
             return self._accepted(s1, s2, walk.discrete)
         return valid, reached

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -129,6 +129,8 @@ class MotionWalk:
         self.end_checked = False
         #: Whether the walk rejected the motion at its end state.
         self.end_state_collided = False
+        #: Whether the rejection came from ``known_collision`` (no pybullet query, no reports).
+        self.known_rejection = False
         self.free: list[float] = []
         self.active: list[int] = []
         self.covered = 0.0
@@ -199,6 +201,26 @@ class MotionWalk:
         return [a + t * d for a, d in self.line]
 
     # -- the walk's parts ------------------------------------------------------------------------
+
+    def known_to_collide(self, known_collision: Callable[[np.ndarray], np.ndarray], interior: int) -> bool:
+        """Whether ``known_collision`` says the motion certainly collides: its end state, or one of
+        ``interior`` states evenly spaced along it (q1 + t delta).
+
+        Sound when the callable answers True only for configurations that certainly collide
+        (a sampler's carved space): then so does the motion, and the walk need not ask pybullet.
+        Sets ``end_state_collided`` when the end state is the one known.
+        """
+        line = self.line
+        count = min(interior, self.n - 1)
+        rows = [self.q2] + [[a + (j / (count + 1)) * d for a, d in line] for j in range(1, count + 1)]
+        points = np.array(rows, dtype=float)
+        periodic = self.model.periodic
+        points[1:, periodic] = wrap_angle(points[1:, periodic])  # the knowledge's own range
+        known = known_collision(points)
+        if known[0]:
+            self.end_state_collided = True
+            return True
+        return bool(known.any())
 
     def check_end_first(self) -> bool:
         """Check the end state before walking; False when it collides.
@@ -319,10 +341,20 @@ class MotionWalk:
         if covered_now > self.covered:
             self.covered = covered_now
 
-    def run(self, end_first: bool) -> tuple[bool, float]:
-        """(valid, t): t is where the free prefix [0, t] that the walk established ends."""
+    def run(self, end_first: bool, known_collision: Callable[[np.ndarray], np.ndarray] | None = None,
+            interior: int = 0) -> tuple[bool, float]:
+        """(valid, t): t is where the free prefix [0, t] that the walk established ends.
+
+        With ``end_first`` (no free prefix asked for) and ``known_collision``, the motion is first
+        tested against what that callable knows (:meth:`known_to_collide`, ``interior`` states
+        besides the end).
+        """
         if not self.count:  # nothing moves: the motion stays at the valid s1
             return True, 1.0
+        if end_first and known_collision is not None and self.known_to_collide(known_collision, interior):
+            self.statistics.known_rejections += 1
+            self.known_rejection = True
+            return False, 0.0
         if end_first and not self.check_end_first():
             return False, 0.0
         self.start()

@@ -52,7 +52,9 @@ class MotionCheckCounters:
         one existing vertex under the new state).
     rejected_state_groups : Counter
         For the rejected extensions whose new state collided: the robot link groups in contact
-        (:func:`shrink_sampler.robot.model.link_group`), e.g. ``"arm"`` or ``"base+arm"``.
+        (:func:`shrink_sampler.robot.model.link_group`), e.g. ``"arm"`` or ``"base+arm"``. A new
+        state that the certified validator's ``known_collision`` rejected was never checked and
+        counts in ``extensions_rejected_state`` only.
     """
 
     motion_checks: int = 0
@@ -114,6 +116,8 @@ class InstrumentedMotionValidator(ob.MotionValidator):
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
         counters = self.counters
         counters.motion_checks += 1
+        if self._certified is not None:
+            self._certified.consult_knowledge = self._first_of_iteration
         if self._first_of_iteration:
             self._first_of_iteration = False
             checks_before = self._state_checks()
@@ -123,9 +127,11 @@ class InstrumentedMotionValidator(ob.MotionValidator):
             elif (self._certified.end_state_collided if self._certified is not None
                   else self._state_checks() - checks_before == 1):
                 counters.extensions_rejected_state += 1
-                groups = sorted({link_group(r.robot_link) for r in self._last_reports()},
-                                key=("base", "arm", "hand").index)
-                counters.rejected_state_groups["+".join(groups)] += 1
+                # A state the knowledge rejected was not checked: no reports, no link groups.
+                if self._certified is None or not self._certified.known_rejection:
+                    groups = sorted({link_group(r.robot_link) for r in self._last_reports()},
+                                    key=("base", "arm", "hand").index)
+                    counters.rejected_state_groups["+".join(groups)] += 1
             else:
                 counters.extensions_rejected_motion += 1
             return valid

@@ -200,7 +200,8 @@ class MissionPlanner:
         self.space_information.setStateValidityChecker(self.checker)
         #: The certified motion check when ``options.motion_check`` asks for it (its statistics).
         self.certified_validator = (CertifiedMotionValidator(self.space_information,
-                                                             RoomsClearances(self.scene, self.checker))
+                                                             RoomsClearances(self.scene, self.checker),
+                                                             known_collision=getattr(strategy, "is_carved", None))
                                     if self.options.motion_check == "certified" else None)
         self.motion_validator = InstrumentedMotionValidator(
             self.space_information, lambda: self.checker.counters.checks, lambda: self.checker.last_reports,
