@@ -286,3 +286,35 @@ def test_pybullet_banner_never_reaches_a_terminal():
                             "print('done')")
     assert "pybullet build time" not in output and "argv[0]" not in output
     assert output.strip() == "done"
+
+
+def test_a_query_where_the_robot_stands_skips_the_reset_and_answers_the_same(world41, monkeypatch):
+    """The scene's checker is the robot's sole mover: it resets the joints only when q changes,
+    and every answer equals fresh queries at a freshly set configuration."""
+    resets = []
+    reset = pybullet.resetJointStatesMultiDof
+
+    def counting_reset(*args, **kwargs):
+        resets.append(args[0])
+        return reset(*args, **kwargs)
+
+    scene, reference = BulletScene(world41), BulletScene(world41)
+    try:
+        monkeypatch.setattr(pybullet, "resetJointStatesMultiDof", counting_reset)
+        rng = np.random.default_rng(12)
+        collided = 0
+        for q in random_configurations(rng, 60):
+            before = len(resets)
+            first = bool(scene.collisions(q))
+            clearances = scene.link_clearances(list(q), 0.5)
+            again = bool(scene.collisions(q.tolist()))
+            assert len(resets) - before == 1  # three queries at one configuration: one reset
+            expected = _independent_collision(reference, q)
+            reference.set_configuration(np.zeros(7))  # move away, so the next set is a real one
+            assert first == again == expected
+            np.testing.assert_array_equal(clearances, reference.link_clearances(q, 0.5))
+            collided += expected
+        assert 5 < collided < 55
+    finally:
+        scene.close()
+        reference.close()

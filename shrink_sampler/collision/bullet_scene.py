@@ -144,7 +144,7 @@ class BulletScene:
         #: :attr:`obstacles_body` are never obstacles).
         self.checker = RobotCollisionChecker(self._client_id, self.robot, JOINT_NAMES, RobotCheckerOptions(
             obstacles=tuple(self.box_body_ids), self_collisions=self.options.self_collisions,
-            broad_phase="contacts"))
+            broad_phase="contacts", sole_mover=True))
         self.link_names: dict[int, str] = self.checker.link_names
         self.joint_indices: list[int] = self.checker.joint_indices
         self.geometry_links: list[int] = self.checker.geometry_links

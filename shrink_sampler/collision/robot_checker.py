@@ -82,6 +82,11 @@ class RobotCheckerOptions:
         How candidate pairs are found (module docstring): ``"aabb"`` works in every scene;
         ``"contacts"`` is faster and needs every robot link with collision geometry to have
         mass, and, with ``self_collisions``, the robot loaded with ``URDF_USE_SELF_COLLISION``.
+    sole_mover : bool
+        Only this checker ever moves the robot (a client of the caller's own, as
+        :class:`~shrink_sampler.collision.bullet_scene.BulletScene` has): then a query at the
+        configuration the robot already stands in skips pybullet's joint reset (the walk of a
+        certified motion check measures and checks many states twice).
     """
 
     obstacles: tuple[int, ...] | None = None
@@ -89,6 +94,7 @@ class RobotCheckerOptions:
     allowed_pairs: tuple[tuple[str, str], ...] = ()
     planar_base: bool = False
     broad_phase: str = "aabb"
+    sole_mover: bool = False
 
     def __post_init__(self) -> None:
         if self.obstacles is not None:
@@ -124,6 +130,7 @@ class RobotCollisionChecker:
     def __init__(self, client: int | bullet_client.BulletClient, robot: int, joint_names: Sequence[str],
                  options: RobotCheckerOptions | None = None) -> None:
         self.options = options or RobotCheckerOptions()
+        self._placed: list[float] | None = None  # where the robot stands, with ``sole_mover``
         # A BulletClient keeps its id only in a private attribute.
         self.client_id = int(getattr(client, "_client", client))
         cid = self.client_id
@@ -299,16 +306,21 @@ class RobotCollisionChecker:
 
     def set_configuration(self, q) -> None:
         """Put the robot at q (declared order; no validation: the hot path)."""
+        q = [float(v) for v in q]
+        if self.options.sole_mover:
+            if q == self._placed:
+                return
+            self._placed = q
         cid = self.client_id
         if self.options.planar_base:
-            x, y, yaw = float(q[0]), float(q[1]), float(q[2])
+            x, y, yaw = q[0], q[1], q[2]
             turn = pybullet.getQuaternionFromEuler((0.0, 0.0, yaw))
             _, orientation = pybullet.multiplyTransforms((0, 0, 0), turn, (0, 0, 0), self._base_orientation)
             position, orientation = pybullet.multiplyTransforms((x, y, self._base_height), orientation, *self._inertial)
             pybullet.resetBasePositionAndOrientation(self.robot, position, orientation, physicsClientId=cid)
             q = q[3:]
         if self.joint_indices:
-            pybullet.resetJointStatesMultiDof(self.robot, self.joint_indices, targetValues=[[float(v)] for v in q],
+            pybullet.resetJointStatesMultiDof(self.robot, self.joint_indices, targetValues=[[v] for v in q],
                                               physicsClientId=cid)
 
     def collisions(self, q) -> list[RobotCollisionReport]:

@@ -106,7 +106,7 @@ import numpy as np
 
 from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter.bindings import ob
-from shrink_sampler.ompl_adapter.certified_walk import EndpointCache, MotionWalk
+from shrink_sampler.ompl_adapter.certified_walk import EndpointCache, Levers, MotionWalk
 from shrink_sampler.ompl_adapter.motion_clearances import MotionClearances
 from shrink_sampler.validation import require_integer, require_number
 
@@ -237,6 +237,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
                     raise ConfigurationError(f"the planar translation's two {name} lever arm columns {i} and {j} differ: "
                                      f"{levers[:, i].tolist()} and {levers[:, j].tolist()}")
         self.clearances = clearances
+        self._levers = Levers(clearances)
         self._scratch_state = ob.State(self._space)
         self._scratch = self._scratch_state()  # the raw state pointer, as OMPL passes states
         self.statistics = CertifiedMotionStatistics()
@@ -268,7 +269,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
         """(valid, t): t is where the free prefix [0, t] that the walk established ends."""
         self.statistics.motions += 1
         walk = MotionWalk(self._space, self.clearances, self.options.margin, self.options.max_cap, self._cache,
-                          self.statistics, s1, s2, self._scratch)
+                          self.statistics, s1, s2, self._scratch, self._levers)
         valid, reached = walk.run(end_first, self.known_collision if self.consult_knowledge else None,
                                   self.options.known_interior)
         self.end_state_collided = walk.end_state_collided

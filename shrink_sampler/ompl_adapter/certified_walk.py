@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from operator import mul
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -34,7 +35,9 @@ import numpy as np
 from shrink_sampler.ompl_adapter.motion_clearances import MotionClearances
 from shrink_sampler.robot.model import wrap_angle
 
-__all__ = ["CacheEntry", "EndpointCache", "MotionWalk"]
+__all__ = ["CacheEntry", "EndpointCache", "Levers", "MotionWalk"]
+
+_TURN = 2.0 * math.pi
 
 #: (cap, link clearances, pair clearances or None) of one end state.
 CacheEntry = tuple[float, list[float], "list[float] | None"]
@@ -83,6 +86,20 @@ class EndpointCache:
         self._entries.clear()
 
 
+class Levers:
+    """A :class:`MotionClearances`' lever arms as Python lists: a motion's speeds in plain floats.
+
+    Each speed is a sum of seven products, summed left to right; numpy's matrix product of the
+    same numbers may differ in the last bit, well inside the margin's allowance for rounding.
+    """
+
+    def __init__(self, model: MotionClearances) -> None:
+        self.links: list[list[float]] = np.asarray(model.link_levers, dtype=float).tolist()
+        self.pairs: list[list[float]] = np.asarray(model.pair_levers, dtype=float).tolist()
+        self.periodic: list[int] = np.flatnonzero(model.periodic).tolist()
+        self.translation = model.translation
+
+
 class MotionWalk:
     """One motion s1 -> s2 walked by certificates (module docstring).
 
@@ -99,31 +116,35 @@ class MotionWalk:
     s1, s2 : OMPL states (raw pointers, as OMPL passes them)
     scratch : OMPL state
         Where resolution states are interpolated.
+    levers : Levers, optional
+        ``Levers(model)``, made once per validator rather than per motion.
     """
 
     def __init__(self, space: Any, model: MotionClearances, margin: float, max_cap: float, cache: EndpointCache,
-                 statistics: Any, s1: Any, s2: Any, scratch: Any) -> None:
+                 statistics: Any, s1: Any, s2: Any, scratch: Any, levers: Levers | None = None) -> None:
         self.space, self.model, self.margin, self.max_cap = space, model, margin, max_cap
         self.cache, self.statistics = cache, statistics
         self.s1, self.s2, self.scratch = s1, s2, scratch
         q1 = self.q1 = model.configuration(s1)
         q2 = self.q2 = model.configuration(s2)
-        delta = np.array(q2) - np.array(q1)
-        delta[model.periodic] = wrap_angle(delta[model.periodic])
-        speed = np.abs(delta)
-        if model.translation is not None:  # one planar slide, not two
-            i, j = model.translation
+        levers = levers if levers is not None else Levers(model)
+        delta = [b - a for a, b in zip(q1, q2)]
+        for i in levers.periodic:  # the short way round, as OMPL's SO(2) interpolates
+            delta[i] = (delta[i] + math.pi) % _TURN - math.pi
+        speed = [abs(d) for d in delta]
+        if levers.translation is not None:  # one planar slide, not two
+            i, j = levers.translation
             speed[i], speed[j] = math.hypot(delta[i], delta[j]), 0.0
         # The entities: the moving links, then the moving pairs (a still one stays as at s1).
-        self.links = [(k, v) for k, v in enumerate((model.link_levers @ speed).tolist()) if v > 0]
-        self.pairs = [(k, v) for k, v in enumerate((model.pair_levers @ speed).tolist()) if v > 0]
+        self.links = [(k, v) for k, v in enumerate([sum(map(mul, row, speed)) for row in levers.links]) if v > 0]
+        self.pairs = [(k, v) for k, v in enumerate([sum(map(mul, row, speed)) for row in levers.pairs]) if v > 0]
         self.speeds = [v for _, v in self.links] + [v for _, v in self.pairs]
         self.count, self.first_pair = len(self.speeds), len(self.links)
         self.n = max(int(space.validSegmentCount(s1, s2)), 1)
         self.step = 1.0 / self.n
         #: Links asked at once (one whole-robot query) from this many on.
         self.whole = max(1, math.ceil(0.75 * len(model.link_levers)))
-        self.line = list(zip(q1, delta.tolist()))
+        self.line = list(zip(q1, delta))
         self.target = [1.0] * self.count
         self.pending: list[list[tuple[float, float]]] = [[] for _ in range(self.count)]
         self.end_checked = False
