@@ -331,3 +331,30 @@ def test_known_collisions_reject_without_queries_and_keep_motions_sound():
         assert knowing.statistics.pybullet_queries < setup.certified.statistics.pybullet_queries
     finally:
         setup.close()
+
+
+def test_the_instrumented_validator_consults_the_knowledge_on_extensions_only():
+    from shrink_sampler.ompl_adapter.motion_validator import InstrumentedMotionValidator
+
+    setup = _Setup(101)
+    asked: list[int] = []
+
+    def knows_nothing(q: np.ndarray) -> np.ndarray:
+        asked.append(len(q))
+        return np.zeros(len(q), dtype=bool)
+
+    certified = CertifiedMotionValidator(setup.si, RoomsClearances(setup.scene, setup.checker),
+                                         known_collision=knows_nothing)
+    instrumented = InstrumentedMotionValidator(setup.si, lambda: setup.checker.counters.checks,
+                                               lambda: setup.checker.last_reports, certified)
+    rng = np.random.default_rng(4)
+    try:
+        for _ in range(5):
+            instrumented.begin_iteration()
+            motions = [setup.random_motion(rng) for _ in range(3)]
+            for s1, s2 in motions:
+                plain = setup.certified.checkMotion(s1(), s2())
+                assert instrumented.checkMotion(s1(), s2()) == plain
+        assert len(asked) == 5 and instrumented.counters.motion_checks == 15
+    finally:
+        setup.close()

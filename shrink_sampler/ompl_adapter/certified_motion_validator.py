@@ -85,12 +85,23 @@ The endpoint cache. RRT* checks many motions that share an end: every rewiring m
 at the new state, and every motion ends at a vertex of the tree (or at the new state). A
 query's clearances depend only on the configuration, so the validator keeps those of the
 motions' end states (s1 and s2 as OMPL passes them, measured there and not at an interpolated
-t = 0 or 1) in a bounded least-recently-used table, keyed by the configuration's exact bits:
+t = 0 or 1) in a bounded least-recently-used table, keyed by the configuration's values:
 together with the sampler's carved space the knowledge is three-valued (certainly colliding,
 certainly free around a cached state, unknown). A value measured with cap c is exact below c
 and a lower bound at c, so it serves any query with a cap up to c; a query with a larger cap
 measures again. The world is static for the validator's life (it belongs to one scene); build
 a new validator, or call :meth:`CertifiedMotionValidator.clear_cache`, when the world changes.
+
+What the sampler knows. A validator built with ``known_collision`` (a plain callable,
+configurations (n, d) -> (n,) bool, True only where the robot certainly collides: the shrinking
+sampler's ``is_carved``) first asks it about the motion's end state and ``known_interior``
+states evenly spaced along q(t), in one call, and rejects the motion at once when it knows one
+of them (no pybullet query; sound, since a known state collides). It does so only without a
+``lastValid`` argument (a free prefix needs the walk), and only while ``consult_knowledge`` is
+set: the call costs about 0.2 ms whatever the batch, more than it saves on motions that rarely
+cross carved space, so :class:`~shrink_sampler.ompl_adapter.motion_validator.InstrumentedMotionValidator`
+sets it for RRT*'s extensions only. The walk itself lives in
+:mod:`~shrink_sampler.ompl_adapter.certified_walk`.
 
 :class:`CertifiedMotionStatistics` reports the share of accepted motion length that was
 certified (the rest was checked discretely) and how many queries the cache answered.
@@ -243,9 +254,11 @@ class CertifiedMotionValidator(ob.MotionValidator):
         self.statistics = CertifiedMotionStatistics()
         #: Whether the last rejected motion failed at its end state (checked first).
         self.end_state_collided = False
+        #: The configurations of the last motion's s1 and s2 (lists, as ``clearances.configuration`` gives).
+        self.last_configurations: tuple[list[float], list[float]] | None = None
         #: Whether the last rejected motion was rejected by ``known_collision`` alone.
         self.known_rejection = False
-        #: End states' clearances (configuration bits -> cap, link and pair clearances).
+        #: End states' clearances (configuration values -> cap, link and pair clearances).
         self._cache = EndpointCache(self.options.cache_size)
 
     def reset(self) -> None:
@@ -273,6 +286,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
         valid, reached = walk.run(end_first, self.known_collision if self.consult_knowledge else None,
                                   self.options.known_interior)
         self.end_state_collided = walk.end_state_collided
+        self.last_configurations = (walk.q1, walk.q2)
         self.known_rejection = walk.known_rejection
         if valid:
             return self._accepted(s1, s2, walk.discrete)

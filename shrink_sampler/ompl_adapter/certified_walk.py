@@ -44,7 +44,7 @@ CacheEntry = tuple[float, list[float], "list[float] | None"]
 
 
 class EndpointCache:
-    """Clearances of end states, least recently used first out, keyed by the configuration's bits.
+    """Clearances of end states, least recently used first out, keyed by the configuration's values.
 
     A value measured with cap c is exact below c and a lower bound at c, so it serves any query
     with a cap up to c (:meth:`MotionWalk.at_end` decides). ``size`` 0 keeps nothing.
@@ -52,7 +52,7 @@ class EndpointCache:
 
     def __init__(self, size: int) -> None:
         self.size = size
-        self._entries: OrderedDict[bytes, CacheEntry] = OrderedDict()
+        self._entries: OrderedDict[tuple[float, ...], CacheEntry] = OrderedDict()
 
     def __len__(self) -> int:
         return len(self._entries)
@@ -60,19 +60,19 @@ class EndpointCache:
     def __bool__(self) -> bool:
         return bool(self._entries)
 
-    def key(self, q: Sequence[float]) -> bytes | None:
-        """The exact bits of q, or None when nothing is kept."""
-        return np.asarray(q, dtype=float).tobytes() if self.size else None
+    def key(self, q: Sequence[float]) -> tuple[float, ...] | None:
+        """q's values as a tuple (equal floats, one key), or None when nothing is kept."""
+        return tuple(q) if self.size else None
 
-    def peek(self, key: bytes | None) -> CacheEntry | None:
+    def peek(self, key: tuple[float, ...] | None) -> CacheEntry | None:
         """The entry of ``key`` without marking it used."""
         return self._entries.get(key) if key is not None else None
 
-    def touch(self, key: bytes) -> None:
+    def touch(self, key: tuple[float, ...]) -> None:
         """Mark ``key`` as the most recently used."""
         self._entries.move_to_end(key)
 
-    def put(self, key: bytes | None, entry: CacheEntry) -> None:
+    def put(self, key: tuple[float, ...] | None, entry: CacheEntry) -> None:
         """Keep ``entry`` as the most recent, dropping the oldest beyond ``size``."""
         if key is None:
             return

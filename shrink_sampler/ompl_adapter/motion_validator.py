@@ -86,7 +86,8 @@ class InstrumentedMotionValidator(ob.MotionValidator):
         The reports of the checker's last state check.
     certified : CertifiedMotionValidator or None
         Check motions with it instead of ``ob.DiscreteMotionValidator``; its
-        ``end_state_collided`` then tells a rejected new state from a rejected motion.
+        ``end_state_collided`` then tells a rejected new state from a rejected motion, and it
+        consults its ``known_collision`` on the extensions only (``consult_knowledge``).
     """
 
     def __init__(self, space_information: ob.SpaceInformation, state_checks: Callable[[], int],
@@ -123,7 +124,7 @@ class InstrumentedMotionValidator(ob.MotionValidator):
             checks_before = self._state_checks()
             valid = self._check(s1, s2, last_valid)
             if valid:
-                self._new_state = state_to_list(s2)
+                self._new_state = self._configurations(s1, s2)[1]
             elif (self._certified.end_state_collided if self._certified is not None
                   else self._state_checks() - checks_before == 1):
                 counters.extensions_rejected_state += 1
@@ -138,12 +139,19 @@ class InstrumentedMotionValidator(ob.MotionValidator):
         valid = self._check(s1, s2, last_valid)
         new_state = self._new_state
         if new_state is not None:
-            if state_to_list(s1) == new_state:
+            q1, q2 = self._configurations(s1, s2)
+            if q1 == new_state:
                 counters.rewire_checks += 1
                 counters.rewires += bool(valid)
-            elif state_to_list(s2) == new_state:
+            elif q2 == new_state:
                 counters.parent_checks += 1
         return valid
+
+    def _configurations(self, s1, s2) -> tuple[list[float], list[float]]:
+        """The lists of s1 and s2 (the certified walk has made them already)."""
+        if self._certified is not None and self._certified.last_configurations is not None:
+            return self._certified.last_configurations
+        return state_to_list(s1), state_to_list(s2)
 
     def _check(self, s1, s2, last_valid) -> bool:
         if last_valid:
