@@ -2,6 +2,7 @@
 
 Usage: python benchmarks/bench_glue.py [--seed 41] [--goals 2] [--iterations 1000]
                                        [--samplers uniform shrink] [--time-limit 600]
+                                       [--known-interior N] [--no-wrap] [--json]
 
 Plans the same missions as ``shrink-sampler plan --seed S --goals G --iterations N --sampler X``
 (certified motion checks, OMPL's default range) and accounts for its CPU time (process time):
@@ -12,6 +13,7 @@ Plans the same missions as ``shrink-sampler plan --seed S --goals G --iterations
 - per iteration, and separately for rejected iterations (their first motion check failed) and
   for the others, timed from one ``begin_iteration`` to the next;
 - per call: ``checkMotion`` and ``isValid`` as OMPL calls them (CPU including what they call),
+  the sampler's ``is_carved`` as the certified walk consults it (``--known-interior``),
   and the state space's ``distance`` and ``interpolate`` from a C++ loop
   (``PathGeometric.length`` and ``PathGeometric.interpolate`` over 20,000 random states).
 
@@ -26,12 +28,14 @@ import argparse
 import json
 import time
 from collections import defaultdict
+from dataclasses import replace
 
 import numpy as np
 
 from shrink_sampler.collision import pybullet_client
 from shrink_sampler.ompl_adapter.bindings import ob, og
-from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
+from shrink_sampler.carving.knowledge import ShrinkingSampling
+from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionOptions, CertifiedMotionValidator
 from shrink_sampler.ompl_adapter.motion_validator import InstrumentedMotionValidator
 from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, make_state_space
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
@@ -140,13 +144,26 @@ def space_call_costs(bounds: tuple[float, float, float, float], states: int = 20
     return best
 
 
-def run(spec: RunSpec, wrap: bool) -> dict[str, object]:
+def known_interior(states: int) -> tuple[object, str, object]:
+    """Build every certified validator with ``known_interior=states`` (0: never consult the knowledge)."""
+    original = CertifiedMotionValidator.__init__
+
+    def init(validator, space_information, clearances, options=None, known_collision=None):
+        options = replace(options or CertifiedMotionOptions(), known_interior=states)
+        original(validator, space_information, clearances, options, known_collision)
+
+    CertifiedMotionValidator.__init__ = init
+    return CertifiedMotionValidator, "__init__", original
+
+
+def run(spec: RunSpec, wrap: bool, interior: int | None = None) -> dict[str, object]:
     accounts = Accounts()
-    saved = []
+    saved = [] if interior is None else [known_interior(interior)]
     if wrap:
         saved = accounts.wrap_pybullet()
         saved.append(accounts.wrap_method(CertifiedMotionValidator, "checkMotion", "checkMotion"))
         saved.append(accounts.wrap_method(PybulletValidityChecker, "isValid", "isValid"))
+        saved.append(accounts.wrap_method(ShrinkingSampling, "is_carved", "known_collision"))
         saved.extend(accounts.wrap_iterations())
     try:
         result = execute_run(spec)
@@ -188,12 +205,15 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=600.0)
     parser.add_argument("--no-wrap", action="store_true", help="plan without the counting wrappers")
     parser.add_argument("--json", action="store_true", help="print one JSON document")
+    parser.add_argument("--known-interior", type=int, default=None,
+                        help="states along an extension asked of the sampler's knowledge (0: none; "
+                             "default: CertifiedMotionOptions')")
     args = parser.parse_args()
     task = TaskSpec(f"world{args.seed}", 6, args.goals, args.seed)
     report = {"space": space_call_costs(task.build_world().bounds), "runs": []}
     for sampler in args.samplers:
         spec = RunSpec(task, PLAN_RUN_SEED, sampler, args.iterations, args.time_limit)
-        report["runs"].append(run(spec, not args.no_wrap))
+        report["runs"].append(run(spec, not args.no_wrap, args.known_interior))
     if args.json:
         print(json.dumps(report, indent=1))
         return
@@ -209,7 +229,9 @@ def main() -> None:
             print(f"  pybullet {r['pybullet_cpu_s']:.2f} s in {r['pybullet_calls']} calls; outside "
                   f"{r['outside_cpu_s']:.2f} s; outside/inside {r['outside_over_inside']:.2f}")
             print(f"  checkMotion {r['checkMotion_us']:.0f} us x {r['checkMotion_calls']}, "
-                  f"isValid {r.get('isValid_us', float('nan')):.0f} us x {r.get('isValid_calls', 0)}; "
+                  f"isValid {r.get('isValid_us', float('nan')):.0f} us x {r.get('isValid_calls', 0)}, "
+                  f"known_collision {r.get('known_collision_us', float('nan')):.0f} us x "
+                  f"{r.get('known_collision_calls', 0)}; "
                   f"iteration: rejected {r['rejected_iteration_ms']:.3f} ms x {r['rejected_iterations']}, "
                   f"other {r['other_iteration_ms']:.3f} ms")
 

@@ -303,14 +303,15 @@ def test_options_refuse_bad_values():
 def test_known_collisions_reject_without_queries_and_keep_motions_sound():
     """Knowledge that answers True only where the robot truly collides (here: a separate scene):
     every motion it passes is still checked soundly (dense check), a rejection costs no query of
-    the validator's scene, and no motion that the walk alone rejects is accepted."""
+    the validator's scene beyond the end state's check, and no motion that the walk alone
+    rejects is accepted."""
     setup = _Setup(101)
 
     def truly_colliding(q: np.ndarray) -> np.ndarray:
         return np.array([setup.reference.in_collision(row) for row in q])
 
     knowing = CertifiedMotionValidator(setup.si, RoomsClearances(setup.scene, setup.checker),
-                                       known_collision=truly_colliding)
+                                       CertifiedMotionOptions(known_interior=8), known_collision=truly_colliding)
     rng = np.random.default_rng(9)
     try:
         known = 0
@@ -320,13 +321,14 @@ def test_known_collisions_reject_without_queries_and_keep_motions_sound():
             before = knowing.statistics.pybullet_queries
             verdict = knowing.checkMotion(s1(), s2())
             if knowing.known_rejection:
-                known += 1
-                assert not verdict and knowing.statistics.pybullet_queries == before
+                known += 1  # after the end state's check, no query
+                assert not verdict and knowing.statistics.pybullet_queries == before + 1
                 assert setup.dense_collision(s1, s2)
             if verdict:
                 assert plain and not setup.dense_collision(s1, s2)
             else:
                 assert not plain or setup.dense_collision(s1, s2)
+        print("known rejections", known)
         assert known > 20 and knowing.statistics.known_rejections == known
         assert knowing.statistics.pybullet_queries < setup.certified.statistics.pybullet_queries
     finally:
@@ -344,7 +346,7 @@ def test_the_instrumented_validator_consults_the_knowledge_on_extensions_only():
         return np.zeros(len(q), dtype=bool)
 
     certified = CertifiedMotionValidator(setup.si, RoomsClearances(setup.scene, setup.checker),
-                                         known_collision=knows_nothing)
+                                         CertifiedMotionOptions(known_interior=8), known_collision=knows_nothing)
     instrumented = InstrumentedMotionValidator(setup.si, lambda: setup.checker.counters.checks,
                                                lambda: setup.checker.last_reports, certified)
     rng = np.random.default_rng(4)
@@ -355,6 +357,8 @@ def test_the_instrumented_validator_consults_the_knowledge_on_extensions_only():
             for s1, s2 in motions:
                 plain = setup.certified.checkMotion(s1(), s2())
                 assert instrumented.checkMotion(s1(), s2()) == plain
-        assert len(asked) == 5 and instrumented.counters.motion_checks == 15
+        # At most once per iteration: the extension, when its end state is free.
+        assert 0 < len(asked) <= 5 and instrumented.counters.motion_checks == 15
+        assert len(asked) == 5 - instrumented.counters.extensions_rejected_state
     finally:
         setup.close()

@@ -192,8 +192,10 @@ def test_a_motion_hugging_a_wall_is_checked_state_by_state():
     assert w.discrete == pytest.approx(1.0)
 
 
-def test_known_collisions_reject_a_motion_without_a_query():
-    """The end state first, then interior states q1 + t delta: a known one rejects at once."""
+def test_known_collisions_reject_a_free_ended_motion_without_a_query():
+    """The end state is checked first (a collision there is the checker's, as without
+    knowledge); with it free, interior states q1 + t delta are asked in one call, and a known
+    one rejects the motion before any clearance is measured."""
     asked: list[np.ndarray] = []
 
     def known(q: np.ndarray) -> np.ndarray:
@@ -203,19 +205,20 @@ def test_known_collisions_reject_a_motion_without_a_query():
     model = LineClearances()
     end = walk(0.5, 1.1, model=model)
     assert end.run(True, known, interior=4) == (False, 0.0)
-    assert end.end_state_collided and end.known_rejection and end.statistics.known_rejections == 1
-    assert model.checked == [] and model.measured == [] and asked[-1][0, 0] == 1.1
+    assert end.end_state_collided and not end.known_rejection and model.checked == [1.1] and not asked
     model = LineClearances()
-    through = walk(0.5, 0.9, model=model)  # interior states at 0.58, 0.66, ...: 0.62 is none of them
+    through = walk(0.5, 0.9, model=model)  # interior states at 0.58, 0.66, ...: none in (0.6, 0.65)
     assert through.run(True, known, interior=4)[0]
-    assert asked[-1][1:, 0].tolist() == pytest.approx([0.58, 0.66, 0.74, 0.82])
-    model = LineClearances()
-    hit = walk(0.5, 0.75, model=model)  # interior 0.55, 0.6, 0.65, 0.7: 0.6 < x < 0.65 holds none either
-    assert hit.run(True, known, interior=4)[0]
+    assert asked[-1][:, 0].tolist() == pytest.approx([0.58, 0.66, 0.74, 0.82])
     model = LineClearances()
     hit = walk(0.52, 0.77, model=model)  # interior 0.57, 0.62, ...: 0.62 is known
     assert hit.run(True, known, interior=4) == (False, 0.0)
-    assert not hit.end_state_collided and hit.known_rejection and model.checked == []
+    assert not hit.end_state_collided and hit.known_rejection and hit.statistics.known_rejections == 1
+    assert model.checked == [0.77] and model.measured == []
+    short = walk(0.5, 0.505, model=LineClearances())  # one resolution step: no interior state
+    calls = len(asked)
+    assert short.run(True, known, interior=4)[0] and len(asked) == calls
+    assert walk(0.52, 0.77).run(False, known, interior=4)[0]  # a free prefix asked for: no knowledge
 
 
 def test_knowledge_that_knows_nothing_changes_no_verdict_and_no_query():

@@ -94,14 +94,19 @@ a new validator, or call :meth:`CertifiedMotionValidator.clear_cache`, when the 
 
 What the sampler knows. A validator built with ``known_collision`` (a plain callable,
 configurations (n, d) -> (n,) bool, True only where the robot certainly collides: the shrinking
-sampler's ``is_carved``) first asks it about the motion's end state and ``known_interior``
-states evenly spaced along q(t), in one call, and rejects the motion at once when it knows one
-of them (no pybullet query; sound, since a known state collides). It does so only without a
-``lastValid`` argument (a free prefix needs the walk), and only while ``consult_knowledge`` is
-set: the call costs about 0.2 ms whatever the batch, more than it saves on motions that rarely
-cross carved space, so :class:`~shrink_sampler.ompl_adapter.motion_validator.InstrumentedMotionValidator`
-sets it for RRT*'s extensions only. The walk itself lives in
-:mod:`~shrink_sampler.ompl_adapter.certified_walk`.
+sampler's ``is_carved``) asks it, once the end state is found free, about ``known_interior``
+states evenly spaced along q(t) in one call, and rejects the motion at once when it knows one
+of them (no clearance query; sound, since a known state collides). A colliding end state is
+still found by the validity checker, whose listeners (the sampler) hear of it, so the rejected
+iterations' split into new states and motions stays exact. It asks only without a
+``lastValid`` argument (a free prefix needs the walk) and only while ``consult_knowledge`` is
+set (:class:`~shrink_sampler.ompl_adapter.motion_validator.InstrumentedMotionValidator` sets it
+for RRT*'s extensions only). It pays when the call is cheap next to the walks it saves: the
+shrinking sampler's ``is_carved`` costs 0.2-0.4 ms a call whatever the batch, and on
+``plan --seed 41 --goals 2 --iterations 1000`` it caught 85 of 1,712 extensions with a free end
+state, about 10 clearance queries saved per catch, a net loss; so ``known_interior`` is 0 (never
+ask) by default (``benchmarks/bench_glue.py --known-interior 8`` measures it). The walk
+itself lives in :mod:`~shrink_sampler.ompl_adapter.certified_walk`.
 
 :class:`CertifiedMotionStatistics` reports the share of accepted motion length that was
 certified (the rest was checked discretely) and how many queries the cache answered.
@@ -138,15 +143,15 @@ class CertifiedMotionOptions:
     cache_size : int
         End states whose clearances are kept (module docstring); 0 keeps none.
     known_interior : int
-        States along a motion, besides its end, tested against ``known_collision`` (if given)
-        before the walk: one batched call, a few microseconds, against a failed walk's
-        milliseconds.
+        States along a motion asked of ``known_collision`` (if given) before the walk, in one
+        call; 0 never asks (module docstring: with today's ``is_carved`` asking costs more than
+        it saves).
     """
 
     margin: float = 0.005
     max_cap: float = 1.0
     cache_size: int = 20000
-    known_interior: int = 4
+    known_interior: int = 0
 
     def __post_init__(self) -> None:
         require_number("margin (metres)", self.margin, positive=True)
@@ -226,9 +231,9 @@ class CertifiedMotionValidator(ob.MotionValidator):
     options : CertifiedMotionOptions, optional
     known_collision : callable ((n, d) array) -> (n,) bool, optional
         True only for configurations that certainly collide (a shrinking sampler's ``is_carved``);
-        a motion one of whose tested states it knows is rejected without a pybullet query (only
-        where OMPL asks no free prefix: a free prefix needs the walk). None (uniform sampling)
-        walks every motion.
+        a motion with a free end state and a known state among ``options.known_interior`` along
+        it is rejected without a clearance query (only where OMPL asks no free prefix: a free
+        prefix needs the walk). None (uniform sampling) walks every motion.
     """
 
     def __init__(self, space_information: ob.SpaceInformation, clearances: MotionClearances,

@@ -8,7 +8,9 @@ clearances of motions' end states; :class:`MotionWalk` walks one motion s1 -> s2
 - :meth:`MotionWalk.at_end` / :meth:`MotionWalk.inside`: the clearance queries at an end state
   (through the cache) and at an interior configuration (only the entities asked);
 - :meth:`MotionWalk.check_end_first`: the end state checked before the walk (RRT*'s rejected
-  extensions usually fail there), its certificates setting each entity's target;
+  extensions usually fail there), then what a sampler knows of the states along the motion
+  (:meth:`MotionWalk.known_to_collide`), and the end state's certificates setting each
+  entity's target;
 - :meth:`MotionWalk.start`: the certificates of s1 and the first common free prefix;
 - :meth:`MotionWalk.next_point`, :meth:`MotionWalk.caps_for`, :meth:`MotionWalk.absorb`,
   :meth:`MotionWalk.join`: one step of the walk (where to ask next, how far to look, how the
@@ -224,31 +226,32 @@ class MotionWalk:
     # -- the walk's parts ------------------------------------------------------------------------
 
     def known_to_collide(self, known_collision: Callable[[np.ndarray], np.ndarray], interior: int) -> bool:
-        """Whether ``known_collision`` says the motion certainly collides: its end state, or one of
-        ``interior`` states evenly spaced along it (q1 + t delta).
+        """Whether ``known_collision`` says the motion certainly collides at one of ``interior``
+        states evenly spaced along it (q1 + t delta, angles wrapped), asked in one call.
 
         Sound when the callable answers True only for configurations that certainly collide
         (a sampler's carved space): then so does the motion, and the walk need not ask pybullet.
-        Sets ``end_state_collided`` when the end state is the one known.
+        A motion of one resolution step has no interior state to ask about.
         """
-        line = self.line
         count = min(interior, self.n - 1)
-        rows = [self.q2] + [[a + (j / (count + 1)) * d for a, d in line] for j in range(1, count + 1)]
-        points = np.array(rows, dtype=float)
+        if count <= 0:
+            return False
+        line = self.line
+        points = np.array([[a + (j / (count + 1)) * d for a, d in line] for j in range(1, count + 1)], dtype=float)
         periodic = self.model.periodic
-        points[1:, periodic] = wrap_angle(points[1:, periodic])  # the knowledge's own range
-        known = known_collision(points)
-        if known[0]:
-            self.end_state_collided = True
-            return True
-        return bool(known.any())
+        points[:, periodic] = wrap_angle(points[:, periodic])  # the knowledge's own range
+        return bool(known_collision(points).any())
 
-    def check_end_first(self) -> bool:
+    def check_end_first(self, known_collision: Callable[[np.ndarray], np.ndarray] | None = None,
+                        interior: int = 0) -> bool:
         """Check the end state before walking; False when it collides.
 
         A new state of RRT* often collides: one check tells that for a fraction of a clearance
-        query's cost. A cached end (a tree vertex) is known free already. Sets ``target``: from
-        ``target[e]`` on, the end state's certificate covers entity e.
+        query's cost (and the checker's listeners, a learning sampler, hear of it). A cached end
+        (a tree vertex) is known free already. With the end free, ``known_collision`` is asked
+        about ``interior`` states along the motion (:meth:`known_to_collide`) before the end
+        state's clearances are measured. Sets ``target``: from ``target[e]`` on, the end state's
+        certificate covers entity e.
         """
         stats, model, margin, max_cap = self.statistics, self.model, self.margin, self.max_cap
         q2 = self.q2
@@ -260,6 +263,10 @@ class MotionWalk:
             if not model.check(q2):
                 self.end_state_collided = True
                 return False
+        if known_collision is not None and self.known_to_collide(known_collision, interior):
+            stats.known_rejections += 1
+            self.known_rejection = True
+            return False
         found = self.at_end(q2, caps)
         if min(found) < self.step and not end_checked:
             stats.state_checks += 1
@@ -366,17 +373,13 @@ class MotionWalk:
             interior: int = 0) -> tuple[bool, float]:
         """(valid, t): t is where the free prefix [0, t] that the walk established ends.
 
-        With ``end_first`` (no free prefix asked for) and ``known_collision``, the motion is first
-        tested against what that callable knows (:meth:`known_to_collide`, ``interior`` states
-        besides the end).
+        With ``end_first`` (no free prefix asked for) and ``known_collision``, a motion whose end
+        state is free is tested against what that callable knows before it is walked
+        (:meth:`check_end_first`, :meth:`known_to_collide`).
         """
         if not self.count:  # nothing moves: the motion stays at the valid s1
             return True, 1.0
-        if end_first and known_collision is not None and self.known_to_collide(known_collision, interior):
-            self.statistics.known_rejections += 1
-            self.known_rejection = True
-            return False, 0.0
-        if end_first and not self.check_end_first():
+        if end_first and not self.check_end_first(known_collision, interior):
             return False, 0.0
         self.start()
         step = self.step
