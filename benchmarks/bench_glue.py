@@ -32,14 +32,17 @@ from dataclasses import replace
 
 import numpy as np
 
+from shrink_sampler.carving.knowledge import ShrinkingSampling
+from shrink_sampler.cli import PLAN_RUN_SEED
 from shrink_sampler.collision import pybullet_client
 from shrink_sampler.ompl_adapter.bindings import ob, og
-from shrink_sampler.carving.knowledge import ShrinkingSampling
-from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionOptions, CertifiedMotionValidator
+from shrink_sampler.ompl_adapter.certified_motion_validator import (
+    CertifiedMotionOptions,
+    CertifiedMotionValidator,
+)
 from shrink_sampler.ompl_adapter.motion_validator import InstrumentedMotionValidator
 from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, make_state_space
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
-from shrink_sampler.cli import PLAN_RUN_SEED
 from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
 
 clock = time.process_time_ns

@@ -9,10 +9,13 @@ formula, and every part with what its definition says.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 import pytest
 
-from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionStatistics
+from shrink_sampler.ompl_adapter.certified_motion_validator import (
+    CertifiedMotionStatistics,
+)
 from shrink_sampler.ompl_adapter.certified_walk import EndpointCache, MotionWalk
 
 LOW, HIGH = 0.0, 1.0

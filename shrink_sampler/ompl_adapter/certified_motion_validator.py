@@ -250,8 +250,8 @@ class CertifiedMotionValidator(ob.MotionValidator):
             i, j = clearances.translation
             for name, levers in (("link", clearances.link_levers), ("pair", clearances.pair_levers)):
                 if not np.array_equal(levers[:, i], levers[:, j]):
-                    raise ConfigurationError(f"the planar translation's two {name} lever arm columns {i} and {j} differ: "
-                                     f"{levers[:, i].tolist()} and {levers[:, j].tolist()}")
+                    raise ConfigurationError(f"the planar translation's two {name} lever arm columns {i} and {j} "
+                                             f"differ: {levers[:, i].tolist()} and {levers[:, j].tolist()}")
         self.clearances = clearances
         self._levers = Levers(clearances)
         self._scratch_state = ob.State(self._space)

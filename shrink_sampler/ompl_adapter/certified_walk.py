@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from operator import mul
 from collections.abc import Callable, Sequence
+from operator import mul
 from typing import Any
 
 import numpy as np
