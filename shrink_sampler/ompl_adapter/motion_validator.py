@@ -52,7 +52,9 @@ class MotionCheckCounters:
         one existing vertex under the new state).
     rejected_state_groups : Counter
         For the rejected extensions whose new state collided: the robot link groups in contact
-        (:func:`shrink_sampler.robot.model.link_group`), e.g. ``"arm"`` or ``"base+arm"``.
+        (:func:`shrink_sampler.robot.model.link_group`), e.g. ``"arm"`` or ``"base+arm"``. A new
+        state that the certified validator's ``known_collision`` rejected was never checked and
+        counts in ``extensions_rejected_state`` only.
     """
 
     motion_checks: int = 0
@@ -84,7 +86,8 @@ class InstrumentedMotionValidator(ob.MotionValidator):
         The reports of the checker's last state check.
     certified : CertifiedMotionValidator or None
         Check motions with it instead of ``ob.DiscreteMotionValidator``; its
-        ``end_state_collided`` then tells a rejected new state from a rejected motion.
+        ``end_state_collided`` then tells a rejected new state from a rejected motion, and it
+        consults its ``known_collision`` on the extensions only (``consult_knowledge``).
     """
 
     def __init__(self, space_information: ob.SpaceInformation, state_checks: Callable[[], int],
@@ -114,30 +117,41 @@ class InstrumentedMotionValidator(ob.MotionValidator):
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
         counters = self.counters
         counters.motion_checks += 1
+        if self._certified is not None:
+            self._certified.consult_knowledge = self._first_of_iteration
         if self._first_of_iteration:
             self._first_of_iteration = False
             checks_before = self._state_checks()
             valid = self._check(s1, s2, last_valid)
             if valid:
-                self._new_state = state_to_list(s2)
+                self._new_state = self._configurations(s1, s2)[1]
             elif (self._certified.end_state_collided if self._certified is not None
                   else self._state_checks() - checks_before == 1):
                 counters.extensions_rejected_state += 1
-                groups = sorted({link_group(r.robot_link) for r in self._last_reports()},
-                                key=("base", "arm", "hand").index)
-                counters.rejected_state_groups["+".join(groups)] += 1
+                # A state the knowledge rejected was not checked: no reports, no link groups.
+                if self._certified is None or not self._certified.known_rejection:
+                    groups = sorted({link_group(r.robot_link) for r in self._last_reports()},
+                                    key=("base", "arm", "hand").index)
+                    counters.rejected_state_groups["+".join(groups)] += 1
             else:
                 counters.extensions_rejected_motion += 1
             return valid
         valid = self._check(s1, s2, last_valid)
         new_state = self._new_state
         if new_state is not None:
-            if state_to_list(s1) == new_state:
+            q1, q2 = self._configurations(s1, s2)
+            if q1 == new_state:
                 counters.rewire_checks += 1
                 counters.rewires += bool(valid)
-            elif state_to_list(s2) == new_state:
+            elif q2 == new_state:
                 counters.parent_checks += 1
         return valid
+
+    def _configurations(self, s1, s2) -> tuple[list[float], list[float]]:
+        """The lists of s1 and s2 (the certified walk has made them already)."""
+        if self._certified is not None and self._certified.last_configurations is not None:
+            return self._certified.last_configurations
+        return state_to_list(s1), state_to_list(s2)
 
     def _check(self, s1, s2, last_valid) -> bool:
         if last_valid:
