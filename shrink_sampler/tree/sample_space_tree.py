@@ -41,10 +41,14 @@ from shrink_sampler.tree.node_pool import FREE, REMOVED, NodePool
 from shrink_sampler.tree.region_descent import RegionDescent
 from shrink_sampler.tree.regions import BoxRegion, Region
 from shrink_sampler.tree.sampling import NoFreeSpaceError
-from shrink_sampler.tree.voxel_codes import apply_codes, free_of_codes
+from shrink_sampler.tree.voxel_codes import apply_codes, free_of_codes, key_box_has_free
 from shrink_sampler.tree.voxel_grid import VoxelGrid
 
 __all__ = ["SampleSpaceTree", "BufferedSampler", "NoFreeSpaceError", "FREE", "REMOVED"]
+
+#: Boxes (as given, and as key ranges) that :meth:`SampleSpaceTree.carve_box` remembers as
+#: carved, so that carving one again returns at once; the oldest is forgotten first.
+CARVED_BOX_MEMO = 4096
 
 
 class SampleSpaceTree:
@@ -98,6 +102,13 @@ class SampleSpaceTree:
         self.mutation_count = 0
         # Counts mutations that added free space: pre-drawn samples stay valid only without.
         self.grow_count = 0
+        self._forget_carved_boxes()
+
+    def _forget_carved_boxes(self) -> None:
+        # Boxes known to hold no free voxel: carving only removes, so they stay that way
+        # until a restore; keys are the boxes as given and their voxel key ranges.
+        self._carved_boxes: dict[tuple, None] = {}
+        self._carved_keys: dict[tuple, None] = {}
 
     # ------------------------------------------------------------------ the box
     @property
@@ -211,6 +222,7 @@ class SampleSpaceTree:
             self.mutation_count += 1
             if not carve:
                 self.grow_count += 1
+                self._forget_carved_boxes()
         return changed
 
     def _apply_codes(self, codes: np.ndarray, carve: bool) -> int:
@@ -266,16 +278,41 @@ class SampleSpaceTree:
         return self._apply_region(region, carve=False)
 
     def _apply_box(self, lo: np.ndarray, hi: np.ndarray, carve: bool) -> int:
+        given = _box_memo_key(lo, hi) if carve else None
+        if given is not None and given in self._carved_boxes:
+            return 0  # carved before, and only a restore can free its voxels again
         lo, hi = self._grid.check_box(lo, hi)
+        if self._grid.any_periodic:
+            pieces = self._grid.wrapped_boxes(lo, hi, clip=False)
+        else:
+            if (lo > hi).any():
+                self._grid.wrapped_boxes(lo, hi, clip=False)  # raises, naming the axis
+            pieces = [(lo, hi)]
         before_count = self.mutation_count
         changed = 0
-        for b_lo, b_hi in self._grid.wrapped_boxes(lo, hi, clip=False):
-            changed += self._apply_region(BoxRegion(b_lo, b_hi), carve)
+        for b_lo, b_hi in pieces:
+            keys = self._grid.contained_key_range(b_lo.tolist(), b_hi.tolist())
+            if keys is None:
+                continue  # no voxel lies entirely inside: nothing to remove or free
+            if carve:
+                if keys in self._carved_keys:
+                    continue
+                if key_box_has_free(self._pool, *keys) is not False:
+                    changed += self._apply_region(BoxRegion(b_lo, b_hi), carve)
+                _remember(self._carved_keys, keys)
+            else:
+                changed += self._apply_region(BoxRegion(b_lo, b_hi), carve)
         self.mutation_count = before_count + (1 if changed else 0)
+        if given is not None:
+            _remember(self._carved_boxes, given)
         return changed
 
     def carve_box(self, lo: np.ndarray, hi: np.ndarray) -> int:
         """Remove every voxel lying entirely inside the closed box ``[lo, hi]``.
+
+        A box that holds no whole voxel, one carved before (the same numbers, or the same
+        voxels), and one whose voxels are all removed already return 0 in microseconds,
+        without walking the tree, so a caller may carve what it hits on every hit.
 
         Parameters
         ----------
@@ -456,3 +493,20 @@ class SampleSpaceTree:
             f"high={self.high.tolist()}, periodic={self.periodic.tolist()}, "
             f"free_fraction={self.free_fraction:.6g}, nodes={self.node_count})"
         )
+
+
+def _box_memo_key(lo: object, hi: object) -> tuple | None:
+    """``(lo, hi)`` as a hashable key of plain numbers, or None when it cannot be one."""
+    try:
+        key = (tuple(lo.tolist() if isinstance(lo, np.ndarray) else lo),
+               tuple(hi.tolist() if isinstance(hi, np.ndarray) else hi))
+        hash(key)
+    except TypeError:  # nested, scalar or unhashable input: checked and carved the long way
+        return None
+    return key
+
+
+def _remember(memo: dict[tuple, None], key: tuple) -> None:
+    memo[key] = None
+    if len(memo) > CARVED_BOX_MEMO:
+        del memo[next(iter(memo))]  # dicts keep insertion order: the oldest goes

@@ -1,16 +1,26 @@
-"""Voxels addressed by Morton code: whether they are free, and carving or restoring sets of them.
+"""Voxels addressed by Morton code or key box: whether they are free, and carving or restoring sets of them.
 
 The ``d`` bits of level ``l`` of a code are the voxel's child slot in its level-``l`` node
 (see :mod:`shrink_sampler.tree.morton`), so both walk down one gather per level.
+:func:`key_box_has_free` answers for a box of integer keys with a scalar walk, which costs
+microseconds where a vectorised walk costs tens of them per level.
 """
 
 from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
 
 import numpy as np
 
 from shrink_sampler.tree.node_pool import FREE, REMOVED, NodePool
 
-__all__ = ["free_of_codes", "apply_codes"]
+__all__ = ["free_of_codes", "apply_codes", "key_box_has_free", "KEY_BOX_NODE_BUDGET"]
+
+#: Nodes :func:`key_box_has_free` may open below the deepest node holding the box before it
+#: gives up (answers None): it serves as a shortcut, and a box whose carved boundary runs
+#: through many nodes is cheaper to settle by the vectorised descent.
+KEY_BOX_NODE_BUDGET = 48
 
 
 def free_of_codes(pool: NodePool, codes: np.ndarray) -> np.ndarray:
@@ -77,3 +87,74 @@ def apply_codes(pool: NodePool, codes: np.ndarray, carve: bool) -> None:
             slot[need] = new[np.cumsum(new_first) - 1]
         node = slot
     pool.recount(visited)
+
+
+def key_box_has_free(pool: NodePool, k_lo: Sequence[int], k_hi: Sequence[int],
+                     budget: int = KEY_BOX_NODE_BUDGET) -> bool | None:
+    """Whether the box of voxel keys ``k_lo .. k_hi`` (inclusive, (d,) ints) holds a free voxel.
+
+    Walks down to the deepest node whose block holds the whole box (one child per level),
+    then depth first through the children the box's boundary cuts.  A stored node other than
+    the root is never uniform (the tree prunes those), so a stored child lying entirely
+    inside the box, like a FREE one overlapping it, proves a free voxel: the walk only goes
+    on where the box cuts a child, and answers False only when every voxel of the box was
+    seen removed.
+
+    Returns
+    -------
+    bool or None
+        None when more than ``budget`` nodes below the deepest holding node would have to
+        be opened (unknown).
+    """
+    d, depth = pool.d, pool.depth
+    levels = pool.levels
+    # Levels above the first bit where the box's corners differ hold the box in one child.
+    split_bit = max((lo ^ hi).bit_length() for lo, hi in zip(k_lo, k_hi))
+    node = 0
+    for level in range(depth - split_bit):
+        shift = depth - level - 1
+        child = 0
+        for a in range(d):
+            child |= ((k_lo[a] >> shift) & 1) << a
+        level_pool = levels[level]
+        if level_pool.is_leaf_level:  # the box is one voxel
+            return not (int(level_pool.mask[node]) >> child) & 1
+        slot = int(level_pool.slots[node, child])
+        if slot < 0:
+            return slot == FREE
+        node = slot
+    origin = [(k >> split_bit) << split_bit for k in k_lo]
+    stack = [(depth - split_bit, node, origin)]
+    while stack:
+        level, node, origin = stack.pop()
+        half = 1 << (depth - level - 1)
+        # Per axis, the child halves the box overlaps: (bit, child origin, wholly inside).
+        options = []
+        for a in range(d):
+            o, lo, hi = origin[a], k_lo[a], k_hi[a]
+            mid = o + half
+            axis = []
+            if lo < mid and hi >= o:
+                axis.append((0, o, lo <= o and hi >= mid - 1))
+            if hi >= mid and lo < mid + half:
+                axis.append((1 << a, mid, lo <= mid and hi >= mid + half - 1))
+            options.append(axis)
+        level_pool = levels[level]
+        if level_pool.is_leaf_level:
+            mask = int(level_pool.mask[node])
+            for combo in itertools.product(*options):
+                if not (mask >> sum(c[0] for c in combo)) & 1:
+                    return True
+            continue
+        row = level_pool.slots[node].tolist()
+        for combo in itertools.product(*options):
+            slot = row[sum(c[0] for c in combo)]
+            if slot == REMOVED:
+                continue
+            if slot == FREE or all(c[2] for c in combo):
+                return True
+            budget -= 1
+            if budget < 0:
+                return None
+            stack.append((level + 1, slot, [c[1] for c in combo]))
+    return False

@@ -8,6 +8,7 @@ voxel keys ``(n, d)`` are kept apart from float coordinates, as in OctoMap.
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -104,6 +105,51 @@ class VoxelGrid:
         self.low_list = low_arr.tolist()
         self.high_list = high_arr.tolist()
         self.size_list = self.voxel_size.tolist()
+        self.any_periodic = bool(periodic_arr.any())
+
+    def contained_key_range(self, lo: Sequence[float], hi: Sequence[float]) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
+        """Inclusive integer key ranges of the voxels lying entirely inside the closed box ``[lo, hi]``.
+
+        ``lo`` and ``hi`` are (d,) plain floats, not NaN, of a box that does not wrap (it may
+        reach outside the tree or be infinite).  Voxel ``k`` of an axis is inside when
+        ``low + k * size >= lo`` and ``low + (k + 1) * size <= hi`` with exactly the float
+        operations of :meth:`voxel_bounds` (and of a region descent's cell boxes), so the
+        voxels a descent finds inside a :class:`~shrink_sampler.tree.regions.BoxRegion` lie
+        in this range.  Both corners are monotone in ``k``, so the answer is one interval
+        per axis, found from an estimate and corrected by exact comparisons.
+
+        Returns
+        -------
+        (k_lo, k_hi) : two tuples of d ints, ``0 <= k_lo[a] <= k_hi[a] < 2**depth``
+            or None when no voxel lies inside.
+        """
+        top = self.cells - 1
+        k_lo, k_hi = [], []
+        for low, high, size, a_lo, a_hi in zip(self.low_list, self.high_list, self.size_list, lo, hi):
+            if a_lo > high or a_hi < low or a_lo > a_hi:
+                return None
+            if a_lo <= low:
+                first = 0
+            else:
+                # Clamped first so that the corrections below take a step or two, not billions.
+                first = min(max(math.ceil((a_lo - low) / size), 0), self.cells)
+                while first > 0 and low + (first - 1) * size >= a_lo:
+                    first -= 1
+                while first <= top and low + first * size < a_lo:
+                    first += 1
+            if a_hi == math.inf:
+                last = top
+            else:
+                last = min(max(math.floor((a_hi - low) / size) - 1, -1), top)
+                while last < top and low + (last + 2) * size <= a_hi:
+                    last += 1
+                while last >= 0 and low + (last + 1) * size > a_hi:
+                    last -= 1
+            if first > last:
+                return None
+            k_lo.append(first)
+            k_hi.append(last)
+        return tuple(k_lo), tuple(k_hi)
 
     def keys_of(self, points: np.ndarray, name: str = "points") -> np.ndarray:
         """Validated voxel keys (n, d) int64 of float points (n, d)."""
