@@ -29,6 +29,7 @@ None of these modules imports ompl or pybullet.
 from __future__ import annotations
 
 import os
+from collections import OrderedDict
 from typing import Sequence
 
 import numpy as np
@@ -107,8 +108,8 @@ class SampleSpaceTree:
     def _forget_carved_boxes(self) -> None:
         # Boxes known to hold no free voxel: carving only removes, so they stay that way
         # until a restore; keys are the boxes as given and their voxel key ranges.
-        self._carved_boxes: dict[tuple, None] = {}
-        self._carved_keys: dict[tuple, None] = {}
+        self._carved_boxes: OrderedDict[tuple, None] = OrderedDict()
+        self._carved_keys: OrderedDict[tuple, None] = OrderedDict()
 
     # ------------------------------------------------------------------ the box
     @property
@@ -278,32 +279,37 @@ class SampleSpaceTree:
         return self._apply_region(region, carve=False)
 
     def _apply_box(self, lo: np.ndarray, hi: np.ndarray, carve: bool) -> int:
-        given = _box_memo_key(lo, hi) if carve else None
-        if given is not None and given in self._carved_boxes:
+        grid = self._grid
+        lo_list, hi_list = grid.box_lists(lo, hi)
+        given = (tuple(lo_list), tuple(hi_list))
+        if carve and given in self._carved_boxes:
             return 0  # carved before, and only a restore can free its voxels again
-        lo, hi = self._grid.check_box(lo, hi)
-        if self._grid.any_periodic:
-            pieces = self._grid.wrapped_boxes(lo, hi, clip=False)
+        if grid.any_periodic:
+            pieces = grid.wrapped_box_lists(lo_list, hi_list, clip=False)
         else:
-            if (lo > hi).any():
-                self._grid.wrapped_boxes(lo, hi, clip=False)  # raises, naming the axis
-            pieces = [(lo, hi)]
+            if any(a > b for a, b in zip(lo_list, hi_list)):
+                grid.wrapped_box_lists(lo_list, hi_list, clip=False)  # raises, naming the axis
+            pieces = [(lo_list, hi_list)]
         before_count = self.mutation_count
         changed = 0
+        whole_voxels = False
         for b_lo, b_hi in pieces:
-            keys = self._grid.contained_key_range(b_lo.tolist(), b_hi.tolist())
+            keys = grid.contained_key_range(b_lo, b_hi)
             if keys is None:
                 continue  # no voxel lies entirely inside: nothing to remove or free
+            whole_voxels = True
             if carve:
                 if keys in self._carved_keys:
                     continue
                 if key_box_has_free(self._pool, *keys) is not False:
-                    changed += self._apply_region(BoxRegion(b_lo, b_hi), carve)
+                    changed += self._apply_region(BoxRegion(np.array(b_lo), np.array(b_hi)), carve)
                 _remember(self._carved_keys, keys)
             else:
-                changed += self._apply_region(BoxRegion(b_lo, b_hi), carve)
+                changed += self._apply_region(BoxRegion(np.array(b_lo), np.array(b_hi)), carve)
         self.mutation_count = before_count + (1 if changed else 0)
-        if given is not None:
+        if carve and whole_voxels:
+            # (Boxes holding no whole voxel are rejected as fast as they are looked up, and
+            # would push out boxes worth remembering.)
             _remember(self._carved_boxes, given)
         return changed
 
@@ -495,18 +501,9 @@ class SampleSpaceTree:
         )
 
 
-def _box_memo_key(lo: object, hi: object) -> tuple | None:
-    """``(lo, hi)`` as a hashable key of plain numbers, or None when it cannot be one."""
-    try:
-        key = (tuple(lo.tolist() if isinstance(lo, np.ndarray) else lo),
-               tuple(hi.tolist() if isinstance(hi, np.ndarray) else hi))
-        hash(key)
-    except TypeError:  # nested, scalar or unhashable input: checked and carved the long way
-        return None
-    return key
-
-
-def _remember(memo: dict[tuple, None], key: tuple) -> None:
+def _remember(memo: OrderedDict[tuple, None], key: tuple) -> None:
     memo[key] = None
     if len(memo) > CARVED_BOX_MEMO:
-        del memo[next(iter(memo))]  # dicts keep insertion order: the oldest goes
+        # The oldest goes; a plain dict's first item is found past the slots of those
+        # deleted before it, an OrderedDict's in O(1).
+        memo.popitem(last=False)

@@ -106,6 +106,8 @@ class VoxelGrid:
         self.high_list = high_arr.tolist()
         self.size_list = self.voxel_size.tolist()
         self.any_periodic = bool(periodic_arr.any())
+        self.periodic_list = periodic_arr.tolist()
+        self.period_list = self.period.tolist()
 
     def contained_key_range(self, lo: Sequence[float], hi: Sequence[float]) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
         """Inclusive integer key ranges of the voxels lying entirely inside the closed box ``[lo, hi]``.
@@ -211,6 +213,19 @@ class VoxelGrid:
             raise ValueError(f"box bounds must not be NaN: lo={lo.tolist()} hi={hi.tolist()}")
         return lo, hi
 
+    def box_lists(self, lo: Sequence[float] | np.ndarray, hi: Sequence[float] | np.ndarray) -> tuple[list[float], list[float]]:
+        """``lo, hi`` as validated lists of d plain floats (not NaN; infinite allowed).
+
+        Accepts what :meth:`check_box` accepts and raises the same errors; flat sequences
+        take a path without numpy calls, which cost more than the work on d numbers.
+        """
+        lo_list, hi_list = _flat_floats(lo), _flat_floats(hi)
+        if lo_list is None or hi_list is None or len(lo_list) != self.d or len(hi_list) != self.d \
+                or any(v != v for v in lo_list) or any(v != v for v in hi_list):
+            lo_arr, hi_arr = self.check_box(lo, hi)
+            return lo_arr.tolist(), hi_arr.tolist()
+        return lo_list, hi_list
+
     def wrapped_boxes(self, lo: np.ndarray, hi: np.ndarray, clip: bool) -> list[tuple[np.ndarray, np.ndarray]]:
         """Split a box into non-wrapping boxes inside the tree (periodic axes wrap).
 
@@ -218,17 +233,25 @@ class VoxelGrid:
         longer than the period covers the whole axis.  Non-periodic axes are clipped to the
         box when ``clip``.  Returns a (possibly empty) list of (lo, hi) pairs.
         """
+        return [(np.array(b_lo, dtype=float), np.array(b_hi, dtype=float))
+                for b_lo, b_hi in self.wrapped_box_lists([float(v) for v in lo], [float(v) for v in hi], clip)]
+
+    def wrapped_box_lists(self, lo: list[float], hi: list[float], clip: bool) -> list[tuple[list[float], list[float]]]:
+        """:meth:`wrapped_boxes` on lists of plain floats (the carve path, where numpy calls cost more)."""
         per_axis: list[list[tuple[float, float]]] = []
         for a in range(self.d):
-            a_lo, a_hi = float(lo[a]), float(hi[a])
-            low, high, period = float(self.low[a]), float(self.high[a]), float(self.period[a])
-            if self.periodic[a]:
+            a_lo, a_hi = lo[a], hi[a]
+            low, high = self.low_list[a], self.high_list[a]
+            if self.periodic_list[a]:
+                period = self.period_list[a]
+                if a_lo == a_hi == math.inf or a_lo == a_hi == -math.inf or (a_hi < a_lo and math.isinf(a_hi - a_lo)):
+                    raise ValueError(f"box bounds {a_lo} .. {a_hi} on periodic axis {a} give no interval")
                 if a_hi < a_lo:
-                    a_hi += period * np.ceil((a_lo - a_hi) / period)
+                    a_hi += period * math.ceil((a_lo - a_hi) / period)
                 if a_hi - a_lo >= period:
                     per_axis.append([(low, high)])
                     continue
-                start = low + float(np.mod(a_lo - low, period))
+                start = low + (a_lo - low) % period
                 end = start + (a_hi - a_lo)
                 if end <= high:
                     per_axis.append([(start, end)])
@@ -244,11 +267,22 @@ class VoxelGrid:
                     if a_hi < a_lo:
                         return []
                 per_axis.append([(a_lo, a_hi)])
-        boxes = [(np.empty(0), np.empty(0))]
+        boxes: list[tuple[list[float], list[float]]] = [([], [])]
         for intervals in per_axis:
-            boxes = [
-                (np.append(b_lo, i_lo), np.append(b_hi, i_hi))
-                for b_lo, b_hi in boxes
-                for i_lo, i_hi in intervals
-            ]
+            boxes = [(b_lo + [i_lo], b_hi + [i_hi]) for b_lo, b_hi in boxes for i_lo, i_hi in intervals]
         return boxes
+
+def _flat_floats(values: object) -> list[float] | None:
+    """A flat list, tuple or 1-d array as plain floats; None for anything else."""
+    if type(values) is np.ndarray:
+        if values.ndim != 1:
+            return None
+        if values.dtype.char == "d":
+            return values.tolist()  # plain floats already
+        values = values.tolist()
+    elif type(values) is not list and type(values) is not tuple:
+        return None
+    try:
+        return [float(v) for v in values]
+    except (TypeError, ValueError):  # nested or non-numeric items: check_box says what is wrong
+        return None
