@@ -150,3 +150,27 @@ def test_bad_boxes_are_refused_even_after_a_remembered_carve():
         tree.carve_box([float("nan"), 0.1], [0.6, 0.6])
     with pytest.raises(ValueError):
         tree.carve_box([0.6, 0.1], [0.1, 0.6])  # lo > hi on a non-periodic axis
+
+
+def test_boxes_over_whole_axes_carve_what_the_dense_model_removes():
+    """A box reaching over a whole axis (infinite, past the bounds, a whole period) is carved as
+    one unbounded on that axis: the same voxels, whichever way it is given."""
+    tree = SampleSpaceTree([0.0, 0.0, -np.pi], [4.0, 4.0, np.pi], 5, periodic=np.array([False, False, True]))
+    model = DenseModel(tree)
+    rng = np.random.default_rng(5)
+    for step in range(30):
+        lo = rng.uniform(0.0, 3.5, 3)
+        hi = lo + rng.uniform(0.2, 1.5, 3)
+        which = step % 4
+        if which == 0:
+            lo[2], hi[2] = -np.inf, np.inf
+        elif which == 1:
+            lo[2], hi[2] = -np.pi, np.pi
+        elif which == 2:
+            lo[0], hi[0] = -1.0, 9.0  # past both bounds
+        else:
+            lo[2], hi[2] = 1.0, 8.0  # more than a whole period
+        expected = model.apply(model.voxel_mask_inside_box(lo, hi), carve=True)
+        assert tree.carve_box(lo, hi) == expected
+    assert np.array_equal(model.removed.reshape(-1), ~tree.is_free_voxel(model.keys))
+    tree.check_invariants()

@@ -43,7 +43,7 @@ from shrink_sampler.tree.region_descent import RegionDescent
 from shrink_sampler.tree.regions import BoxRegion, Region
 from shrink_sampler.tree.sampling import NoFreeSpaceError
 from shrink_sampler.tree.voxel_codes import apply_codes, free_of_codes, key_box_has_free
-from shrink_sampler.tree.voxel_grid import VoxelGrid
+from shrink_sampler.tree.voxel_grid import VoxelGrid, flat_floats
 
 __all__ = ["SampleSpaceTree", "BufferedSampler", "NoFreeSpaceError", "FREE", "REMOVED"]
 
@@ -280,10 +280,13 @@ class SampleSpaceTree:
 
     def _apply_box(self, lo: np.ndarray, hi: np.ndarray, carve: bool) -> int:
         grid = self._grid
-        lo_list, hi_list = grid.box_lists(lo, hi)
+        lo_list, hi_list = flat_floats(lo), flat_floats(hi)
+        if carve and lo_list is not None and hi_list is not None:
+            # Only checked boxes are remembered (and NaN equals nothing), so a hit needs no check.
+            if (tuple(lo_list), tuple(hi_list)) in self._carved_boxes:
+                return 0  # carved before, and only a restore can free its voxels again
+        lo_list, hi_list = grid.checked_box_lists(lo, hi, lo_list, hi_list)
         given = (tuple(lo_list), tuple(hi_list))
-        if carve and given in self._carved_boxes:
-            return 0  # carved before, and only a restore can free its voxels again
         if grid.any_periodic:
             pieces = grid.wrapped_box_lists(lo_list, hi_list, clip=False)
         else:
@@ -302,16 +305,29 @@ class SampleSpaceTree:
                 if keys in self._carved_keys:
                     continue
                 if key_box_has_free(self._pool, *keys) is not False:
-                    changed += self._apply_region(BoxRegion(np.array(b_lo), np.array(b_hi)), carve)
+                    changed += self._apply_region(self._key_box_region(b_lo, b_hi, keys), carve)
                 _remember(self._carved_keys, keys)
             else:
-                changed += self._apply_region(BoxRegion(np.array(b_lo), np.array(b_hi)), carve)
+                changed += self._apply_region(self._key_box_region(b_lo, b_hi, keys), carve)
         self.mutation_count = before_count + (1 if changed else 0)
         if carve and whole_voxels:
             # (Boxes holding no whole voxel are rejected as fast as they are looked up, and
             # would push out boxes worth remembering.)
             _remember(self._carved_boxes, given)
         return changed
+
+    def _key_box_region(self, lo: list[float], hi: list[float], keys: tuple[tuple[int, ...], tuple[int, ...]]) -> BoxRegion:
+        """The box as a region, unbounded on the axes where it holds every voxel.
+
+        Such an axis changes no answer (every voxel is inside on it, so is every cell), and a
+        region that does not depend on it is tested once per cell of the other axes instead
+        of once per block along it: a box over a whole periodic yaw costs what its x-y
+        footprint does.
+        """
+        top = self._grid.cells - 1
+        lo = [-np.inf if k_lo == 0 and k_hi == top else v for v, k_lo, k_hi in zip(lo, *keys)]
+        hi = [np.inf if k_lo == 0 and k_hi == top else v for v, k_lo, k_hi in zip(hi, *keys)]
+        return BoxRegion(np.array(lo), np.array(hi))
 
     def carve_box(self, lo: np.ndarray, hi: np.ndarray) -> int:
         """Remove every voxel lying entirely inside the closed box ``[lo, hi]``.

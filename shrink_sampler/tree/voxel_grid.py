@@ -16,7 +16,7 @@ import numpy as np
 from shrink_sampler.tree import morton
 from shrink_sampler.tree.node_pool import MAX_DIMENSIONS, MAX_TOTAL_BITS
 
-__all__ = ["VoxelGrid"]
+__all__ = ["VoxelGrid", "flat_floats"]
 
 
 class VoxelGrid:
@@ -219,7 +219,12 @@ class VoxelGrid:
         Accepts what :meth:`check_box` accepts and raises the same errors; flat sequences
         take a path without numpy calls, which cost more than the work on d numbers.
         """
-        lo_list, hi_list = _flat_floats(lo), _flat_floats(hi)
+        lo_list, hi_list = flat_floats(lo), flat_floats(hi)
+        return self.checked_box_lists(lo, hi, lo_list, hi_list)
+
+    def checked_box_lists(self, lo: object, hi: object, lo_list: list[float] | None,
+                          hi_list: list[float] | None) -> tuple[list[float], list[float]]:
+        """:meth:`box_lists` given ``flat_floats(lo)`` and ``flat_floats(hi)`` already."""
         if lo_list is None or hi_list is None or len(lo_list) != self.d or len(hi_list) != self.d \
                 or any(v != v for v in lo_list) or any(v != v for v in hi_list):
             lo_arr, hi_arr = self.check_box(lo, hi)
@@ -272,7 +277,7 @@ class VoxelGrid:
             boxes = [(b_lo + [i_lo], b_hi + [i_hi]) for b_lo, b_hi in boxes for i_lo, i_hi in intervals]
         return boxes
 
-def _flat_floats(values: object) -> list[float] | None:
+def flat_floats(values: object) -> list[float] | None:
     """A flat list, tuple or 1-d array as plain floats; None for anything else."""
     if type(values) is np.ndarray:
         if values.ndim != 1:
