@@ -42,7 +42,6 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -52,6 +51,7 @@ from shrink_sampler.ompl_adapter.bindings import ob, ou, require_sampler_allocat
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
 from shrink_sampler.tree import NoFreeSpaceError, SampleSpaceTree
+from shrink_sampler.tree.voxel_grid import flat_floats
 
 #: Gaussian redraws of the tracked reals before the default draw is kept.
 GAUSSIAN_TRIES = 100
@@ -60,9 +60,6 @@ GAUSSIAN_TRIES = 100
 #: is given: a planner that uses the sampler allocates it before its first collision check of
 #: a sample, while carving a few known obstacles before planning must not warn.
 WARN_AFTER_CARVES = 50
-
-#: Boxes remembered by :meth:`ShrinkingSampler.carve_box` so that carving one again is free.
-RECENT_BOXES = 256
 
 #: Separates the caller's signature from the tracked indices in a saved tree's signature.
 _TRACKED_TAG = "|tracked="
@@ -224,9 +221,10 @@ class ShrinkingSampler:
         Returns
         -------
         int
-            Voxels newly removed. A box among the ``RECENT_BOXES`` last carved returns 0 at
-            once, so a validity checker may carve an obstacle on every hit (re-carving one
-            costs about a millisecond, mostly walking its boundary).
+            Voxels newly removed. A box carved before, one holding no whole voxel and one
+            inside carved space return 0 in microseconds (see
+            :meth:`SampleSpaceTree.carve_box`), so a validity checker may carve what it hits
+            on every hit.
 
         Raises
         ------
@@ -236,18 +234,7 @@ class ShrinkingSampler:
         """
         low, high = self._checked_box(low, high)
         self._note_carve()
-        if self.tree.grow_count != self._recent_boxes_grow_count:  # someone restored voxels of the tree
-            self._recent_boxes.clear()
-            self._recent_boxes_grow_count = self.tree.grow_count
-        key = (low.tobytes(), high.tobytes())
-        if key in self._recent_boxes:  # carved already, and carving never regrows the tree
-            self._recent_boxes.move_to_end(key)
-            return 0
-        removed = self.tree.carve_box(low, high)
-        self._recent_boxes[key] = None
-        if len(self._recent_boxes) > RECENT_BOXES:
-            self._recent_boxes.popitem(last=False)
-        return removed
+        return self.tree.carve_box(low, high)  # the tree answers boxes carved before at once
 
     def carve_region(self, region: object) -> int:
         """Remove every voxel lying entirely inside ``region`` (over the tracked coordinates).
@@ -272,26 +259,29 @@ class ShrinkingSampler:
         """Share of the tracked box not carved."""
         return float(self.tree.free_fraction)
 
-    def _checked_box(self, low, high) -> tuple[np.ndarray, np.ndarray]:
+    def _checked_box(self, low, high) -> tuple[list[float], list[float]]:
         k = len(self.tracked)
-        low = np.asarray(low, dtype=float).reshape(-1)
-        high = np.asarray(high, dtype=float).reshape(-1)
-        if low.shape != (k,) or high.shape != (k,):
-            raise ValueError(f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
-                             f"got {low.size} and {high.size}")
-        for axis, coordinate in enumerate(self.coordinates):
-            name = f"tracked index {coordinate.index} ({coordinate.path})"
-            if math.isnan(low[axis]) or math.isnan(high[axis]):
-                raise ValueError(f"box bound of {name} is NaN: low={low[axis]}, high={high[axis]}")
+        # Plain floats, and the axis named only in an error: a checker may carve on every hit.
+        low_list, high_list = flat_floats(low), flat_floats(high)
+        if low_list is None or high_list is None or len(low_list) != k or len(high_list) != k:
+            low_array = np.asarray(low, dtype=float).reshape(-1)
+            high_array = np.asarray(high, dtype=float).reshape(-1)
+            if low_array.shape != (k,) or high_array.shape != (k,):
+                raise ValueError(f"a box has {k} low and {k} high values (one per tracked index "
+                                 f"{list(self.tracked)}), got {low_array.size} and {high_array.size}")
+            low_list, high_list = low_array.tolist(), high_array.tolist()
+        for coordinate, low_a, high_a in zip(self.coordinates, low_list, high_list):
+            if math.isnan(low_a) or math.isnan(high_a):
+                raise ValueError(f"box bound of {_axis_name(coordinate)} is NaN: low={low_a}, high={high_a}")
             if coordinate.periodic:
                 continue
-            if low[axis] > high[axis]:
-                raise ValueError(f"box of {name} has low {low[axis]:.6g} > high {high[axis]:.6g} "
+            if low_a > high_a:
+                raise ValueError(f"box of {_axis_name(coordinate)} has low {low_a:.6g} > high {high_a:.6g} "
                                  "(only SO(2) angles wrap)")
-            if high[axis] < coordinate.low or low[axis] > coordinate.high:
-                raise ValueError(f"box [{low[axis]:.6g}, {high[axis]:.6g}] of {name} lies outside its bounds "
-                                 f"[{coordinate.low:.6g}, {coordinate.high:.6g}]")
-        return low, high
+            if high_a < coordinate.low or low_a > coordinate.high:
+                raise ValueError(f"box [{low_a:.6g}, {high_a:.6g}] of {_axis_name(coordinate)} lies outside its "
+                                 f"bounds [{coordinate.low:.6g}, {coordinate.high:.6g}]")
+        return low_list, high_list
 
     def _note_carve(self) -> None:
         self.carves += 1
@@ -354,14 +344,16 @@ class ShrinkingSampler:
 
     def _use_tree(self, tree: SampleSpaceTree) -> None:
         self.tree = tree
-        self._recent_boxes: OrderedDict[tuple[bytes, bytes], None] = OrderedDict()
-        self._recent_boxes_grow_count = tree.grow_count
         self._draw_tracked = tree.sampler(self.rng, self.options.batch_size).draw
 
     def __repr__(self) -> str:
         return (f"ShrinkingSampler(space={self.space.getName()!r}, tracked={list(self.tracked)}, "
                 f"depth={self.options.depth}, free_fraction={self.free_fraction:.4f}, "
                 f"samplers_allocated={self.samplers_allocated})")
+
+
+def _axis_name(coordinate: RealCoordinate) -> str:
+    return f"tracked index {coordinate.index} ({coordinate.path})"
 
 
 def _trackable(layout: tuple[RealCoordinate, ...], index: int, space_name: str) -> RealCoordinate:
