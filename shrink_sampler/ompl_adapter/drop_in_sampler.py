@@ -381,10 +381,13 @@ class TreeStateSampler(ob.StateSampler):
     """
 
     def __init__(self, space: ob.StateSpace, owner: ShrinkingSampler) -> None:
+        # The default sampler first: its RNG then takes the seed OMPL's own sampler would
+        # have taken, so while nothing is carved the draws are those of uniform sampling.
+        default = space.allocDefaultStateSampler()
         super().__init__(space)
+        self._default = default
         self._space = space
         self._owner = owner
-        self._default = space.allocDefaultStateSampler()
         self._reals = ou.vectorDouble()
         self._tracked = owner.tracked
 
@@ -404,7 +407,10 @@ class TreeStateSampler(ob.StateSampler):
         owner = self._owner
         self._default.sampleUniform(state)
         owner.samples_drawn += 1
-        if owner.tree.removed_voxels:
+        tree = owner.tree
+        # mutation_count is a plain attribute: 0 means nothing was ever carved, for the price
+        # of a look-up where removed_voxels reads the root's count.
+        if tree.mutation_count and tree.removed_voxels:
             self._write(state, owner._draw_tracked().tolist())
 
     def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802

@@ -107,6 +107,10 @@ class VoxelGrid:
         self.size_list = self.voxel_size.tolist()
         self.any_periodic = bool(periodic_arr.any())
         self.periodic_list = periodic_arr.tolist()
+        # Below these widths a box holds no whole voxel: a voxel's float width differs from
+        # voxel_size by the rounding of its two corners, a few ulps of the largest coordinate.
+        self.narrow_list = [size - 8 * math.ulp(max(abs(low), abs(high), abs(high - low)))
+                            for low, high, size in zip(self.low_list, self.high_list, self.size_list)]
         self.period_list = self.period.tolist()
 
     def contained_key_range(self, lo: Sequence[float], hi: Sequence[float]) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
