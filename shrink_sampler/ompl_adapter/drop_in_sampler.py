@@ -407,10 +407,7 @@ class TreeStateSampler(ob.StateSampler):
         owner = self._owner
         self._default.sampleUniform(state)
         owner.samples_drawn += 1
-        tree = owner.tree
-        # mutation_count is a plain attribute: 0 means nothing was ever carved, for the price
-        # of a look-up where removed_voxels reads the root's count.
-        if tree.mutation_count and tree.removed_voxels:
+        if owner.tree.removed_voxels:
             self._write(state, owner._draw_tracked().tolist())
 
     def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
