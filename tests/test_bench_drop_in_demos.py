@@ -1,0 +1,61 @@
+"""benchmarks/bench_drop_in_demos.py: its mazes, its PPM reader, and the pairing of its runs."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_drop_in_demos.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("bench_drop_in_demos", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_generated_maze_is_one_corridor_tree_from_the_top_border_to_the_right_one(bench):
+    light = bench.generated_maze(0)
+    assert light.shape == (bench.MAZE_SIZE, bench.MAZE_SIZE)
+    assert np.array_equal(light, bench.generated_maze(0)) and not np.array_equal(light, bench.generated_maze(1))
+    labels, count = ndimage.label(light)
+    assert count == 1  # every corridor is reachable
+    (sx, sy), (gx, gy) = bench.border_runs(light)
+    assert sy == 0.5 and gx == bench.MAZE_SIZE - 0.5
+    assert light[int(sy), int(sx)] and light[int(gy), int(gx)]
+    # A perfect maze of n cells has n - 1 openings: cells plus openings, in corridor squares.
+    cells = bench.MAZE_CELLS ** 2
+    squares = light[bench.BORDER:-bench.BORDER, bench.BORDER:-bench.BORDER].sum() / bench.CORRIDOR ** 2
+    assert squares == pytest.approx(cells + cells - 1, abs=1.5)
+
+
+@pytest.mark.parametrize("magic", ["P6", "P3"])
+def test_read_ppm_reads_what_was_written(bench, tmp_path, magic):
+    light = bench.generated_maze(3)[:40, :30]
+    rgb = np.where(light[..., None], 255, 0).astype(np.uint8).repeat(3, axis=2)
+    rgb[0, 0] = (255, 255, 100)  # one channel dark: a dark pixel for the demo's test
+    header = f"{magic}\n# a comment\n{light.shape[1]} {light.shape[0]}\n255\n".encode()
+    body = rgb.tobytes() if magic == "P6" else " ".join(map(str, rgb.reshape(-1))).encode()
+    path = tmp_path / "maze.ppm"
+    path.write_bytes(header + body)
+    expected = light.copy()
+    expected[0, 0] = False
+    assert np.array_equal(bench.read_ppm(path), expected)
+
+
+def test_while_nothing_is_carved_a_shrink_run_repeats_the_uniform_run(bench):
+    """Depth 8 over the 450-pixel maze: a pixel holds no voxel, so nothing is ever removed, and
+    the drop-in sampler must then hand out OMPL's own draws: the same search, check for check."""
+    problem = bench.maze_problem(bench.generated_maze(0), "maze")
+    uniform = bench.run_once(problem, "RRTConnect", "uniform", 2, 20.0, 8, False)
+    shrink = bench.run_once(problem, "RRTConnect", "shrink", 2, 20.0, 8, False)
+    assert uniform["solved"] and shrink["solved"] and shrink["carves"] > 0 and shrink["free_fraction"] == 1.0
+    assert shrink["checks"] == uniform["checks"] and shrink["path_length"] == uniform["path_length"]
