@@ -174,3 +174,34 @@ def test_boxes_over_whole_axes_carve_what_the_dense_model_removes():
         assert tree.carve_box(lo, hi) == expected
     assert np.array_equal(model.removed.reshape(-1), ~tree.is_free_voxel(model.keys))
     tree.check_invariants()
+
+
+@pytest.mark.parametrize("d, depth, periodic", [(1, 7, False), (2, 5, False), (2, 4, True), (3, 4, True)])
+def test_small_boxes_carved_by_the_scalar_walk_match_the_dense_model(d, depth, periodic):
+    """Boxes of up to a few voxels per axis (the scalar carve), on trees with carved
+    boundaries, sometimes wrapping: the same voxels as the dense model, the invariants hold,
+    and the tree equals one built by carving the same voxels one by one."""
+    periodic_axes = np.array([periodic and a == d - 1 for a in range(d)])
+    tree = SampleSpaceTree([0.0] * d, [1.0] * d, depth, periodic=periodic_axes)
+    model = DenseModel(tree)
+    rng = np.random.default_rng(depth * 10 + d)
+    size = float(tree.voxel_size[0])
+    for step in range(150):
+        if step % 25 == 0:  # now and then a large box, carved by the descent
+            lo = rng.uniform(0.0, 0.7, d)
+            hi = lo + rng.uniform(0.1, 0.3, d)
+        else:
+            lo = rng.uniform(-size, 1.0, d)
+            hi = lo + rng.uniform(0.5, 4.5, d) * size
+        if periodic and rng.random() < 0.3:
+            lo[-1], hi[-1] = 1.0 - size * 1.5, size * 1.2  # wraps through the top
+        expected = model.apply(model.voxel_mask_inside_box(lo, hi), carve=True)
+        assert tree.carve_box(lo, hi) == expected
+        if step % 10 == 0:
+            tree.check_invariants()
+    tree.check_invariants()
+    assert np.array_equal(model.removed.reshape(-1), ~tree.is_free_voxel(model.keys))
+    voxel_by_voxel = SampleSpaceTree([0.0] * d, [1.0] * d, depth, periodic=periodic_axes)
+    voxel_by_voxel.carve_voxels(model.keys[model.removed.reshape(-1)])
+    assert tree == voxel_by_voxel
+    assert tree.node_count == model.expected_node_count()

@@ -42,7 +42,7 @@ from shrink_sampler.tree.node_pool import FREE, REMOVED, NodePool
 from shrink_sampler.tree.region_descent import RegionDescent
 from shrink_sampler.tree.regions import BoxRegion, Region
 from shrink_sampler.tree.sampling import NoFreeSpaceError
-from shrink_sampler.tree.voxel_codes import apply_codes, free_of_codes, key_box_has_free
+from shrink_sampler.tree.voxel_codes import SMALL_KEY_BOX, apply_codes, carve_key_box, free_of_codes, key_box_has_free
 from shrink_sampler.tree.voxel_grid import VoxelGrid, flat_floats
 
 __all__ = ["SampleSpaceTree", "BufferedSampler", "NoFreeSpaceError", "FREE", "REMOVED"]
@@ -309,7 +309,11 @@ class SampleSpaceTree:
             if carve:
                 if keys in self._carved_keys:
                     continue
-                if key_box_has_free(self._pool, *keys) is not False:
+                if self._small_key_box(keys):
+                    before = self.removed_voxels
+                    carve_key_box(self._pool, *keys)
+                    changed += self._finish_mutation(before, carve)
+                elif key_box_has_free(self._pool, *keys) is not False:
                     changed += self._apply_region(self._key_box_region(b_lo, b_hi, keys), carve)
                 _remember(self._carved_keys, keys)
             else:
@@ -320,6 +324,14 @@ class SampleSpaceTree:
             # would push out boxes worth remembering.)
             _remember(self._carved_boxes, given)
         return changed
+
+    def _small_key_box(self, keys: tuple[tuple[int, ...], tuple[int, ...]]) -> bool:
+        """Whether the scalar carve serves these voxels: few of them, and every voxel of the grid
+        has a positive float width (then a region descent would reach exactly these voxels)."""
+        count = 1
+        for k_lo, k_hi in zip(*keys):
+            count *= k_hi - k_lo + 1
+        return count <= SMALL_KEY_BOX and min(self._grid.narrow_list) > 0.0
 
     def _key_box_region(self, lo: list[float], hi: list[float], keys: tuple[tuple[int, ...], tuple[int, ...]]) -> BoxRegion:
         """The box as a region, unbounded on the axes where it holds every voxel.

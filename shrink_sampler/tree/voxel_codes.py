@@ -15,7 +15,7 @@ import numpy as np
 
 from shrink_sampler.tree.node_pool import FREE, REMOVED, NodePool
 
-__all__ = ["free_of_codes", "apply_codes", "key_box_has_free", "KEY_BOX_NODE_BUDGET"]
+__all__ = ["free_of_codes", "apply_codes", "key_box_has_free", "carve_key_box", "KEY_BOX_NODE_BUDGET", "SMALL_KEY_BOX"]
 
 #: Nodes :func:`key_box_has_free` may open below the deepest node holding the box before it
 #: gives up (answers None): it serves as a shortcut, and a box whose carved boundary runs
@@ -158,3 +158,113 @@ def key_box_has_free(pool: NodePool, k_lo: Sequence[int], k_hi: Sequence[int],
                 return None
             stack.append((level + 1, slot, [c[1] for c in combo]))
     return False
+
+
+#: :func:`carve_key_box` serves boxes of at most this many voxels: a scalar walk costs
+#: microseconds per node it touches, a vectorised descent tens of them per level.
+SMALL_KEY_BOX = 64
+
+
+def carve_key_box(pool: NodePool, k_lo: Sequence[int], k_hi: Sequence[int]) -> None:
+    """Remove every voxel of the box of keys ``k_lo .. k_hi`` (inclusive, (d,) ints), a small box.
+
+    A scalar walk: down to the deepest node whose block holds the box (creating nodes
+    where the path is FREE), then depth first through the children the box cuts; children
+    wholly inside become REMOVED sentinels.  Counts are then set bottom-up on the nodes
+    below and shifted by the number of newly removed voxels on the path above, and a node
+    that became entirely removed is turned into a sentinel, so the tree keeps its
+    invariants (checked by the tests against the dense model).
+    """
+    d, depth = pool.d, pool.depth
+    levels = pool.levels
+    split_bit = max((lo ^ hi).bit_length() for lo, hi in zip(k_lo, k_hi))
+    top = min(depth - split_bit, depth - 1)  # the level of the node holding the box
+    path = []  # (level, node, child) above it
+    node = 0
+    for level in range(top):
+        shift = depth - level - 1
+        child = 0
+        for a in range(d):
+            child |= ((k_lo[a] >> shift) & 1) << a
+        slot = int(levels[level].slots[node, child])
+        if slot == REMOVED:
+            return  # the whole box lies in removed space
+        if slot == FREE:
+            slot = int(pool.alloc(level + 1, 1, removed=False)[0])
+            levels[level].slots[node, child] = slot
+        path.append((level, node, child))
+        node = slot
+    shift = depth - top
+    delta, removed = _carve_below(pool, top, node, [(k >> shift) << shift for k in k_lo], k_lo, k_hi)
+    for level, parent, child in reversed(path):
+        if removed == pool.node_voxels[level + 1]:
+            pool.release_subtrees(level + 1, np.array([levels[level].slots[parent, child]], dtype=np.int64))
+            levels[level].slots[parent, child] = REMOVED
+        level_pool = levels[level]
+        level_pool.cumfree[parent, child + 1:] -= delta
+        removed = int(level_pool.removed[parent]) + delta
+        level_pool.removed[parent] = removed
+
+
+def _carve_below(pool: NodePool, level: int, node: int, origin: list[int], k_lo: Sequence[int],
+                 k_hi: Sequence[int]) -> tuple[int, int]:
+    """Carve the key box inside node ``node`` of ``level`` (voxel origin ``origin``).
+
+    Returns (newly removed voxels, the node's removed count after), with the node's counts
+    set; the caller turns a node that became entirely removed into a sentinel.
+    """
+    d, depth = pool.d, pool.depth
+    half = 1 << (depth - level - 1)
+    options = []
+    for a in range(d):
+        o, lo, hi = origin[a], k_lo[a], k_hi[a]
+        mid = o + half
+        axis = []
+        if lo < mid and hi >= o:
+            axis.append((0, o, lo <= o and hi >= mid - 1))
+        if hi >= mid and lo < mid + half:
+            axis.append((1 << a, mid, lo <= mid and hi >= mid + half - 1))
+        options.append(axis)
+    level_pool = pool.levels[level]
+    if level_pool.is_leaf_level:  # children are voxels: every one the box overlaps is inside it
+        old = int(level_pool.mask[node])
+        new = old
+        for combo in itertools.product(*options):
+            new |= 1 << sum(c[0] for c in combo)
+        level_pool.mask[node] = new
+        removed = new.bit_count()
+        level_pool.removed[node] = removed
+        return removed - old.bit_count(), removed
+    child_full = pool.node_voxels[level + 1]
+    row = level_pool.slots[node].tolist()
+    delta = 0
+    for combo in itertools.product(*options):
+        child = sum(c[0] for c in combo)
+        slot = row[child]
+        if slot == REMOVED:
+            continue
+        if all(c[2] for c in combo):
+            before = 0 if slot == FREE else int(pool.levels[level + 1].removed[slot])
+            if slot >= 0:
+                pool.release_subtrees(level + 1, np.array([slot], dtype=np.int64))
+            row[child] = REMOVED
+            delta += child_full - before
+            continue
+        if slot == FREE:
+            slot = row[child] = int(pool.alloc(level + 1, 1, removed=False)[0])
+        child_delta, child_removed = _carve_below(pool, level + 1, slot, [c[1] for c in combo], k_lo, k_hi)
+        delta += child_delta
+        if child_removed == child_full:
+            pool.release_subtrees(level + 1, np.array([slot], dtype=np.int64))
+            row[child] = REMOVED
+    level_pool.slots[node] = row
+    below = pool.levels[level + 1].removed
+    free = [child_full if s == FREE else 0 if s == REMOVED else child_full - int(below[s]) for s in row]
+    cumulative, total = [], 0
+    for f in free:
+        cumulative.append(total)
+        total += f
+    level_pool.cumfree[node] = cumulative
+    removed = pool.node_voxels[level] - total
+    level_pool.removed[node] = removed
+    return delta, removed
