@@ -282,14 +282,14 @@ class SampleSpaceTree:
         grid = self._grid
         lo_list, hi_list = flat_floats(lo), flat_floats(hi)
         if lo_list is not None and hi_list is not None and len(lo_list) == len(hi_list) == grid.d:
+            # Only checked boxes are remembered (and NaN equals nothing), so a hit needs no check.
+            if carve and (tuple(lo_list), tuple(hi_list)) in self._carved_boxes:
+                return 0  # carved before, and only a restore can free its voxels again
             # Narrower than a voxel on an axis (and not wrapping there): no voxel lies inside.
             # NaN fails every comparison and goes on to the checks below.
             for a_lo, a_hi, narrow in zip(lo_list, hi_list, grid.narrow_list):
                 if 0.0 <= a_hi - a_lo < narrow:
                     return 0
-            # Only checked boxes are remembered (and NaN equals nothing), so a hit needs no check.
-            if carve and (tuple(lo_list), tuple(hi_list)) in self._carved_boxes:
-                return 0  # carved before, and only a restore can free its voxels again
         lo_list, hi_list = grid.checked_box_lists(lo, hi, lo_list, hi_list)
         given = (tuple(lo_list), tuple(hi_list))
         if grid.any_periodic:
