@@ -8,7 +8,6 @@ microseconds where a vectorised walk costs tens of them per level.
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -127,37 +126,46 @@ def key_box_has_free(pool: NodePool, k_lo: Sequence[int], k_hi: Sequence[int],
     stack = [(depth - split_bit, node, origin)]
     while stack:
         level, node, origin = stack.pop()
-        half = 1 << (depth - level - 1)
-        # Per axis, the child halves the box overlaps: (bit, child origin, wholly inside).
-        options = []
-        for a in range(d):
-            o, lo, hi = origin[a], k_lo[a], k_hi[a]
-            mid = o + half
-            axis = []
-            if lo < mid and hi >= o:
-                axis.append((0, o, lo <= o and hi >= mid - 1))
-            if hi >= mid and lo < mid + half:
-                axis.append((1 << a, mid, lo <= mid and hi >= mid + half - 1))
-            options.append(axis)
+        children = _cut_children(depth - level - 1, origin, k_lo, k_hi)
         level_pool = levels[level]
         if level_pool.is_leaf_level:
             mask = int(level_pool.mask[node])
-            for combo in itertools.product(*options):
-                if not (mask >> sum(c[0] for c in combo)) & 1:
+            for child, _, _ in children:
+                if not (mask >> child) & 1:
                     return True
             continue
         row = level_pool.slots[node].tolist()
-        for combo in itertools.product(*options):
-            slot = row[sum(c[0] for c in combo)]
+        for child, inside, child_origin in children:
+            slot = row[child]
             if slot == REMOVED:
                 continue
-            if slot == FREE or all(c[2] for c in combo):
+            if slot == FREE or inside:
                 return True
             budget -= 1
             if budget < 0:
                 return None
-            stack.append((level + 1, slot, [c[1] for c in combo]))
+            stack.append((level + 1, slot, child_origin))
     return False
+
+
+def _cut_children(half_bits: int, origin: list[int], k_lo: Sequence[int],
+                  k_hi: Sequence[int]) -> list[tuple[int, bool, list[int]]]:
+    """The children of a node (voxel ``origin``, children ``2**half_bits`` voxels wide) that the
+    key box overlaps: (child index, wholly inside the box, child origin)."""
+    half = 1 << half_bits
+    children = [(0, True, [])]
+    for a, (o, lo, hi) in enumerate(zip(origin, k_lo, k_hi)):
+        mid = o + half
+        grown = []
+        if lo < mid and hi >= o:
+            inside = lo <= o and hi >= mid - 1
+            grown.extend((c, w and inside, at + [o]) for c, w, at in children)
+        if hi >= mid and lo < mid + half:
+            inside = lo <= mid and hi >= mid + half - 1
+            bit = 1 << a
+            grown.extend((c | bit, w and inside, at + [mid]) for c, w, at in children)
+        children = grown
+    return children
 
 
 #: :func:`carve_key_box` serves boxes of at most this many voxels: a scalar walk costs
@@ -213,24 +221,13 @@ def _carve_below(pool: NodePool, level: int, node: int, origin: list[int], k_lo:
     Returns (newly removed voxels, the node's removed count after), with the node's counts
     set; the caller turns a node that became entirely removed into a sentinel.
     """
-    d, depth = pool.d, pool.depth
-    half = 1 << (depth - level - 1)
-    options = []
-    for a in range(d):
-        o, lo, hi = origin[a], k_lo[a], k_hi[a]
-        mid = o + half
-        axis = []
-        if lo < mid and hi >= o:
-            axis.append((0, o, lo <= o and hi >= mid - 1))
-        if hi >= mid and lo < mid + half:
-            axis.append((1 << a, mid, lo <= mid and hi >= mid + half - 1))
-        options.append(axis)
+    children = _cut_children(pool.depth - level - 1, origin, k_lo, k_hi)
     level_pool = pool.levels[level]
     if level_pool.is_leaf_level:  # children are voxels: every one the box overlaps is inside it
         old = int(level_pool.mask[node])
         new = old
-        for combo in itertools.product(*options):
-            new |= 1 << sum(c[0] for c in combo)
+        for child, _, _ in children:
+            new |= 1 << child
         level_pool.mask[node] = new
         removed = new.bit_count()
         level_pool.removed[node] = removed
@@ -238,12 +235,11 @@ def _carve_below(pool: NodePool, level: int, node: int, origin: list[int], k_lo:
     child_full = pool.node_voxels[level + 1]
     row = level_pool.slots[node].tolist()
     delta = 0
-    for combo in itertools.product(*options):
-        child = sum(c[0] for c in combo)
+    for child, inside, child_origin in children:
         slot = row[child]
         if slot == REMOVED:
             continue
-        if all(c[2] for c in combo):
+        if inside:
             before = 0 if slot == FREE else int(pool.levels[level + 1].removed[slot])
             if slot >= 0:
                 pool.release_subtrees(level + 1, np.array([slot], dtype=np.int64))
@@ -252,7 +248,7 @@ def _carve_below(pool: NodePool, level: int, node: int, origin: list[int], k_lo:
             continue
         if slot == FREE:
             slot = row[child] = int(pool.alloc(level + 1, 1, removed=False)[0])
-        child_delta, child_removed = _carve_below(pool, level + 1, slot, [c[1] for c in combo], k_lo, k_hi)
+        child_delta, child_removed = _carve_below(pool, level + 1, slot, child_origin, k_lo, k_hi)
         delta += child_delta
         if child_removed == child_full:
             pool.release_subtrees(level + 1, np.array([slot], dtype=np.int64))
