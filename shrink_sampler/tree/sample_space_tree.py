@@ -29,6 +29,7 @@ None of these modules imports ompl or pybullet.
 from __future__ import annotations
 
 import os
+from collections import OrderedDict
 from typing import Sequence
 
 import numpy as np
@@ -41,10 +42,14 @@ from shrink_sampler.tree.node_pool import FREE, REMOVED, NodePool
 from shrink_sampler.tree.region_descent import RegionDescent
 from shrink_sampler.tree.regions import BoxRegion, Region
 from shrink_sampler.tree.sampling import NoFreeSpaceError
-from shrink_sampler.tree.voxel_codes import apply_codes, free_of_codes
-from shrink_sampler.tree.voxel_grid import VoxelGrid
+from shrink_sampler.tree.voxel_codes import SMALL_KEY_BOX, apply_codes, carve_key_box, free_of_codes, key_box_has_free
+from shrink_sampler.tree.voxel_grid import VoxelGrid, flat_floats
 
 __all__ = ["SampleSpaceTree", "BufferedSampler", "NoFreeSpaceError", "FREE", "REMOVED"]
+
+#: Boxes (as given, and as key ranges) that :meth:`SampleSpaceTree.carve_box` remembers as
+#: carved, so that carving one again returns at once; the oldest is forgotten first.
+CARVED_BOX_MEMO = 4096
 
 
 class SampleSpaceTree:
@@ -98,6 +103,13 @@ class SampleSpaceTree:
         self.mutation_count = 0
         # Counts mutations that added free space: pre-drawn samples stay valid only without.
         self.grow_count = 0
+        self._forget_carved_boxes()
+
+    def _forget_carved_boxes(self) -> None:
+        # Boxes known to hold no free voxel: carving only removes, so they stay that way
+        # until a restore; keys are the boxes as given and their voxel key ranges.
+        self._carved_boxes: OrderedDict[tuple, None] = OrderedDict()
+        self._carved_keys: OrderedDict[tuple, None] = OrderedDict()
 
     # ------------------------------------------------------------------ the box
     @property
@@ -211,6 +223,7 @@ class SampleSpaceTree:
             self.mutation_count += 1
             if not carve:
                 self.grow_count += 1
+                self._forget_carved_boxes()
         return changed
 
     def _apply_codes(self, codes: np.ndarray, carve: bool) -> int:
@@ -266,16 +279,79 @@ class SampleSpaceTree:
         return self._apply_region(region, carve=False)
 
     def _apply_box(self, lo: np.ndarray, hi: np.ndarray, carve: bool) -> int:
-        lo, hi = self._grid.check_box(lo, hi)
+        grid = self._grid
+        lo_list, hi_list = flat_floats(lo), flat_floats(hi)
+        if lo_list is not None and hi_list is not None and len(lo_list) == len(hi_list) == grid.d:
+            # Only checked boxes are remembered (and NaN equals nothing), so a hit needs no check.
+            if carve and (tuple(lo_list), tuple(hi_list)) in self._carved_boxes:
+                return 0  # carved before, and only a restore can free its voxels again
+            # Narrower than a voxel on an axis (and not wrapping there): no voxel lies inside.
+            # NaN fails every comparison and goes on to the checks below.
+            for a_lo, a_hi, narrow in zip(lo_list, hi_list, grid.narrow_list):
+                if 0.0 <= a_hi - a_lo < narrow:
+                    return 0
+        lo_list, hi_list = grid.checked_box_lists(lo, hi, lo_list, hi_list)
+        given = (tuple(lo_list), tuple(hi_list))
+        if grid.any_periodic:
+            pieces = grid.wrapped_box_lists(lo_list, hi_list, clip=False)
+        else:
+            if any(a > b for a, b in zip(lo_list, hi_list)):
+                grid.wrapped_box_lists(lo_list, hi_list, clip=False)  # raises, naming the axis
+            pieces = [(lo_list, hi_list)]
         before_count = self.mutation_count
         changed = 0
-        for b_lo, b_hi in self._grid.wrapped_boxes(lo, hi, clip=False):
-            changed += self._apply_region(BoxRegion(b_lo, b_hi), carve)
+        whole_voxels = False
+        for b_lo, b_hi in pieces:
+            keys = grid.contained_key_range(b_lo, b_hi)
+            if keys is None:
+                continue  # no voxel lies entirely inside: nothing to remove or free
+            whole_voxels = True
+            if carve:
+                if keys in self._carved_keys:
+                    continue
+                if self._small_key_box(keys):
+                    before = self.removed_voxels
+                    carve_key_box(self._pool, *keys)
+                    changed += self._finish_mutation(before, carve)
+                elif key_box_has_free(self._pool, *keys) is not False:
+                    changed += self._apply_region(self._key_box_region(b_lo, b_hi, keys), carve)
+                _remember(self._carved_keys, keys)
+            else:
+                changed += self._apply_region(self._key_box_region(b_lo, b_hi, keys), carve)
         self.mutation_count = before_count + (1 if changed else 0)
+        if carve and whole_voxels:
+            # (Boxes holding no whole voxel are rejected as fast as they are looked up, and
+            # would push out boxes worth remembering.)
+            _remember(self._carved_boxes, given)
         return changed
+
+    def _small_key_box(self, keys: tuple[tuple[int, ...], tuple[int, ...]]) -> bool:
+        """Whether the scalar carve serves these voxels: few of them, and every voxel of the grid
+        has a positive float width (then a region descent would reach exactly these voxels)."""
+        count = 1
+        for k_lo, k_hi in zip(*keys):
+            count *= k_hi - k_lo + 1
+        return count <= SMALL_KEY_BOX and min(self._grid.narrow_list) > 0.0
+
+    def _key_box_region(self, lo: list[float], hi: list[float], keys: tuple[tuple[int, ...], tuple[int, ...]]) -> BoxRegion:
+        """The box as a region, unbounded on the axes where it holds every voxel.
+
+        Such an axis changes no answer (every voxel is inside on it, so is every cell), and a
+        region that does not depend on it is tested once per cell of the other axes instead
+        of once per block along it: a box over a whole periodic yaw costs what its x-y
+        footprint does.
+        """
+        top = self._grid.cells - 1
+        lo = [-np.inf if k_lo == 0 and k_hi == top else v for v, k_lo, k_hi in zip(lo, *keys)]
+        hi = [np.inf if k_lo == 0 and k_hi == top else v for v, k_lo, k_hi in zip(hi, *keys)]
+        return BoxRegion(np.array(lo), np.array(hi))
 
     def carve_box(self, lo: np.ndarray, hi: np.ndarray) -> int:
         """Remove every voxel lying entirely inside the closed box ``[lo, hi]``.
+
+        A box that holds no whole voxel, one carved before (the same numbers, or the same
+        voxels), and one whose voxels are all removed already return 0 in microseconds,
+        without walking the tree, so a caller may carve what it hits on every hit.
 
         Parameters
         ----------
@@ -456,3 +532,11 @@ class SampleSpaceTree:
             f"high={self.high.tolist()}, periodic={self.periodic.tolist()}, "
             f"free_fraction={self.free_fraction:.6g}, nodes={self.node_count})"
         )
+
+
+def _remember(memo: OrderedDict[tuple, None], key: tuple) -> None:
+    memo[key] = None
+    if len(memo) > CARVED_BOX_MEMO:
+        # The oldest goes; a plain dict's first item is found past the slots of those
+        # deleted before it, an OrderedDict's in O(1).
+        memo.popitem(last=False)
