@@ -1,13 +1,12 @@
-"""The arm carve rules against the base rule and the uniform sampler: cost, memory, effect, soundness.
+"""The arm carve rule against the base rule and the uniform sampler: cost, memory, effect, soundness.
 
 Usage: PYTHONPATH=. python benchmarks/bench_arm_carving.py [--worlds 3] [--goals 5]
            [--iterations 1000] [--probes 100000] [--ceiling-volume 50000] [--json out.json]
 
 For each world (seeds 1..N, 6 rooms, OMPL's default range, the default motion check)
 the bench's run of that world with run seed 0 (:mod:`shrink_sampler.planning.runs`) is made
-four times, paired (same start, goals and planner seeds): uniform, ``shrink --carve
-obstacle`` (the arm rules' own base rule), ``shrink --carve arm-cells`` (cells in arm trees)
-and ``shrink --carve arm`` (known boxes). Printed per world and pooled:
+three times, paired (same start, goals and planner seeds): uniform, ``shrink --carve
+obstacle`` (the arm rule's own base rule) and ``shrink --carve arm`` (known boxes). Printed per world and pooled:
 
 - rejected nodes per mission and in total, and their paired % differences;
 - sampling + carving time (+ the arm rule's carved-volume estimates) as a share of planning
@@ -17,28 +16,19 @@ and ``shrink --carve arm`` (known boxes). Printed per world and pooled:
   (its tree, exact) and the arm-oracle's (the share of ``--ceiling-volume`` uniform
   configurations it refuses, each checked in its own scene), and the share of the
   arm-specific volume (arm-oracle minus base oracle) that the arm rule adds to obstacle's;
-- the arm trees' memory (the known boxes' count) after the task, and one draw's time on the
-  learned knowledge;
-- soundness probes: ``--probes`` configurations inside each arm tree's removed voxels and in
-  the known boxes' region (wrist roll random), each checked in a scene of its own, and the
-  negative control.
+- the known boxes' count after the task, and one draw's time on the learned knowledge;
+- soundness probes: ``--probes`` configurations in the known boxes' region (wrist roll
+  random), each checked in a scene of its own, and the negative control.
 
-``--whole-obstacles L`` measures the ``obstacle``-style ceiling of the four-joint tree instead:
-every box's whole neighbourhood certified down to level L (see :class:`WholeObstacle`),
-preloaded into a ``--carve arm-cells`` run of world 1.
-
-``--ceiling N`` prints instead how much any search could learn: of N uniform configurations
-of world 1 in which an arm link hits a box and the base does not, the share whose aligned
-cell at each level of each link's tree is certified against the box it hits (the cells a
-complete search of that level would carve), and what one such cell weighs; and the share
-the ``arm`` rule's certificate holds for (per configuration, every world box known).
+``--ceiling N`` prints instead how much the ``arm`` rule's certificate could learn: of N
+uniform configurations of world 1 in which an arm link hits a box and the base does not, the
+share it holds for (per configuration, every world box known).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 import time
 
 import numpy as np
@@ -48,13 +38,11 @@ from shrink_sampler.experiments.paired_statistics import summarize_pairs
 from shrink_sampler.experiments.soundness_probes import probe_knowledge
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
-from shrink_sampler.tree.regions import Region
 
-SAMPLERS = (("uniform", "uniform", "obstacle"), ("obstacle", "shrink", "obstacle"),
-            ("arm-cells", "shrink", "arm-cells"), ("arm", "shrink", "arm"))
+SAMPLERS = (("uniform", "uniform", "obstacle"), ("obstacle", "shrink", "obstacle"), ("arm", "shrink", "arm"))
 #: The rules compared with uniform, and the arm rules compared with obstacle.
-RULES = ("obstacle", "arm-cells", "arm")
-ARM_RULES = ("arm-cells", "arm")
+RULES = ("obstacle", "arm")
+ARM_RULES = ("arm",)
 VOLUME_SAMPLES = 200_000
 DRAWS = 100_000
 
@@ -111,13 +99,10 @@ def run_world(seed: int, args) -> dict:
             entry["carved_volume_sampled"] = carved_volume(knowledge, rng)
             entry["base_carved_fraction"] = 1.0 - float(knowledge.tree.free_fraction)
             entry["draw_us"] = draw_time_us(knowledge)
-            entry["tree_bytes"] = {"base": knowledge.tree.nbytes,
-                                   **{f"arm{t.d}": t.nbytes for t in knowledge.arm_trees}}
-            entry["arm_removed_fraction"] = {f"arm{t.d}": 1.0 - float(t.free_fraction) for t in knowledge.arm_trees}
+            entry["tree_bytes"] = {"base": knowledge.tree.nbytes}
             if knowledge.arm_obstacles is not None:
                 entry["known_boxes"] = len(knowledge.arm_obstacles)
-            probed = tuple(f"arm{t.d}" for t in knowledge.arm_trees) + (
-                ("arm-boxes",) if knowledge.arm_obstacles is not None else ())
+            probed = ("arm-boxes",) if knowledge.arm_obstacles is not None else ()
             if probed and args.probes:
                 entry["probes"] = [p.to_dict() for p in probe_knowledge(
                     knowledge, result.world, args.probes, rng, trees=probed)]
@@ -132,17 +117,16 @@ def run_world(seed: int, args) -> dict:
 def report(worlds: list[dict]) -> None:
     print("\n| world | uniform | " + " | ".join(RULES) + " | " + " | ".join(f"{r} vs obstacle" for r in ARM_RULES)
           + " | sampling+carving " + " / ".join(RULES) + " | carved " + " / ".join(RULES)
-          + " | arm-cells trees MiB | arm known boxes | draw us " + " / ".join(RULES) + " |")
-    print("|---" * (10 + len(ARM_RULES)) + "|")
+          + " | arm known boxes | draw us " + " / ".join(RULES) + " |")
+    print("|---" * (9 + len(ARM_RULES)) + "|")
     for w in worlds:
         totals = {k: sum(w[k]["rejected"]) for k in ("uniform",) + RULES}
         share = [100 * w[k]["overhead_wall_s"] / w[k]["planning_wall_s"] for k in RULES]
-        mib = {k: v / 2**20 for k, v in w["arm-cells"]["tree_bytes"].items() if k != "base"}
         print(f"| {w['seed']} | " + " | ".join(str(totals[k]) for k in ("uniform",) + RULES) + " | "
               + " | ".join(f"{100 * (totals[r] - totals['obstacle']) / totals['obstacle']:+.1f} %" for r in ARM_RULES)
               + " | " + " / ".join(f"{x:.1f}" for x in share) + " % | "
               + " / ".join(f"{w[k]['carved_volume_sampled']:.4f}" for k in RULES) + " | "
-              + ", ".join(f"{k} {v:.1f}" for k, v in mib.items()) + f" | {w['arm']['known_boxes']} | "
+              + f"{w['arm']['known_boxes']} | "
               + " / ".join(f"{w[k]['draw_us']:.2f}" for k in RULES) + " |")
     per_mission = {k: np.concatenate([w[k]["rejected"] for w in worlds]).astype(float) for k in ("uniform",) + RULES}
     totals = {k: v.sum() for k, v in per_mission.items()}
@@ -174,75 +158,17 @@ def report(worlds: list[dict]) -> None:
                       f"collide; control: {probe['control_free']}/{probe['control']} free")
 
 
-class WholeObstacle(Region):
-    """Region of a four-joint arm tree: every cell down to ``level`` certified against one box.
-
-    A cell is split while its optimistic score (the radii counted in its favour) is positive,
-    which every certified sub-cell needs; at ``level`` splitting stops.
-    """
-
-    def __init__(self, carver, footprint, level: int) -> None:
-        self.carver, self.footprint, self.level = carver, footprint, level
-        tree = carver.tree
-        reach = 1.2 + float(np.hypot(*footprint.half_extents))  # no arm point is farther from the base
-        self._bounds = (np.r_[np.array(footprint.center) - reach, tree.low[2:]],
-                        np.r_[np.array(footprint.center) + reach, tree.high[2:]])
-
-    @property
-    def axes(self) -> tuple[int, ...]:
-        return (0, 1, 2, 3)
-
-    def bounds(self):
-        return self._bounds
-
-    def classify(self, lo, hi):
-        tree = self.carver.tree
-        certified = self.carver.certify(lo, hi, self.footprint) > 0
-        hopeful = self.carver.certify(lo, hi, self.footprint, optimistic=True) > 0
-        level = tree.depth - np.round(np.log2(np.maximum((hi[:, 0] - lo[:, 0]) / tree.voxel_size[0], 1)))
-        return np.where(certified, 2, np.where(hopeful & (level < self.level), 1, 0)).astype(np.int8)
-
-    def contains(self, lo, hi):
-        return self.classify(lo, hi) == 2
-
-    def intersects(self, lo, hi):
-        return self.classify(lo, hi) >= 1
-
-
-def whole_obstacles(level: int, goals: int, iterations: int, path: str) -> None:
-    from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
-    from shrink_sampler.collision.reports import ObstacleFootprint
-
-    task = TaskSpec("world1", 6, goals, 1)
-    world = task.build_world()
-    knowledge = ShrinkingSampling(world, ShrinkingSamplingOptions(carve="arm-cells"), rng=np.random.default_rng(0))
-    carver = knowledge.arm_carvers[0]
-    began = time.process_time()
-    for box in world.boxes:
-        footprint = ObstacleFootprint.of_box(box)
-        carver.tree.carve_region(WholeObstacle(carver, footprint, level))
-    print(f"whole neighbourhoods of {len(world.boxes)} boxes to level {level}: "
-          f"{time.process_time() - began:.1f} s CPU, {1 - carver.tree.free_fraction:.4f} of the four-joint tree")
-    knowledge.save_tree(path)
-    result = execute_run(RunSpec(task, 0, "shrink", iterations, PlannerOptions.time_limit_s, "arm-cells"), tree=path)
-    rejected = [m.rejected_nodes for m in result.missions]
-    print(f"preloaded --carve arm-cells: rejected {rejected} (total {sum(rejected)}), "
-          f"carved {result.strategy.carved_fraction:.4f}")
-
-
 def ceiling(n: int) -> None:
-    from shrink_sampler.carving.arm_carving import JOINTS_MOVING, ArmCarver, ArmCarvingOptions
     from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
     from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
     from shrink_sampler.collision.bullet_scene import BulletScene
     from shrink_sampler.collision.reports import ObstacleFootprint
     from shrink_sampler.robot.model import configuration_bounds
-    from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
     world = TaskSpec("world1", 6, 1, 1).build_world()
     low, high = configuration_bounds(world.bounds)
     rng = np.random.default_rng(1)
-    hits = {link: [] for link in JOINTS_MOVING}
+    hits = {link: [] for link in ("lower_arm_link", "forearm_link", "wrist_link")}
     base_hits = 0
     with BulletScene(world) as scene:
         for q in rng.uniform(low, high, size=(n, 7)):
@@ -255,19 +181,6 @@ def ceiling(n: int) -> None:
                     hits[r.robot_link].append(r)
     print(f"{n} uniform configurations: base hits {base_hits / n:.3f}; arm link hits without the base: "
           + ", ".join(f"{link} {len(v) / n:.3f}" for link, v in hits.items()))
-    print("| link | tree joints | " + " | ".join(f"level {level}" for level in range(3, 9)) + " |")
-    print("|---|---|" + "---|" * 6)
-    for link, reports in hits.items():
-        d = JOINTS_MOVING[link]
-        cells = []
-        for level in range(3, 9):
-            tree = SampleSpaceTree(low[:d], high[:d], level, periodic=[i == 2 for i in range(d)])
-            carver = ArmCarver(tree, (link,), ArmCarvingOptions(d, level, 0, 1))
-            keys = tree.voxel_keys(np.array([r.configuration[:d] for r in reports]))
-            lo, hi = tree.voxel_bounds(keys)
-            certified = np.mean([carver.certify(lo[i], hi[i], r.footprint)[0] > 0 for i, r in enumerate(reports)])
-            cells.append(f"{certified:.3f} ({2.0 ** (-d * level):.0e})")
-        print(f"| {link} | {d} | " + " | ".join(cells) + " |")
     known = KnownArmObstacles(ShrinkingSamplingOptions.safety_margin,
                               {f"box:{i}": ObstacleFootprint.of_box(box) for i, box in enumerate(world.boxes)})
     arm_only = np.array([r.configuration for reports in hits.values() for r in reports])
@@ -281,19 +194,13 @@ def main() -> None:
     parser.add_argument("--worlds", type=int, default=3)
     parser.add_argument("--goals", type=int, default=5)
     parser.add_argument("--iterations", type=int, default=1000)
-    parser.add_argument("--probes", type=int, default=100_000, help="probes per arm tree (0: none)")
+    parser.add_argument("--probes", type=int, default=100_000, help="probes in the known boxes' region (0: none)")
     parser.add_argument("--json", help="also write every number to this file")
     parser.add_argument("--ceiling-volume", type=int, default=50_000, metavar="N",
                         help="uniform configurations checked for the arm-oracle's refused volume (0: none)")
     parser.add_argument("--ceiling", type=int, default=0, metavar="N",
-                        help="only the certifiable-share table, from N configurations")
-    parser.add_argument("--whole-obstacles", type=int, default=0, metavar="LEVEL",
-                        help="only the obstacle-style ceiling of the four-joint tree, down to LEVEL")
+                        help="only the certifiable share of the arm rule, from N configurations")
     args = parser.parse_args()
-    if args.whole_obstacles:
-        with tempfile.TemporaryDirectory() as folder:
-            whole_obstacles(args.whole_obstacles, args.goals, args.iterations, f"{folder}/preloaded.sst")
-        return
     if args.ceiling:
         ceiling(args.ceiling)
         return

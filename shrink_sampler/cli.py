@@ -233,8 +233,7 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
     parser.add_argument("--carve", choices=CARVE_MODES,
                         help=f"what a collision removes (default {ShrinkingSamplingOptions.carve}): contact (the "
                              "paper's) or obstacle for the base; arm: the base by obstacle, and every configuration "
-                             "that certainly puts an arm link into a box a collision revealed; arm-cells: the base "
-                             "by obstacle, certified cells around arm collisions in arm trees. Not for the uniform "
+                             "that certainly puts an arm link into a box a collision revealed. Not for the uniform "
                              "sampler")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
                         help="folder for pictures (created)")

@@ -7,6 +7,8 @@ check of the whole robot (``conftest.RobotWorldChecker``).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import RobotWorldChecker
@@ -18,6 +20,9 @@ from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplin
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.cell_kinematics import AxisPoints
 from shrink_sampler.robot.model import configuration_bounds
+
+#: A knowledge file written by the retired ``arm-cells`` rule (world 41, nothing learnt).
+RETIRED_FILE = Path(__file__).parent / "data" / "arm_cells_world41.sst"
 
 MARGIN = 0.005
 DENSE = AxisPoints.spaced(0.0025)
@@ -212,7 +217,7 @@ def test_carved_fraction_is_the_share_is_carved_finds_and_exceeds_the_base_share
 def test_arm_rule_knowledge_round_trips_and_wrong_files_are_refused(world41, tmp_path):
     knowledge = knowing_every_box(world41, 87)
     knowledge.carve_known_obstacles()
-    path, cells_path, base_path = tmp_path / "arm.sst", tmp_path / "cells.sst", tmp_path / "base.sst"
+    path, base_path = tmp_path / "arm.sst", tmp_path / "base.sst"
     knowledge.save_tree(path)
     q = np.random.default_rng(88).uniform(knowledge.low, knowledge.high, size=(5000, 7))
     saved = load_knowledge(path)
@@ -223,11 +228,9 @@ def test_arm_rule_knowledge_round_trips_and_wrong_files_are_refused(world41, tmp
     fresh.load_tree(path)
     np.testing.assert_array_equal(fresh.is_carved(q), knowledge.is_carved(q))
     assert fresh.arm_obstacles.mutation_count > 0
-    ShrinkingSampling(world41, ShrinkingSamplingOptions(carve="arm-cells"), rng=np.random.default_rng(90)).save_tree(
-        cells_path)
     ShrinkingSampling(world41, rng=np.random.default_rng(91)).save_tree(base_path)
-    with pytest.raises(ValueError, match="carve=arm-cells, this sampler has carve=arm"):
-        fresh.load_tree(cells_path)
+    with pytest.raises(ValueError, match="saved with --carve arm-cells: the arm-cells carve rule was retired"):
+        fresh.load_tree(RETIRED_FILE)
     with pytest.raises(ValueError, match="base-only.*--carve arm needs a knowledge file saved with --carve arm"):
         fresh.load_tree(base_path)
     np.testing.assert_array_equal(fresh.is_carved(q), knowledge.is_carved(q))  # left untouched

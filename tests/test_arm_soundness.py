@@ -1,7 +1,7 @@
 """Soundness probes after a planning run: every configuration inside a removed voxel collides.
 
-The knowledge learns in a real RRT* run (arm-cells rule); the probes are drawn uniformly from the
-removed voxels of each tree (read from the tree's file bytes, any wrist roll, the joints a
+The knowledge learns in a real RRT* run (obstacle rule); the probes are drawn uniformly from the
+removed voxels of the base tree (read from the tree's file bytes, any wrist roll, the joints a
 tree does not span uniform) and checked by :class:`conftest.RobotWorldChecker`, a pybullet
 client of its own. The negative control draws beside the removed blocks, outside all carved
 space (each block grown by twice its size on every side), where the same check must find
@@ -36,7 +36,7 @@ def learn(world, scene, carve: str, seed: int) -> ShrinkingSampling:
 
 @pytest.fixture(scope="module")
 def learned(world41, scene41):
-    return learn(world41, scene41, "arm-cells", 51)
+    return learn(world41, scene41, "obstacle", 51)
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +47,7 @@ def checker(world41):
 
 
 def trees_of(knowledge):
-    return [("base", knowledge.tree, knowledge.tracked_dimensions)] + [
-        (f"arm{tree.d}", tree, np.arange(tree.d)) for tree in knowledge.arm_trees]
+    return [("base", knowledge.tree, knowledge.tracked_dimensions)]
 
 
 def probe(knowledge, checker, n, seed):
@@ -63,10 +62,8 @@ def probe(knowledge, checker, n, seed):
         assert colliding.all(), f"{name}: {free} of {n} probes are free, e.g. {q[~colliding][0]}"
 
 
-def test_the_run_carved_arm_space(learned):
-    four = learned.arm_trees[0]
-    assert four.removed_voxels > 0
-    assert learned.carved_fraction > learned.base_carved_fraction
+def test_the_run_carved_base_space(learned):
+    assert learned.tree.removed_voxels > 0
 
 
 def test_removed_blocks_read_from_the_file_match_the_tree(learned):
@@ -79,16 +76,6 @@ def test_removed_blocks_read_from_the_file_match_the_tree(learned):
 
 def test_probes_inside_removed_voxels_all_collide(learned, checker):
     probe(learned, checker, 10_000, seed=52)
-
-
-@pytest.mark.slow
-def test_a_hundred_thousand_probes_inside_removed_arm_voxels_all_collide(learned, checker):
-    rng = np.random.default_rng(53)
-    for name, tree, columns in trees_of(learned)[1:]:
-        if not removed_blocks(tree)[0].size:
-            continue
-        q = draw_removed(tree, columns, learned.low, learned.high, 100_000, rng)
-        assert checker.collides(q).all(), name
 
 
 def test_the_probe_finds_free_configurations_right_outside_the_carved_space(learned, checker):

@@ -121,12 +121,12 @@ def test_bundled_study_suites_meet_the_issue():
     ranges = load_suite(SCENARIOS / "range_study.json")
     assert {0.5, 1.5, None} <= set(ranges.ranges) and max(r for r in ranges.ranges if r) >= extent  # no clipping
     assert set(ranges.samplers) == {"uniform", "shrink", "oracle", "arm-oracle", "valid-oracle"}
-    assert set(ranges.carves) == {"contact", "obstacle", "arm-cells"} and set(ranges.tasks) < set(full.tasks)
+    assert set(ranges.carves) == {"contact", "obstacle"} and set(ranges.tasks) < set(full.tasks)
     timed = load_suite(SCENARIOS / "equal_time.json")
     assert timed.iterations is None and timed.time_budgets_s and set(timed.samplers) == {"uniform", "shrink"}
     assert timed.motion_checks == ("discrete", "certified")  # the baseline checks discretely
     gap = load_suite(SCENARIOS / "arm_gap.json")  # issue 12's gap, on the range study's tasks
-    assert set(gap.carves) == {"obstacle", "arm-cells", "arm"} and {"oracle", "arm-oracle"} <= set(gap.samplers)
+    assert set(gap.carves) == {"obstacle", "arm"} and {"oracle", "arm-oracle"} <= set(gap.samplers)
     assert gap.tasks == ranges.tasks and gap.seeds == ranges.seeds and gap.ranges == (None,)
     arm_timed = load_suite(SCENARIOS / "arm_equal_time.json")  # whether arm becomes the default
     assert set(arm_timed.carves) == {"obstacle", "arm"} and arm_timed.time_budgets_s == timed.time_budgets_s

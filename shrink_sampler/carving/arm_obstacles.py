@@ -1,11 +1,10 @@
 """The boxes collisions have revealed, and the configurations that certainly put an arm link into one (pure numpy).
 
 The ``arm`` carve rule's knowledge of the arm. Every collision report names the box that was
-hit, whichever link hit it; in a static world that box is there for good. Instead of
-certifying cells of configuration space around each hit (the ``arm-cells`` rule,
-:mod:`shrink_sampler.carving.arm_carving`, whose cells must be centimetres and hundredths of a
-radian wide to certify, so that it can learn only a sliver of volume: ``docs/performance.md``),
-this rule removes, for every box it knows, the box's *whole* arm obstacle region as far as
+hit, whichever link hit it; in a static world that box is there for good. Rather than
+certifying cells of configuration space around each hit (cells would have to be centimetres and
+hundredths of a radian wide to certify, so they could learn only a sliver of volume), this rule
+removes, for every box it knows, the box's *whole* arm obstacle region as far as
 the certificate below reaches, and decides membership per configuration when a draw is
 tested: the removed set is ``{q : some known box certifies q}``, over (base x, y, yaw,
 shoulder, elbow, wrist pitch), for every wrist roll.
@@ -37,10 +36,8 @@ reaches (no arm point can be in them).
 
 Why per configuration rather than cells of a tree: one configuration against one box costs about
 a microsecond in numpy batches, the removed set is exact (no cell has to fit
-inside it), and it needs no memory beyond the boxes. Measured on world 1: of uniform
-configurations where an arm link hits a box without the base, 0.89 (the 17-point crossing
-certificate of the cells) and 0.898 (this one) are certified against the world's boxes
-(``python benchmarks/bench_arm_carving.py --ceiling 20000``).
+inside it), and it needs no memory beyond the boxes (``docs/performance.md`` has the
+measurements).
 """
 
 from __future__ import annotations
@@ -50,7 +47,6 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.carving.arm_carving import MAX_ARM_SAFETY_MARGIN, box_frames
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.robot.cell_kinematics import (
     ARM_AXIS_LINKS,
@@ -60,7 +56,7 @@ from shrink_sampler.robot.cell_kinematics import (
     axis_point_positions,
 )
 
-__all__ = ["KnownArmObstacles", "ARM_REACH"]
+__all__ = ["KnownArmObstacles", "ARM_REACH", "MAX_ARM_SAFETY_MARGIN", "box_frames"]
 
 #: The longest horizontal distance from the base's axis (through the shoulder) to a point
 #: of the lower arm, forearm or wrist link's axis.
@@ -73,6 +69,19 @@ _PAIR_CHUNK = 16_384
 #: How far inside the shrunk box a computed point must be: the ends' rounding (each within
 #: 1e-10 m, :func:`axis_point_positions`), the frame change and the interpolation, with room.
 _END_SLACK = 2 * ROUNDING_SLACK
+
+#: Every arm certificate demands a depth below half a wall's thickness (walls are 0.1 m), or
+#: no link could ever be certified inside one.
+MAX_ARM_SAFETY_MARGIN = 0.05
+
+
+def box_frames(footprints: list[ObstacleFootprint], margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (s, 3), yaws (s,) and half extents shrunk by the margin (s, 3) of upright boxes."""
+    centers = np.array([(f.center[0], f.center[1], 0.5 * (f.z_range[0] + f.z_range[1])) for f in footprints])
+    yaws = np.array([f.yaw for f in footprints], dtype=float)
+    halves = np.array([(f.half_extents[0], f.half_extents[1], 0.5 * (f.z_range[1] - f.z_range[0]))
+                       for f in footprints]) - margin
+    return centers, yaws, halves
 
 
 class KnownArmObstacles:

@@ -33,11 +33,10 @@ from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
 #: What a base collision removes (the rules of this module).
 BASE_CARVE_MODES = ("contact", "obstacle")
-#: The rules that learn the arm too, both carving the base by ``obstacle``: ``arm`` removes
-#: every configuration that certainly puts an arm link into a box some collision revealed
-#: (:mod:`shrink_sampler.carving.arm_obstacles`), ``arm-cells`` carves certified cells around
-#: each arm collision into trees of their own (:mod:`shrink_sampler.carving.arm_carving`).
-ARM_CARVE_MODES = ("arm", "arm-cells")
+#: The rules that learn the arm too, carving the base by ``obstacle``: ``arm`` removes every
+#: configuration that certainly puts an arm link into a box some collision revealed
+#: (:mod:`shrink_sampler.carving.arm_obstacles`).
+ARM_CARVE_MODES = ("arm",)
 #: Every carve rule of the shrinking sampler.
 CARVE_MODES = BASE_CARVE_MODES + ARM_CARVE_MODES
 
@@ -116,8 +115,8 @@ class BaseCarver:
                 self.statistics.self_reports += 1
                 continue
             if not report.is_base_collision:
-                # Arm links: counted; the arm rules learn from them elsewhere (arm_obstacles,
-                # arm_carving), the base rules not at all.
+                # Arm links: counted; the arm rule learns from them elsewhere (arm_obstacles),
+                # the base rules not at all.
                 self.statistics.arm_reports += 1
                 continue
             if self.options.mode == "contact":

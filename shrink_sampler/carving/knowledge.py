@@ -8,18 +8,12 @@ they outlive both and carry over between missions. OMPL sees this object through
 :mod:`shrink_sampler.ompl_adapter.state_sampler`, which only converts states to arrays and back;
 nothing here imports OMPL or pybullet.
 
-The arm rules add *arm regions* over the first joints of (x, y, yaw, shoulder, elbow, wrist
-pitch). Under ``arm`` it is one: the configurations that certainly put an arm link into a box
-some collision revealed (:class:`~shrink_sampler.carving.arm_obstacles.KnownArmObstacles`,
-decided per configuration). Under ``arm-cells`` they are *arm trees*, by default one over the
-first four joints (the lower arm moves with them) and one over all six (forearm and wrist
-link), into which :mod:`shrink_sampler.carving.arm_carving` carves certified cells around the
-arm's collisions, never the base's. A draw then proposes as the base rules do (base tree times
-uniform) and is rejected while an arm region holds it: rejection from i.i.d. proposals uniform
-over (base-free x the other joints' box) leaves draws uniform over what every region leaves.
-Proposing from the base tree rather than the six-joint one gives the same distribution with
-fewer rejections (the base tree carves the most), and keeps the base rules' draws exactly as
-they were.
+The ``arm`` rule adds an *arm region* over (x, y, yaw, shoulder, elbow, wrist pitch): the
+configurations that certainly put an arm link into a box some collision revealed
+(:class:`~shrink_sampler.carving.arm_obstacles.KnownArmObstacles`, decided per configuration).
+A draw then proposes as the base rules do (base tree times uniform) and is rejected while the
+arm region holds it: rejection from i.i.d. proposals uniform over (base-free x the other
+joints' box) leaves draws uniform over what every region leaves.
 
 Samples are drawn in batches (numpy is fast per batch, slow per call). A batch drawn before a
 carve is re-checked against the trees before its next sample is handed out, so no sample lies
@@ -38,14 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.carving.arm_carving import (
-    MAX_ARM_SAFETY_MARGIN,
-    ArmCarver,
-    ArmCarvingOptions,
-    ArmCarvingStatistics,
-    arm_tree_links,
-)
-from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
+from shrink_sampler.carving.arm_obstacles import MAX_ARM_SAFETY_MARGIN, KnownArmObstacles
 from shrink_sampler.carving.base_carving import ARM_CARVE_MODES, CARVE_MODES, BaseCarver, BaseCarvingOptions
 from shrink_sampler.carving.knowledge_files import NamedTree, is_knowledge_file, load_trees, save_trees
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
@@ -67,15 +54,6 @@ TRACE_EVERY = 25
 #: in :meth:`ShrinkingSampling.draw_gaussian`).
 GAUSSIAN_TRIES = 100
 
-#: The arm-cells rule's trees: the lower arm learnt over (x, y, yaw, shoulder), where cells coarse
-#: enough to hold volume certify (searched from level 3 of 8); forearm and wrist link over all
-#: six joints, where only cells of ~1e-11 of the space certify, so only the 64 finest cells
-#: around each hit are tried (``docs/performance.md``, arm carving, has the measurements).
-ARM_TREES = (
-    ArmCarvingOptions(dimension=4, depth=8, budget=160, levels=6),
-    ArmCarvingOptions(dimension=6, depth=6, budget=0, levels=1),
-)
-
 #: Proposals drawn at once while estimating the share of proposals the arm trees reject.
 ESTIMATE_SAMPLES = 2048
 #: Rounds of :data:`NEAR_BATCH` proposals before an arm-rule ``draw_near`` falls back.
@@ -91,13 +69,11 @@ class ShrinkingSamplingOptions:
 
     Attributes
     ----------
-    carve : {"obstacle", "contact", "arm", "arm-cells"}
+    carve : {"obstacle", "contact", "arm"}
         What a collision removes: a base rule of :mod:`shrink_sampler.carving.base_carving`;
         ``arm``: base collisions by ``obstacle``, and every configuration that certainly puts
         an arm link into a box any collision revealed
-        (:mod:`shrink_sampler.carving.arm_obstacles`); ``arm-cells``: base collisions by
-        ``obstacle`` and certified cells around arm-link collisions in the arm trees
-        (:mod:`shrink_sampler.carving.arm_carving`). The default, ``obstacle``, was chosen by
+        (:mod:`shrink_sampler.carving.arm_obstacles`). The default, ``obstacle``, was chosen by
         measurement at OMPL's default range (``docs/results.md``, "Choosing the defaults"):
         fewer rejected nodes than ``contact`` and, at equal time, earlier first solutions.
     tracked : tuple of str
@@ -112,8 +88,6 @@ class ShrinkingSamplingOptions:
     safety_margin : float
         Metres of the base radius that carving never removes (see BaseCarvingOptions), and
         the depth inside a box an arm certificate demands.
-    arm_trees : tuple of ArmCarvingOptions
-        The arm trees of the ``arm-cells`` rule (distinct dimensions); the other rules have none.
     """
 
     carve: str = "obstacle"
@@ -121,7 +95,6 @@ class ShrinkingSamplingOptions:
     depth: int = 9
     batch_size: int = 2048
     safety_margin: float = 0.005
-    arm_trees: tuple[ArmCarvingOptions, ...] = ARM_TREES
 
     def __post_init__(self) -> None:
         unknown = [name for name in self.tracked if name not in JOINT_NAMES]
@@ -134,14 +107,11 @@ class ShrinkingSamplingOptions:
                              f"carved in them), got {list(self.tracked)}")
         if not isinstance(self.batch_size, int) or self.batch_size < 1:
             raise ValueError(f"batch_size must be a positive integer, got {self.batch_size!r}")
+        if self.carve == RETIRED_CARVE:
+            raise ValueError(RETIRED_MESSAGE)
         if self.carve not in CARVE_MODES:
             raise ValueError(f"carve mode must be one of {CARVE_MODES}, got {self.carve!r}")
         BaseCarvingOptions(mode=self.base_carve, safety_margin=self.safety_margin)
-        if any(not isinstance(t, ArmCarvingOptions) for t in self.arm_trees):
-            raise ValueError(f"arm_trees must be ArmCarvingOptions, got {self.arm_trees!r}")
-        arm_tree_links(tuple(t.dimension for t in self.arm_trees))
-        if self.carve == "arm-cells" and not self.arm_trees:
-            raise ValueError("the arm-cells carve rule needs at least one arm tree")
         if self.carve in ARM_CARVE_MODES and self.safety_margin >= MAX_ARM_SAFETY_MARGIN:
             raise ValueError(f"safety_margin must stay below {MAX_ARM_SAFETY_MARGIN} m for arm certificates "
                              f"(walls are 0.1 m thick), got {self.safety_margin}")
@@ -151,15 +121,24 @@ class ShrinkingSamplingOptions:
         """The rule base collisions are carved by."""
         return "obstacle" if self.carve in ARM_CARVE_MODES else self.carve
 
-    @property
-    def active_arm_trees(self) -> tuple[ArmCarvingOptions, ...]:
-        """The arm trees this rule keeps: ``arm_trees`` for ``arm-cells``, none otherwise."""
-        return self.arm_trees if self.carve == "arm-cells" else ()
-
 
 def robot_signature() -> str:
     """sha256 of the packaged URDF: a saved tree is only valid for the robot it was learned with."""
     return hashlib.sha256(urdf_path().read_bytes()).hexdigest()
+
+
+#: A carve rule that is no longer offered: cells certified in arm trees, which the ``arm`` rule
+#: beats on every measured axis (rejected nodes, overhead, carved volume).
+RETIRED_CARVE = "arm-cells"
+RETIRED_MESSAGE = ("the arm-cells carve rule was retired (the arm rule learns more of the arm at less cost); "
+                   "use --carve arm (carve=\"arm\") and re-learn the knowledge with it")
+
+
+def refuse_retired(signature: str, path: str | os.PathLike) -> None:
+    """Refuse knowledge saved by a retired carve rule, saying how to proceed."""
+    if signature_fields(signature).get("carve") == RETIRED_CARVE:
+        raise ValueError(f"{path} was saved with --carve {RETIRED_CARVE}: {RETIRED_MESSAGE} "
+                         f"(plan with --carve arm --save-tree to write a file this version reads)")
 
 
 #: Signature fields that describe the world to people; the world's hash decides on its own.
@@ -237,7 +216,6 @@ class ShrinkingSampling:
         self.tree = SampleSpaceTree(self.low[self.tracked_dimensions], self.high[self.tracked_dimensions],
                                     self.options.depth,
                                     periodic=[int(d) in CONTINUOUS_JOINT_INDICES for d in self.tracked_dimensions])
-        self.arm_trees = [self._empty_arm_tree(t) for t in self.options.active_arm_trees]
         self.arm_obstacles = (KnownArmObstacles(self.options.safety_margin) if self.options.carve == "arm"
                               else None)
         if self.options.carve in ARM_CARVE_MODES:
@@ -248,11 +226,6 @@ class ShrinkingSampling:
         self.samples_drawn = 0
         self.begin_mission()
 
-    def _empty_arm_tree(self, options: ArmCarvingOptions) -> SampleSpaceTree:
-        d = options.dimension
-        return SampleSpaceTree(self.low[:d], self.high[:d], options.depth,
-                               periodic=[i in CONTINUOUS_JOINT_INDICES for i in range(d)])
-
     def _make_carver(self) -> None:
         """(Re)bind everything that refers to the trees: carvers and batched samplers."""
         self._tracked_sampler = self.tree.sampler(self.rng, self.options.batch_size)
@@ -261,12 +234,8 @@ class ShrinkingSampling:
         tracked = list(self.options.tracked)
         base_options = BaseCarvingOptions(mode=self.options.base_carve, safety_margin=self.options.safety_margin)
         self.carver = BaseCarver(self.tree, (tracked.index("base_x"), tracked.index("base_y")), base_options)
-        arm_options = self.options.active_arm_trees
-        links = arm_tree_links(tuple(t.dimension for t in arm_options))
-        self.arm_carvers = [ArmCarver(tree, group, t, self.options.safety_margin)
-                            for tree, group, t in zip(self.arm_trees, links, arm_options)]
-        self._arm_regions = [(region, np.arange(region.d)) for region in self.arm_trees] + (
-            [(self.arm_obstacles, np.arange(self.arm_obstacles.d))] if self.arm_obstacles is not None else [])
+        self._arm_regions = ([(self.arm_obstacles, np.arange(self.arm_obstacles.d))]
+                             if self.arm_obstacles is not None else [])
         self._membership = [(self.tree, self.tracked_dimensions)] + self._arm_regions
         self._free_draws = (_FreeDraws(self._propose, self._membership, self.options.batch_size)
                             if self._arm_regions else None)
@@ -296,23 +265,16 @@ class ShrinkingSampling:
     # -- learning ------------------------------------------------------------------------------
 
     def on_collision(self, reports: list[CollisionReport]) -> None:
-        """Collision listener: carve what the reports prove (arm collisions are searched in
-        batches, see :class:`ArmCarver`; under ``arm`` every box hit becomes known)."""
+        """Collision listener: carve what the reports prove (under ``arm`` every box hit
+        becomes known)."""
         began = time.perf_counter()
         self.carver.carve(reports)
-        for carver in self.arm_carvers:
-            carver.carve(reports)
         if self.arm_obstacles is not None:
             self.arm_obstacles.learn(reports)
         self.carve_time_s += time.perf_counter() - began
 
     def flush(self) -> None:
-        """Search the arm collisions still queued now (before the trees are read as final)."""
-        if any(carver.pending for carver in self.arm_carvers):
-            began = time.perf_counter()
-            for carver in self.arm_carvers:
-                carver.flush()
-            self.carve_time_s += time.perf_counter() - began
+        """Nothing is queued: every rule learns at once (kept for the callers that read final trees)."""
 
     # -- drawing -------------------------------------------------------------------------------
 
@@ -459,7 +421,6 @@ class ShrinkingSampling:
         # Under the arm rules: time spent estimating carved_fraction (its trace is a metric).
         self.estimate_time_s = 0.0
         self._statistics_at_start = self.carver.statistics.copy()
-        self._arm_statistics_at_start = [carver.statistics.copy() for carver in self.arm_carvers]
         self.carved_trace: list[tuple[int, float]] = [(0, self.carved_fraction)]
 
     def on_iteration(self, iteration: int) -> None:
@@ -519,13 +480,6 @@ class ShrinkingSampling:
             metrics["estimate_time_s"] = self.estimate_time_s
         if self.arm_obstacles is not None:
             metrics["known_boxes"] = len(self.arm_obstacles)
-        if self.arm_trees:
-            metrics["arm_trees"] = [
-                {"joints": list(carver.options.joints), "links": list(carver.links),
-                 **_statistics_since(carver.statistics, start),
-                 "removed_fraction": 1.0 - float(carver.tree.free_fraction),
-                 "nodes": carver.tree.node_count, "bytes": carver.tree.nbytes}
-                for carver, start in zip(self.arm_carvers, self._arm_statistics_at_start)]
         return metrics
 
     def carved_base_mask(self, resolution: int = 400) -> np.ndarray:
@@ -557,7 +511,7 @@ class ShrinkingSampling:
 
     def signature(self) -> str:
         """What saved knowledge must match: world, robot, tracked dimensions, depth, carve rule
-        and margin, and under ``arm-cells`` each arm tree's dimension and depth.
+        and margin.
 
         ``key=value`` fields joined by ``;``. The world's seed and room count are there for
         the message that refuses a tree (its hash already tells worlds apart).
@@ -566,8 +520,6 @@ class ShrinkingSampling:
         signature = (f"world={self.world.signature()};world_seed={self.world.seed};rooms={self.world.room_count};"
                      f"robot={robot_signature()};tracked={','.join(o.tracked)};"
                      f"depth={o.depth};carve={o.carve};margin={o.safety_margin}")
-        if o.active_arm_trees:
-            signature += ";arm=" + ",".join(f"{t.dimension}x{t.depth}" for t in o.active_arm_trees)
         return signature
 
     def save_tree(self, path: str | os.PathLike) -> None:
@@ -582,9 +534,7 @@ class ShrinkingSampling:
         save_trees(path, self.signature(), self._named_trees(), boxes)
 
     def _named_trees(self) -> list[NamedTree]:
-        arm = zip(self.options.active_arm_trees, self.arm_trees)
-        return [NamedTree(BASE_TREE_NAME, tuple(self.options.tracked), self.tree)] + [
-            NamedTree(_arm_tree_name(t), t.joints, tree) for t, tree in arm]
+        return [NamedTree(BASE_TREE_NAME, tuple(self.options.tracked), self.tree)]
 
     def load_tree(self, path: str | os.PathLike) -> None:
         """Replace the trees by those saved for this very world, robot, resolution and rule.
@@ -603,6 +553,7 @@ class ShrinkingSampling:
                              f"--carve contact or obstacle); --carve {carve} needs a knowledge file saved with "
                              f"--carve {carve}, which holds what it learnt of the arm too")
         if not self._arm_regions and knowledge_file:
+            refuse_retired(load_trees(path)[0], path)
             raise ValueError(f"{path} is a knowledge file of an arm carve rule (it learnt the arm too); "
                              f"--carve {carve} loads the base tree files that rule saves")
         boxes = None
@@ -611,6 +562,7 @@ class ShrinkingSampling:
             saved, trees = tree.signature, [tree]
         else:
             saved, named, boxes = load_trees(path)
+        refuse_retired(saved, path)
         mismatch = signature_mismatch(saved, self.signature())
         if mismatch is not None:
             raise ValueError(f"the sample space in {path} was saved for {mismatch}")
@@ -625,7 +577,7 @@ class ShrinkingSampling:
                                  f"rule; --carve {carve} {'keeps none' if boxes is not None else 'needs them'}")
             if boxes is not None:
                 known = KnownArmObstacles.from_json(boxes, self.options.safety_margin, str(path))
-        for tree, current in zip(trees, [self.tree] + self.arm_trees):
+        for tree, current in zip(trees, [self.tree]):
             if not (np.array_equal(tree.low, current.low) and np.array_equal(tree.high, current.high)
                     and tree.depth == current.depth):
                 raise ValueError(f"the sample space in {path} covers {tree.low.tolist()}..{tree.high.tolist()} at "
@@ -633,7 +585,7 @@ class ShrinkingSampling:
                                  f"{current.depth}")
         if trees[0].free_volume <= 0:
             raise ValueError(f"the sample space in {path} has no free space left")
-        self.tree, self.arm_trees = trees[0], trees[1:]
+        self.tree = trees[0]
         if known is not None:
             self.arm_obstacles = known
         self._make_carver()
@@ -696,8 +648,7 @@ def load_knowledge(path: str | os.PathLike) -> SavedKnowledge:
     Parameters
     ----------
     path : path-like
-        A base tree file (rules ``contact``, ``obstacle``) or a knowledge file (``arm``,
-        ``arm-cells``).
+        A base tree file (rules ``contact``, ``obstacle``) or a knowledge file (``arm``).
 
     Returns
     -------
@@ -712,6 +663,7 @@ def load_knowledge(path: str | os.PathLike) -> SavedKnowledge:
     """
     if is_knowledge_file(path):
         signature, trees, boxes = load_trees(path)
+        refuse_retired(signature, path)
         known = None
         if boxes is not None:
             margin = signature_fields(signature).get("margin", "")
@@ -728,14 +680,6 @@ def load_knowledge(path: str | os.PathLike) -> SavedKnowledge:
         raise ValueError(f"{path} is a sample space tree, but not one a shrinking sampler saved "
                          f"(its signature {tree.signature!r} names no tracked joints)")
     return SavedKnowledge(tree.signature, [NamedTree(BASE_TREE_NAME, tuple(joints.split(",")), tree)])
-
-
-def _arm_tree_name(options: ArmCarvingOptions) -> str:
-    return f"arm{options.dimension}"
-
-
-def _statistics_since(now: ArmCarvingStatistics, before: ArmCarvingStatistics) -> dict[str, int]:
-    return {name: getattr(now, name) - getattr(before, name) for name in now.__dataclass_fields__}
 
 
 def _carved_in_any(membership: list[tuple[SampleSpaceTree, np.ndarray]], q: np.ndarray) -> np.ndarray:

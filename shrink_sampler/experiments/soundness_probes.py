@@ -1,8 +1,8 @@
 """Soundness probes of learned knowledge: configurations drawn inside removed voxels, checked in pybullet.
 
 Every voxel a shrinking sampler removes must hold colliding configurations only. A probe
-draws configurations uniformly from the removed voxels of a tree (each arm tree of the
-``arm-cells`` rule, or the base tree), fills in the joints the tree does not span uniformly
+draws configurations uniformly from the removed voxels of the base tree, fills in the joints
+the tree does not span uniformly
 (the wrist roll always), and checks each against the world in a :class:`BulletScene` of its
 own, which shares nothing with the planner's. The removed voxels are read from the tree's file
 bytes (the documented format of :mod:`shrink_sampler.tree.persistence`), not through the
@@ -181,7 +181,7 @@ def _collides_with_world(scene: BulletScene, q: np.ndarray) -> bool:
 
 def probe_knowledge(knowledge: ShrinkingSampling, world: World, n: int, rng: np.random.Generator,
                     control: int = 2000, trees: tuple[str, ...] | None = None) -> list[ProbeResult]:
-    """Probe every tree of ``knowledge`` and its known boxes (or those named in ``trees``) with n configurations.
+    """Probe the base tree of ``knowledge`` and its known boxes (or those named in ``trees``) with n configurations.
 
     Raises
     ------
@@ -189,8 +189,7 @@ def probe_knowledge(knowledge: ShrinkingSampling, world: World, n: int, rng: np.
         If a probe is not carved by ``knowledge.is_carved`` (the block reading and the tree
         disagree), which would make the probe meaningless.
     """
-    named = [("base", knowledge.tree, knowledge.tracked_dimensions)] + [
-        (f"arm{tree.d}", tree, np.arange(tree.d)) for tree in knowledge.arm_trees]
+    named = [("base", knowledge.tree, knowledge.tracked_dimensions)]
     results = []
     with BulletScene(world) as scene:
         for name, tree, columns in named:

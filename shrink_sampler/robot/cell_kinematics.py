@@ -5,8 +5,8 @@ A *cell* is a closed box ``lo <= q <= hi`` over the six joints :data:`CELL_JOINT
 point of the lower arm, forearm and wrist link is a function of these six alone. For sample
 points on each link's axis (:class:`AxisPoints`) :func:`cell_point_bounds` gives, in the
 frame of an upright box, intervals that hold each point's coordinates for *every*
-configuration of a cell. :mod:`shrink_sampler.carving.arm_carving` builds its collision
-certificates on them.
+configuration of a cell; :func:`axis_point_positions` gives them at one configuration
+(:mod:`shrink_sampler.carving.arm_obstacles` builds its certificate on it).
 
 The arm in closed form. From the DH table (``docs/robot.md``): frame 1 sits at the shoulder
 ``S = (x, y, L0 + L1)`` with ``x1 = left``, ``y1 = up``, ``z1 = heading``, where
