@@ -168,7 +168,7 @@ def test_buffered_sampler_never_hands_out_carved_space():
     assert tree.is_free(first).all()
     for step in range(30):
         # Carve around the next points of the batch so that the re-check must act.
-        upcoming = sampler._rows[-3:]  # the next ones to be handed out
+        upcoming = sampler.peek(3)  # the next ones to be handed out
         for q in upcoming:
             tree.carve_region(DiscRegion(q[:2], 0.4))
         drawn = np.array([sampler.draw() for _ in range(20)])
@@ -196,3 +196,36 @@ def test_buffered_sampler_checks_lazily_in_chunks():
     assert (drawn[:, 0] >= 0.5).all()
     # The same point drawn twice would mean rows were handed out twice.
     assert np.unique(drawn, axis=0).shape[0] == drawn.shape[0]
+
+
+def _reference_draws(tree_args, carves, n, seed, batch_size):
+    """The hand-outs of a buffer that re-checks every remaining row after every carve (brute force)."""
+    tree = SampleSpaceTree(*tree_args)
+    rng = np.random.default_rng(seed)
+    rows, out = [], []
+    for i in range(n):
+        if i in carves:
+            tree.carve_region(carves[i])
+            rows = [r for r in rows if tree.is_free(r[None, :])[0]]
+        if not rows:
+            rows = list(tree.sample(batch_size, rng))
+        out.append(rows.pop(0))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("check_size", [1, 7, 128])
+def test_buffered_draws_hand_out_what_a_full_recheck_would_whatever_the_chunks(check_size):
+    tree_args = ([-5, -3], [5, 3], 7)
+    rng = np.random.default_rng(12)
+    centers = rng.uniform([-5, -3], [5, 3], size=(60, 2))
+    carves = {int(i): DiscRegion(c, 0.6) for i, c in zip(rng.choice(3000, 60, replace=False), centers)}
+    reference = _reference_draws(tree_args, carves, 3000, 13, 200)
+    tree = SampleSpaceTree(*tree_args)
+    sampler = BufferedSampler(tree, np.random.default_rng(13), batch_size=200, check_size=check_size)
+    drawn = []
+    for i in range(3000):
+        if i in carves:
+            tree.carve_region(carves[i])
+        drawn.append(sampler.draw().copy())
+        assert tree.is_free(drawn[-1][None, :])[0]  # free when handed out
+    np.testing.assert_array_equal(np.array(drawn), reference)

@@ -1,25 +1,209 @@
-"""One free sample at a time, handed out from pre-sampled batches of a tree."""
+"""One free sample at a time, handed out from pre-drawn batches and checked against what changed.
+
+:class:`BufferedDraws` is the package's one buffered-draw component: the sampler core's draws
+(the base tree alone, or the base tree's proposals rejected by further regions) and the
+drop-in sampler's tracked draws all go through it. :class:`BufferedSampler` is its face for a
+single tree.
+"""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 if TYPE_CHECKING:  # the tree module imports this one
     from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
-__all__ = ["BufferedSampler"]
+__all__ = ["BufferedDraws", "BufferedSampler", "ChangeLog", "EMPTY_BATCHES"]
+
+#: Proposal batches in a row without one free row before a draw gives up.
+EMPTY_BATCHES = 64
+#: Changes remembered one by one before they are merged into their bounding box.
+_MAX_PENDING = 8
 
 
-class BufferedSampler:
-    """One uniform free sample at a time, drawn from pre-sampled batches.
+class ChangeLog:
+    """The bounding boxes of a tree's last carves, so that buffered draws re-check only inside them.
 
-    A sample handed out never lies in a voxel carved before it was handed out.  After a
-    carve, samples are re-checked with :meth:`SampleSpaceTree.is_free` before they are handed
-    out, in chunks of ``check_size`` (rejecting the now-removed ones keeps the others uniform
-    over the smaller free set; checking lazily keeps a carve between draws cheap).  After a
-    restore (the free set grew) the batch is discarded and redrawn.
+    ``serial`` counts the carves recorded; :meth:`since` answers the boxes after a serial, or
+    None when one of them is unknown or forgotten (then everything must be re-checked).
+    """
+
+    #: Carves remembered.
+    LENGTH = 64
+
+    def __init__(self) -> None:
+        self.serial = 0
+        self._entries: list[tuple[int, tuple[np.ndarray, np.ndarray] | None]] = []
+
+    def record(self, box: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """Note one carve whose removed voxels all lie in ``box`` (lo, hi), or anywhere (None)."""
+        self.serial += 1
+        self._entries.append((self.serial, box))
+        if len(self._entries) > 2 * self.LENGTH:
+            del self._entries[:-self.LENGTH]
+
+    def since(self, serial: int) -> list[tuple[np.ndarray, np.ndarray]] | None:
+        """The boxes of the carves after ``serial``; None when one is unknown or forgotten."""
+        if serial == self.serial:
+            return []
+        newer = [box for number, box in self._entries if number > serial]
+        if len(newer) != self.serial - serial or any(box is None for box in newer):
+            return None
+        return newer
+
+
+class BufferedDraws:
+    """Rows free in every region, handed out one at a time from proposal batches.
+
+    ``propose(n)`` gives n rows (n, D), i.i.d. uniform over the free part of the first
+    ``proposed_free`` regions times a box; rows another region holds are dropped, which leaves
+    the rest uniform over what every region leaves. A region is any object with a vectorised
+    ``is_free(points)`` over its ``columns`` of a row, and ``mutation_count`` / ``grow_count``
+    counters (:class:`SampleSpaceTree` is one); a tree's ``change_log`` tells which boxes a
+    carve touched.
+
+    Soundness: no row is handed out from space carved before it is handed out. After a carve
+    the remaining rows are re-checked lazily, in chunks of ``check_size``, just before they are
+    handed out, and only rows inside the bounding boxes of the carves since they were checked
+    go through ``is_free`` (the rest cannot have been carved: every voxel a carve removes lies
+    inside its region's bounds). Rows dropped because they were carved are exactly those a
+    full re-check would drop, so the handed-out sequence does not depend on the chunking.
+    After a restore (the free set grew) the batch is discarded and redrawn.
+
+    Parameters
+    ----------
+    propose : callable
+        ``propose(n) -> (n, D)`` array of fresh rows.
+    regions : sequence of (region, columns)
+        ``columns`` index a row's coordinates for that region (None: all of them).
+    batch_size, check_size : int >= 1
+    proposed_free : int
+        How many leading regions the proposals are free in by construction (not checked on a
+        fresh batch).
+    """
+
+    def __init__(self, propose: Callable[[int], np.ndarray], regions: Sequence[tuple[Any, np.ndarray | None]],
+                 batch_size: int = 1024, check_size: int = 128, proposed_free: int = 1) -> None:
+        if int(batch_size) < 1 or int(check_size) < 1:
+            raise ValueError(f"batch_size and check_size must be >= 1, got {batch_size}, {check_size}")
+        self._propose = propose
+        self._regions = list(regions)
+        self._proposed_free = int(proposed_free)
+        self.batch_size = int(batch_size)
+        self.check_size = int(check_size)
+        self._batch = np.empty((0, 0))
+        self._next = 0  # next row to hand out
+        self._valid = 0  # rows [_next, _valid) are free in the current regions
+        # Per region, the changes since the rows beyond _valid were checked: a list of
+        # (lo, hi) boxes over the region's columns, or None when unknown (check everything).
+        self._pending: list[list[tuple[np.ndarray, np.ndarray]] | None] = [[] for _ in self._regions]
+        self._seen = [self._counters(region) for region, _ in self._regions]
+        self._mutations = self._mutation_total()
+
+    @staticmethod
+    def _counters(region) -> tuple[int, int, int]:
+        log = getattr(region, "change_log", None)
+        return (region.mutation_count, getattr(region, "grow_count", 0), log.serial if log is not None else -1)
+
+    def _mutation_total(self) -> int:
+        # Counts only grow, so their sum changes exactly when one does: the cheap test per draw.
+        total = 0
+        for region, _ in self._regions:
+            total += region.mutation_count
+        return total
+
+    def _note_changes(self) -> None:
+        """Fold the regions' changes since the last look into the pending lists."""
+        for k, (region, _) in enumerate(self._regions):
+            now, then = self._counters(region), self._seen[k]
+            if now == then:
+                continue
+            self._seen[k] = now
+            if now[1] != then[1]:
+                self._batch = self._batch[:0]  # restored space must become reachable: start afresh
+                self._next = self._valid = 0
+                self._pending = [[] for _ in self._regions]
+                continue
+            pending = self._pending[k]
+            # A change the log did not record (its serial stood still) is unknown: check all.
+            logged = now[2] >= 0 and now[2] != then[2]
+            boxes = region.change_log.since(then[2]) if logged else None
+            if pending is None or boxes is None:
+                self._pending[k] = None
+                continue
+            pending.extend(boxes)
+            if len(pending) > _MAX_PENDING:
+                lows, highs = zip(*pending)
+                self._pending[k] = [(np.min(lows, axis=0), np.max(highs, axis=0))]
+        self._valid = self._next
+
+    def _free(self, rows: np.ndarray, fresh: bool) -> np.ndarray:
+        """(n,) bool: rows free in every region (fresh: a new batch; else: against the pending changes)."""
+        free = np.ones(rows.shape[0], dtype=bool)
+        for k, (region, columns) in enumerate(self._regions):
+            if fresh and k < self._proposed_free:
+                continue
+            points = rows if columns is None else rows[:, columns]
+            pending = None if fresh else self._pending[k]
+            if pending is not None:
+                if not pending:
+                    continue
+                suspect = np.zeros(rows.shape[0], dtype=bool)
+                for lo, hi in pending:
+                    suspect |= ((points >= lo) & (points <= hi)).all(axis=1)
+                suspect &= free
+                if suspect.any():
+                    free[suspect] = region.is_free(points[suspect])
+                continue
+            free &= region.is_free(points)
+        return free
+
+    def draw(self) -> np.ndarray:
+        """One row (D,). Raises NoFreeSpaceError when nothing is free."""
+        if self._mutation_total() != self._mutations:
+            self._mutations = self._mutation_total()
+            self._note_changes()
+        empty = 0
+        while self._next >= self._valid:
+            if self._next >= self._batch.shape[0]:
+                batch = self._propose(self.batch_size)
+                if len(self._regions) > self._proposed_free:
+                    batch = batch[self._free(batch, fresh=True)]
+                self._batch, self._next, self._valid = batch, 0, batch.shape[0]
+                self._pending = [[] for _ in self._regions]
+                empty = empty + 1 if not batch.shape[0] else 0
+                if empty >= EMPTY_BATCHES:
+                    from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError
+
+                    raise NoFreeSpaceError(f"{EMPTY_BATCHES} batches of {self.batch_size} proposals held no "
+                                           "row free in every region")
+                continue
+            start, stop = self._next, min(self._next + self.check_size, self._batch.shape[0])
+            chunk = self._batch[start:stop]
+            kept = chunk[self._free(chunk, fresh=False)]
+            # Kept rows move to the end of the chunk, in order; the rows before stay unused.
+            begin = stop - kept.shape[0]
+            self._batch[begin:stop] = kept
+            self._next, self._valid = begin, stop
+        row = self._batch[self._next]
+        self._next += 1
+        return row
+
+    __call__ = draw
+
+    def peek(self, n: int) -> np.ndarray:
+        """Copies of the next n rows of the batch, not yet re-checked (for tests and diagnostics)."""
+        return self._batch[self._next:self._next + int(n)].copy()
+
+
+class BufferedSampler(BufferedDraws):
+    """One uniform free sample of a tree at a time, drawn from pre-sampled batches.
+
+    A sample handed out never lies in a voxel carved before it was handed out (see
+    :class:`BufferedDraws`). Each sample is a row of a batch no one else holds.
 
     Parameters
     ----------
@@ -33,39 +217,6 @@ class BufferedSampler:
 
     def __init__(self, tree: SampleSpaceTree, rng: np.random.Generator, batch_size: int = 1024,
                  check_size: int = 128) -> None:
-        if int(batch_size) < 1 or int(check_size) < 1:
-            raise ValueError(f"batch_size and check_size must be >= 1, got {batch_size}, {check_size}")
         self.tree = tree
         self.rng = rng
-        self.batch_size = int(batch_size)
-        self.check_size = int(check_size)
-        self._rows: list[np.ndarray] = []  # remaining samples, next one last
-        self._fresh = 0  # how many rows at the end of _rows are valid for the current tree
-        self._mutations = tree.mutation_count
-        self._grows = tree.grow_count
-
-    def draw(self) -> np.ndarray:
-        """One sample, shape (d,), a fresh array.  Raises NoFreeSpaceError when nothing is free."""
-        tree = self.tree
-        if self._mutations != tree.mutation_count:
-            if self._grows != tree.grow_count:
-                self._rows = []  # restored space must become reachable: start afresh
-            self._fresh = 0
-            self._mutations = tree.mutation_count
-            self._grows = tree.grow_count
-        rows = self._rows
-        while self._fresh == 0:
-            if not rows:
-                # Rows of a fresh batch are disjoint views, so handing them out is like a copy.
-                rows = self._rows = list(tree.sample(self.batch_size, self.rng)[::-1])
-                self._fresh = len(rows)
-                break
-            chunk = np.array(rows[-self.check_size :])
-            del rows[-self.check_size :]
-            keep = chunk[tree.is_free(chunk)]
-            rows.extend(keep)
-            self._fresh = len(keep)
-        self._fresh -= 1
-        return rows.pop()
-
-    __call__ = draw
+        super().__init__(lambda n: tree.sample(n, rng), [(tree, None)], batch_size, check_size, proposed_free=1)

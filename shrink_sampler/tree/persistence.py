@@ -1,33 +1,33 @@
 """The tree's file format (version 1): canonical breadth-first node tables, checksummed.
 
-All integers are little-endian.  A file is the magic ``b"SSTREE\\r\\n"``, the uint32 format
-version, the uint32 length of a UTF-8 JSON header, the header, the payload (each inner
-level's slot table as int32, then the last level's masks as uint64, nodes in breadth-first
-order) and the sha256 of every byte before it.  Counts are not stored: they are recomputed
+A tree file is a container of :mod:`shrink_sampler.tree.file_container` with the magic
+``b"SSTREE\\r\\n"``: the uint32 format version, the uint32 length of a UTF-8 JSON header, the
+header, the payload (each inner level's slot table as int32, then the last level's masks as
+uint64, nodes in breadth-first order) and the sha256 of every byte before it; all integers
+little-endian. The header declares ``payload_length``, checked against the file's size before
+the payload is read.  Counts are not stored: they are recomputed
 on load, and the loaded tree is verified.  ``docs/sample_space_tree.md`` has the full table.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
 import os
-import struct
-from pathlib import Path
 
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_bytes
+from shrink_sampler.errors import FileFormatError
+from shrink_sampler.tree.file_container import Container, decode_container, encode_container, read_container
 from shrink_sampler.tree.invariants import check_invariants
 from shrink_sampler.tree.node_pool import FREE, REMOVED, NodePool
 from shrink_sampler.tree.voxel_grid import VoxelGrid
 
-__all__ = ["canonical_tables", "save", "load", "encode", "decode"]
+__all__ = ["MAGIC", "canonical_tables", "save", "load", "encode", "decode"]
 
-_MAGIC = b"SSTREE\r\n"
+#: The magic of a tree file (a :mod:`shrink_sampler.tree.file_container` container).
+MAGIC = b"SSTREE\r\n"
 _FORMAT_VERSION = 1
-_PREFIX = struct.Struct("<8sII")  # magic, format version, header length
-_DIGEST_SIZE = 32
 
 
 def canonical_tables(pool: NodePool) -> list[np.ndarray]:
@@ -76,14 +76,33 @@ def encode(grid: VoxelGrid, pool: NodePool, signature: str) -> bytes:
         "payload_length": len(payload),
         "payload_sha256": hashlib.sha256(payload).hexdigest(),
     }
-    header_bytes = json.dumps(header, sort_keys=True).encode("utf-8")
-    body = _PREFIX.pack(_MAGIC, _FORMAT_VERSION, len(header_bytes)) + header_bytes + payload
-    return body + hashlib.sha256(body).digest()
+    return encode_container(MAGIC, _FORMAT_VERSION, header, payload)
+
+
+def _declared_payload(header: dict, version: int) -> int:
+    """The payload length the header declares, refused unless its node tables add up to it."""
+    length = int(header["payload_length"])
+    d, depth = int(header["d"]), int(header["depth"])
+    level_nodes = [int(v) for v in header["level_nodes"]]
+    if not (1 <= d <= 8 and 1 <= depth <= 64):
+        raise ValueError(f"d={d}, depth={depth}")
+    if len(level_nodes) != depth:
+        raise ValueError(f"node table layout {level_nodes} has not depth={depth} levels")
+    if any(not 0 <= count <= 2 ** (d * level) for level, count in enumerate(level_nodes)):
+        raise ValueError(f"node counts {level_nodes} exceed the levels' capacities")
+    tables = sum(level_nodes[:-1]) * 4 * 2**d + level_nodes[-1] * 8
+    if tables != length:
+        raise ValueError(f"payload_length {length} differs from the {tables} bytes of the node tables")
+    return length
 
 
 def load(path: str | os.PathLike, expected_signature: str | None) -> tuple[VoxelGrid, NodePool, str]:
-    """Read a tree written by :func:`save`, verifying everything (see :func:`decode`)."""
-    return decode(Path(path).read_bytes(), expected_signature, f"sample space tree file {str(path)!r}")
+    """Read a tree written by :func:`save`, verifying everything (see :func:`decode`).
+
+    The header's declared sizes are checked against the file's before the payload is read.
+    """
+    container = read_container(path, MAGIC, (_FORMAT_VERSION,), "sample space tree file", _declared_payload)
+    return _tree_of(container, expected_signature, f"sample space tree file {str(path)!r}")
 
 
 def decode(data: bytes, expected_signature: str | None, where: str) -> tuple[VoxelGrid, NodePool, str]:
@@ -96,53 +115,30 @@ def decode(data: bytes, expected_signature: str | None, where: str) -> tuple[Vox
 
     Raises
     ------
-    ValueError
+    FileFormatError
         On a wrong magic, unknown version, truncation, checksum mismatch, inconsistent
         content or, when ``expected_signature`` is given, another signature; the message says
         which.
     """
-    if len(data) < _PREFIX.size:
-        raise ValueError(f"{where} is truncated ({len(data)} bytes)")
-    magic, version, header_length = _PREFIX.unpack_from(data)
-    if magic != _MAGIC:
-        raise ValueError(f"{where} is not a sample space tree file (bad magic {magic!r})")
-    if version != _FORMAT_VERSION:
-        raise ValueError(f"{where} has format version {version}; this code reads {_FORMAT_VERSION}")
-    header_end = _PREFIX.size + header_length
-    if len(data) < header_end + _DIGEST_SIZE:
-        raise ValueError(f"{where} is truncated (header cut off)")
-    try:
-        header = json.loads(data[_PREFIX.size : header_end].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{where} has a corrupted header: {exc}") from None
-    if not isinstance(header, dict):
-        raise ValueError(f"{where} has a corrupted header (not an object)")
-    try:
-        payload_length = int(header["payload_length"])
-    except (KeyError, TypeError, ValueError):
-        raise ValueError(f"{where} has a corrupted header (payload_length)") from None
-    expected_size = header_end + payload_length + _DIGEST_SIZE
-    if len(data) < expected_size:
-        raise ValueError(f"{where} is truncated: {len(data)} of {expected_size} bytes")
-    if len(data) > expected_size:
-        raise ValueError(f"{where} has {len(data) - expected_size} trailing bytes")
-    body = data[: -_DIGEST_SIZE]
-    if hashlib.sha256(body).digest() != data[-_DIGEST_SIZE:]:
-        raise ValueError(f"{where} is corrupted (checksum mismatch)")
-    payload = data[header_end : header_end + payload_length]
+    return _tree_of(decode_container(data, MAGIC, (_FORMAT_VERSION,), where, _declared_payload),
+                    expected_signature, where)
+
+
+def _tree_of(container: Container, expected_signature: str | None, where: str) -> tuple[VoxelGrid, NodePool, str]:
+    header, payload = container.header, container.payload
     if hashlib.sha256(payload).hexdigest() != header.get("payload_sha256"):
-        raise ValueError(f"{where} is corrupted (payload checksum mismatch)")
+        raise FileFormatError(f"{where} is corrupted (payload checksum mismatch)")
     try:
         signature = str(header["signature"])
         grid = VoxelGrid(header["low"], header["high"], int(header["depth"]),
                          np.asarray(header["periodic"], dtype=bool))
         level_nodes = [int(v) for v in header["level_nodes"]]
     except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{where} has an invalid header: {exc}") from None
+        raise FileFormatError(f"{where} has an invalid header: {exc}") from None
     if grid.d != int(header.get("d", -1)):
-        raise ValueError(f"{where} has an invalid header (d)")
+        raise FileFormatError(f"{where} has an invalid header (d)")
     if expected_signature is not None and signature != expected_signature:
-        raise ValueError(
+        raise FileFormatError(
             f"{where} was saved for signature {signature!r}, not {expected_signature!r} "
             "(another world or robot)"
         )
@@ -155,29 +151,29 @@ def _read_payload(pool: NodePool, payload: bytes, level_nodes: list[int], where:
     """Install the node tables of ``payload`` in a fresh pool, recount and verify it."""
     B = pool.branching
     if len(level_nodes) != pool.depth or level_nodes[0] != 1 or min(level_nodes) < 0:
-        raise ValueError(f"{where} has an invalid node table layout {level_nodes}")
+        raise FileFormatError(f"{where} has an invalid node table layout {level_nodes}")
     offset = 0
     tables = []
     for level, count in enumerate(level_nodes):
         leaf = level == pool.depth - 1
         size = count * (8 if leaf else 4 * B)
         if offset + size > len(payload):
-            raise ValueError(f"{where}: payload shorter than its node tables")
+            raise FileFormatError(f"{where}: payload shorter than its node tables")
         if leaf:
             table = np.frombuffer(payload, dtype="<u8", count=count, offset=offset).astype(np.uint64)
             if (table & ~pool.full_mask).any():
-                raise ValueError(f"{where}: voxel mask bits beyond {B} children")
+                raise FileFormatError(f"{where}: voxel mask bits beyond {B} children")
         else:
             table = np.frombuffer(payload, dtype="<i4", count=count * B, offset=offset)
             table = table.astype(np.int32).reshape(count, B)
             if ((table < 0) & (table != FREE) & (table != REMOVED)).any():
-                raise ValueError(f"{where}: invalid sentinel at level {level}")
+                raise FileFormatError(f"{where}: invalid sentinel at level {level}")
             if not np.array_equal(table[table >= 0], np.arange(level_nodes[level + 1])):
-                raise ValueError(f"{where}: inconsistent child references at level {level}")
+                raise FileFormatError(f"{where}: inconsistent child references at level {level}")
         offset += size
         tables.append(table)
     if offset != len(payload):
-        raise ValueError(f"{where}: payload length does not match its node tables")
+        raise FileFormatError(f"{where}: payload length does not match its node tables")
     # Install the tables; the root allocated by NodePool() is row 0 of level 0.
     for level, table in enumerate(tables):
         level_pool = pool.levels[level]
@@ -192,4 +188,4 @@ def _read_payload(pool: NodePool, payload: bytes, level_nodes: list[int], where:
     try:
         check_invariants(pool)
     except AssertionError as exc:
-        raise ValueError(f"{where} holds an invalid tree: {exc}") from None
+        raise FileFormatError(f"{where} holds an invalid tree: {exc}") from None

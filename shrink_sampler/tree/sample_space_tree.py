@@ -34,7 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from shrink_sampler.tree import morton, persistence, sampling
-from shrink_sampler.tree.buffered_sampler import BufferedSampler
+from shrink_sampler.tree.buffered_sampler import BufferedSampler, ChangeLog
 from shrink_sampler.tree.fill import enclosed_component
 from shrink_sampler.tree.invariants import check_invariants
 from shrink_sampler.tree.node_pool import FREE, REMOVED, NodePool
@@ -98,6 +98,8 @@ class SampleSpaceTree:
         self.mutation_count = 0
         # Counts mutations that added free space: pre-drawn samples stay valid only without.
         self.grow_count = 0
+        # Where the carves removed voxels: buffered draws re-check only rows inside.
+        self.change_log = ChangeLog()
 
     # ------------------------------------------------------------------ the box
     @property
@@ -217,7 +219,10 @@ class SampleSpaceTree:
         """Set the voxels with Morton codes ``codes`` removed (carve) or free (restore)."""
         before = self.removed_voxels
         apply_codes(self._pool, codes, carve)
-        return self._finish_mutation(before, carve)
+        changed = self._finish_mutation(before, carve)
+        if changed and carve:
+            self.change_log.record(None)
+        return changed
 
     def carve_voxels(self, keys: np.ndarray) -> int:
         """Remove voxels given by integer coordinates.
@@ -240,7 +245,27 @@ class SampleSpaceTree:
     def _apply_region(self, region: Region, carve: bool) -> int:
         before = self.removed_voxels
         self._descent.apply(region, carve)
-        return self._finish_mutation(before, carve)
+        changed = self._finish_mutation(before, carve)
+        if changed and carve:
+            self.change_log.record(self._changed_box(region))
+        return changed
+
+    def _changed_box(self, region: Region) -> tuple[np.ndarray, np.ndarray] | None:
+        """A box (lo, hi) over all axes holding every voxel ``region`` can remove; None: unknown.
+
+        Periodic axes are left whole (a region's bounds there may wrap).
+        """
+        bounds = region.bounds() if callable(getattr(region, "bounds", None)) else None
+        if bounds is None:
+            return None
+        axes = getattr(region, "axes", None)
+        axes = range(self.d) if axes is None else [int(a) for a in axes]
+        lo, hi = np.full(self.d, -np.inf), np.full(self.d, np.inf)
+        b_lo, b_hi = np.asarray(bounds[0], dtype=float).reshape(-1), np.asarray(bounds[1], dtype=float).reshape(-1)
+        for k, axis in enumerate(axes):
+            if not self._grid.periodic[axis]:
+                lo[axis], hi[axis] = b_lo[k], b_hi[k]
+        return lo, hi
 
     def carve_region(self, region: Region) -> int:
         """Remove every voxel that lies entirely inside a region.
