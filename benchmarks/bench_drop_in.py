@@ -45,7 +45,7 @@ def sample_costs(calls: int) -> None:
 
     def direct() -> None:
         default.sampleUniform(raw)
-        x, y = sampler._draw_tracked().tolist()
+        x, y = sampler.draw_tracked().tolist()
         raw[0] = x
         raw[1] = y
 

@@ -29,6 +29,7 @@ import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_text, check_writable, check_writable_folder
 from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.carving.carve_rules import carve_rule_names
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.planning.missions import mission_number
 from shrink_sampler.planning.planner_options import MOTION_CHECKS, PlannerOptions
@@ -230,7 +231,8 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                         dest="motion_check",
                         help=MOTION_CHECK_HELP)
     # No default here, so that a --carve the uniform sampler would ignore can be refused.
-    parser.add_argument("--carve", choices=CARVE_MODES,
+    # Choices read from the rule table when the parser is built: rules registered from user code count.
+    parser.add_argument("--carve", choices=carve_rule_names(),
                         help=f"what a collision removes (default {ShrinkingSamplingOptions.carve}): contact (the "
                              "paper's) or obstacle for the base; arm: the base by obstacle, and every configuration "
                              "that certainly puts an arm link into a box a collision revealed. Not for the uniform "

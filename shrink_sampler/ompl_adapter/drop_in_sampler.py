@@ -48,13 +48,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, SamplerCore
 from shrink_sampler.ompl_adapter.bindings import ob, ou, require_sampler_allocator
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
-from shrink_sampler.tree import NoFreeSpaceError, SampleSpaceTree
+from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler
+from shrink_sampler.tree import SampleSpaceTree
 
-#: Gaussian redraws of the tracked reals before the default draw is kept.
-GAUSSIAN_TRIES = 100
+__all__ = ["ShrinkingSampler", "ShrinkingSamplerOptions", "TrackedRealDraws", "GAUSSIAN_TRIES"]
 
 #: Carves reported while OMPL has never allocated a sampler before :class:`SamplerNotUsedWarning`
 #: is given: a planner that uses the sampler allocates it before its first collision check of
@@ -124,9 +125,13 @@ class ShrinkingSampler:
 
     Attributes
     ----------
-    space, options, rng
+    space, options
+    rng : numpy.random.Generator
+        Read-only: the stream given at construction (the draws hold it).
     coordinates : tuple of RealCoordinate
         The tracked reals, in ``tracked`` order (the tree's axes).
+    core : SamplerCore
+        The tree and the draws (:mod:`shrink_sampler.carving.sampler_core`).
     tree : SampleSpaceTree
         Replaced by :meth:`load` and :meth:`reset`; never hold on to it across those.
     samplers_allocated, samples_drawn, carves : int
@@ -145,7 +150,7 @@ class ShrinkingSampler:
             raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         self.options = ShrinkingSamplerOptions(tuple(tracked), depth, batch_size)
         self.space = space
-        self.rng = rng
+        self._rng = rng
         layout = real_layout(space)
         self.coordinates = tuple(_trackable(layout, index, space.getName()) for index in self.options.tracked)
         self.low = np.array([c.low for c in self.coordinates])
@@ -166,12 +171,21 @@ class ShrinkingSampler:
         self._warned_unused = False
         # Every sampler handed to OMPL (and the allocator) is referenced here as well, so none
         # is freed while OMPL may still call it, whatever order C++ and Python tear down in.
-        self._samplers: list[TreeStateSampler] = []
+        self._samplers: list[ShrinkingStateSampler] = []
         self._allocator: ob.StateSamplerAllocator | None = None
 
     @property
     def tracked(self) -> tuple[int, ...]:
         return self.options.tracked
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator of every tree draw (read-only: the draws hold it from the start)."""
+        return self._rng
+
+    @property
+    def tree(self) -> SampleSpaceTree:
+        return self.core.tree
 
     # -- the OMPL side -------------------------------------------------------------------------
 
@@ -189,12 +203,12 @@ class ShrinkingSampler:
             self._allocator = ob.StateSamplerAllocator(self._allocate)
         return self._allocator
 
-    def _allocate(self, space: ob.StateSpace) -> "TreeStateSampler":
+    def _allocate(self, space: ob.StateSpace) -> ShrinkingStateSampler:
         if space.getName() != self.space.getName():
             raise ValueError(f"this ShrinkingSampler was made for state space {self.space.getName()!r}, but OMPL "
                              f"asked its allocator for a sampler of {space.getName()!r}; make one ShrinkingSampler "
                              f"per space")
-        sampler = TreeStateSampler(space, self)
+        sampler = ShrinkingStateSampler(space, TrackedRealDraws(space, self))
         self._samplers.append(sampler)
         self.samplers_allocated += 1
         return sampler
@@ -353,10 +367,18 @@ class ShrinkingSampler:
         self._use_tree(SampleSpaceTree(self.low, self.high, self.options.depth, periodic=self.periodic))
 
     def _use_tree(self, tree: SampleSpaceTree) -> None:
-        self.tree = tree
+        if getattr(self, "core", None) is None:
+            angles = [axis for axis, periodic in enumerate(self.periodic) if periodic]
+            self.core = SamplerCore(tree, self.low, self.high, np.arange(len(self.tracked)), angles, self._rng,
+                                    self.options.batch_size)
+        else:
+            self.core.use_tree(tree)
         self._recent_boxes: OrderedDict[tuple[bytes, bytes], None] = OrderedDict()
         self._recent_boxes_grow_count = tree.grow_count
-        self._draw_tracked = tree.sampler(self.rng, self.options.batch_size).draw
+
+    def draw_tracked(self) -> np.ndarray:
+        """One draw (k,) of the tracked reals, uniform over the free voxels (what ``sampleUniform`` writes)."""
+        return self.core.draw()
 
     def __repr__(self) -> str:
         return (f"ShrinkingSampler(space={self.space.getName()!r}, tracked={list(self.tracked)}, "
@@ -382,14 +404,12 @@ def _trackable(layout: tuple[RealCoordinate, ...], index: int, space_name: str) 
     return coordinate
 
 
-class TreeStateSampler(ob.StateSampler):
-    """The OMPL sampler :meth:`ShrinkingSampler.allocator` hands out; all of them share one tree.
-
-    See the module docstring for what each method draws.
+class TrackedRealDraws:
+    """The drop-in bridge of :class:`ShrinkingStateSampler`: the space's default sampler fills
+    the state, then the tracked reals are drawn from the owner's core (module docstring).
     """
 
     def __init__(self, space: ob.StateSpace, owner: ShrinkingSampler) -> None:
-        super().__init__(space)
         self._space = space
         self._owner = owner
         self._default = space.allocDefaultStateSampler()
@@ -408,38 +428,39 @@ class TreeStateSampler(ob.StateSampler):
             reals[index] = value
         self._space.copyFromReals(state, reals)
 
-    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+    def sample_uniform(self, state) -> None:
         owner = self._owner
         self._default.sampleUniform(state)
         owner.samples_drawn += 1
-        if owner.tree.removed_voxels:
-            self._write(state, owner._draw_tracked().tolist())
+        if owner.core.tree.removed_voxels:
+            self._write(state, owner.core.draw().tolist())
 
-    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+    def sample_near(self, state, near, distance: float) -> None:
         owner = self._owner
         self._default.sampleUniformNear(state, near, distance)
         owner.samples_drawn += 1
-        if not owner.tree.removed_voxels or not distance > 0:
+        if not owner.core.tree.removed_voxels or not distance > 0:
             return
-        try:
-            values = owner.tree.sample_near(self._tracked_values(near), distance * owner._near_scale, 1, owner.rng)[0]
-        except NoFreeSpaceError:
+        values = owner.core.sample_near(self._tracked_values(near), distance * owner._near_scale, 1)
+        if values is None:
             return  # nothing free within the distance: keep the default draw (the checker rejects it)
-        self._write(state, values.tolist())
+        self._write(state, values[0].tolist())
 
-    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
+    def sample_gaussian(self, state, mean, std: float) -> None:
         owner = self._owner
-        self._default.sampleGaussian(state, mean, stdDev)
+        self._default.sampleGaussian(state, mean, std)
         owner.samples_drawn += 1
-        tree = owner.tree
+        core = owner.core
+        tree = core.tree
         if not tree.removed_voxels or tree.is_free(self._tracked_values(state)[None, :])[0]:
             return
         center = self._tracked_values(mean)
-        sigma = float(stdDev) * owner._near_scale
+        sigma = float(std) * owner._near_scale
         gaussian = np.isfinite(sigma)
         shape = (GAUSSIAN_TRIES, center.size)
-        draws = np.where(gaussian, center + owner.rng.standard_normal(shape) * np.where(gaussian, sigma, 0.0),
-                         owner.rng.uniform(owner.low, owner.high, shape))
+        rng = core.rng
+        draws = np.where(gaussian, center + rng.standard_normal(shape) * np.where(gaussian, sigma, 0.0),
+                         rng.uniform(owner.low, owner.high, shape))
         period = owner.high - owner.low
         draws = np.where(owner.periodic, owner.low + np.mod(draws - owner.low, period),
                          np.clip(draws, owner.low, owner.high))

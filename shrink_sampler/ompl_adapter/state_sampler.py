@@ -1,9 +1,16 @@
-"""The shrinking sampler as an OMPL plug-in: a thin ``ob.StateSampler`` over the numpy knowledge.
+"""The shrinking sampler as an OMPL plug-in: the package's one ``ob.StateSampler`` subclass.
 
-What is drawn, and how, is :class:`shrink_sampler.carving.knowledge.ShrinkingSampling`'s
-business; this module only converts OMPL states to arrays and back, and times each call into
-the knowledge's ``sampler_time_s`` (conversions included: they are part of what sampling costs
-the planner). Plug it in with::
+:class:`ShrinkingStateSampler` forwards OMPL's three calls to a *bridge* (:class:`StateDraws`),
+which draws from the sampler core and writes the OMPL state:
+
+- :class:`ConfigurationDraws`, the rooms robot: what is drawn, and how, is
+  :class:`shrink_sampler.carving.knowledge.ShrinkingSampling`'s business; the bridge converts
+  OMPL states to arrays (7,) and back, and times each call into the knowledge's
+  ``sampler_time_s`` (conversions included: they are part of what sampling costs the planner);
+- ``TrackedRealDraws`` (:mod:`shrink_sampler.ompl_adapter.drop_in_sampler`), any OMPL space:
+  the space's default sampler fills the state and the tracked reals are overwritten.
+
+Plug the rooms knowledge in with::
 
     space.setStateSamplerAllocator(ob.StateSamplerAllocator(state_sampler_allocator(knowledge)))
 """
@@ -19,9 +26,46 @@ import numpy as np
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.ompl_adapter.state_space import state_to_array, write_array_to_state
 
+__all__ = ["ShrinkingStateSampler", "StateDraws", "ConfigurationDraws", "SamplingKnowledge",
+           "state_sampler_allocator"]
+
+
+class StateDraws(Protocol):
+    """What :class:`ShrinkingStateSampler` forwards OMPL's calls to (states are OMPL states)."""
+
+    def sample_uniform(self, state) -> None:
+        """Fill ``state`` uniformly from the free space."""
+
+    def sample_near(self, state, near, distance: float) -> None:
+        """Fill ``state`` uniformly from the free space within ``distance`` of ``near``."""
+
+    def sample_gaussian(self, state, mean, std: float) -> None:
+        """Fill ``state`` normally around ``mean``, out of carved space."""
+
+
+class ShrinkingStateSampler(ob.StateSampler):
+    """OMPL state sampler forwarding every draw to a :class:`StateDraws` bridge.
+
+    The draws are documented at the bridges: ``ShrinkingSampling.draw``, ``draw_near`` and
+    ``draw_gaussian`` for the rooms robot, the drop-in module's docstring for any space.
+    """
+
+    def __init__(self, space: ob.StateSpace, draws: StateDraws) -> None:
+        super().__init__(space)
+        self.draws = draws
+
+    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+        self.draws.sample_uniform(state)
+
+    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+        self.draws.sample_near(state, near, distance)
+
+    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
+        self.draws.sample_gaussian(state, mean, stdDev)
+
 
 class SamplingKnowledge(Protocol):
-    """What the sampler needs of the knowledge it draws from (``ShrinkingSampling`` is one).
+    """What the rooms bridge needs of the knowledge it draws from (``ShrinkingSampling`` is one).
 
     Configurations are arrays (7,) in ``JOINT_NAMES`` order; the two counters are kept here
     for the knowledge's metrics.
@@ -40,37 +84,31 @@ class SamplingKnowledge(Protocol):
         """One free configuration, normal around ``mean``."""
 
 
-class ShrinkingStateSampler(ob.StateSampler):
-    """OMPL state sampler drawing from a :class:`SamplingKnowledge`'s free space.
+class ConfigurationDraws:
+    """The rooms robot's bridge: configurations (7,) of a :class:`SamplingKnowledge`, timed."""
 
-    Made by :func:`state_sampler_allocator`; every instance made for one knowledge shares its
-    tree. The draws are documented at ``ShrinkingSampling.draw``, ``draw_near`` and
-    ``draw_gaussian``.
-    """
-
-    def __init__(self, space: ob.StateSpace, knowledge: SamplingKnowledge) -> None:
-        super().__init__(space)
+    def __init__(self, knowledge: SamplingKnowledge) -> None:
         self.knowledge = knowledge
 
-    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+    def sample_uniform(self, state) -> None:
         """Uniform over free tracked space times the untracked dimensions' bounds."""
         knowledge = self.knowledge
         began = time.perf_counter()
         write_array_to_state(knowledge.draw(), state)
         knowledge.sampler_time_s += time.perf_counter() - began
 
-    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+    def sample_near(self, state, near, distance: float) -> None:
         """Uniform over the free part of the box of half-width ``distance`` around ``near``."""
         knowledge = self.knowledge
         began = time.perf_counter()
         write_array_to_state(knowledge.draw_near(state_to_array(near), distance), state)
         knowledge.sampler_time_s += time.perf_counter() - began
 
-    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
-        """Normal around ``mean`` with standard deviation ``stdDev``, redrawn out of carved space."""
+    def sample_gaussian(self, state, mean, std: float) -> None:
+        """Normal around ``mean`` with standard deviation ``std``, redrawn out of carved space."""
         knowledge = self.knowledge
         began = time.perf_counter()
-        write_array_to_state(knowledge.draw_gaussian(state_to_array(mean), stdDev), state)
+        write_array_to_state(knowledge.draw_gaussian(state_to_array(mean), std), state)
         knowledge.sampler_time_s += time.perf_counter() - began
 
 
@@ -81,9 +119,10 @@ def state_sampler_allocator(knowledge: SamplingKnowledge) -> Callable[[ob.StateS
     makes a new :class:`ShrinkingStateSampler` on the same knowledge and counts it in
     ``knowledge.samplers_allocated``.
     """
+    draws = ConfigurationDraws(knowledge)
 
     def allocate(space: ob.StateSpace) -> ShrinkingStateSampler:
         knowledge.samplers_allocated += 1
-        return ShrinkingStateSampler(space, knowledge)
+        return ShrinkingStateSampler(space, draws)
 
     return allocate

@@ -40,9 +40,11 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.carving.knowledge import GAUSSIAN_TRIES, ShrinkingSampling
+from shrink_sampler.carving.knowledge import ShrinkingSampling
+from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, DrawChain
 from shrink_sampler.collision.bullet_scene import BulletScene, BulletSceneOptions
 from shrink_sampler.collision.reports import CollisionReport
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.robot.model import LINK_GROUPS, link_group
 from shrink_sampler.world import World
 
@@ -106,10 +108,10 @@ class CeilingSamplingOptions:
         for name in ("max_draws", "near_tries"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+                raise ConfigurationError(f"{name} must be a positive integer, got {value!r}")
 
 
-class CeilingSampling:
+class CeilingSampling(DrawChain):
     """A ceiling sampler: rejection sampling against a pybullet scene of its own (a measuring stick).
 
     Parameters
@@ -123,7 +125,9 @@ class CeilingSampling:
 
     Notes
     -----
-    Implements the planner's ``SamplingStrategy`` (plug it in like ``ShrinkingSampling``) and
+    Implements the draw protocol of :class:`~shrink_sampler.carving.sampler_core.DrawChain`
+    (its fallbacks included), the planner's ``SamplingStrategy`` (plug it in like
+    ``ShrinkingSampling``) and
     ``OffTheClock``: ``excluded_time_s`` and ``excluded_cpu_s`` are the wall and CPU seconds of
     its own checks this mission. ``on_collision`` learns nothing. Close it (or use it as a
     context manager) to disconnect its scene early; otherwise that happens when it is collected.
@@ -132,7 +136,7 @@ class CeilingSampling:
     def __init__(self, world: World, ceiling: str, options: CeilingSamplingOptions | None = None, *,
                  rng: np.random.Generator) -> None:
         if ceiling not in CEILING_RULES:
-            raise ValueError(f"ceiling must be one of {list(CEILING_RULES)}, got {ceiling!r}")
+            raise ConfigurationError(f"ceiling must be one of {list(CEILING_RULES)}, got {ceiling!r}")
         self.name = ceiling
         self.rule = CEILING_RULES[ceiling]
         self.world = world
@@ -175,23 +179,23 @@ class CeilingSampling:
             f"the {self.name} sampler rejected {self.options.max_draws} uniform draws in a row: world "
             f"{self.world.signature()} leaves no (or almost no) state it accepts")
 
-    def draw_near(self, center: np.ndarray, distance: float) -> np.ndarray:
-        """One accepted configuration (7,) uniform in the box of half-width ``distance`` around
-        ``center`` (as ``ShrinkingSampling.draw_near``); :meth:`draw` after ``near_tries`` rejections."""
+    def _try_near(self, center: np.ndarray, distance: float) -> np.ndarray | None:
+        """An accepted configuration (7,) uniform in the box of half-width ``distance`` around
+        ``center`` (as ``ShrinkingSampling.draw_near``); None after ``near_tries`` rejections."""
         for _ in range(self.options.near_tries):
             q = self.proposal.draw_near(center, distance)
             if self.accepts(q):
                 return q
-        return self.draw()
+        return None
 
-    def draw_gaussian(self, mean: np.ndarray, std: float) -> np.ndarray:
-        """One accepted configuration (7,), normal around ``mean`` (as ``ShrinkingSampling.draw_gaussian``);
-        ``draw_near(mean, 3 * std)`` after ``GAUSSIAN_TRIES`` rejections."""
+    def _try_gaussian(self, mean: np.ndarray, std: float) -> np.ndarray | None:
+        """An accepted configuration (7,), normal around ``mean`` (as ``ShrinkingSampling.draw_gaussian``);
+        None after ``GAUSSIAN_TRIES`` rejections."""
         for _ in range(GAUSSIAN_TRIES):
             q = self.proposal.draw_gaussian(mean, std)
             if self.accepts(q):
                 return q
-        return self.draw_near(mean, 3.0 * std)
+        return None
 
     # -- the planner's hooks -------------------------------------------------------------------
 

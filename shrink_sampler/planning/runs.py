@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.carving.carve_rules import carve_rule_names
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.world import World, WorldOptions, generate_world
@@ -39,31 +39,65 @@ if TYPE_CHECKING:
     from shrink_sampler.planning.ceiling_samplers import CeilingSampling
     from shrink_sampler.planning.mission_planner import MissionResult
 
-#: ``uniform``: OMPL's own sampler; ``shrink``: learns the base's colliding region from the
-#: collisions it meets; ``oracle``: that region carved from the known geometry up front;
-#: ``arm-oracle`` and ``valid-oracle``: ceilings, measuring sticks rather than planners, that
-#: hand out only states free of base and arm-link collisions with the boxes, or fully valid
+@dataclass(frozen=True)
+class SamplerKind:
+    """One sampler a run can use, and what it can do (a row of :data:`SAMPLER_KINDS`).
+
+    Attributes
+    ----------
+    name : str
+    summary : str
+        One line for people.
+    keeps_tree : bool
+        Keeps a sample space tree: a carved region to draw, a tree to save and load; only these
+        use the carve rule.
+    time_budget : bool
+        May run on a CPU-time budget. The others are measuring sticks whose own knowledge costs
+        nothing on the planner's clock (carved up front, or checked in a scene of their own), so
+        at equal time they would be handed free work: they run on iteration budgets.
+    learns : bool
+        Learns from the collisions it meets, so that its sample space is worth saving and
+        loading (``--save-tree``, ``--load-tree``); the others know nothing (uniform) or
+        everything (the oracles) before the first mission.
+    """
+
+    name: str
+    summary: str
+    keeps_tree: bool = False
+    time_budget: bool = False
+    learns: bool = False
+
+
+#: Every sampler of a run, in the order tables list them: ``uniform`` is OMPL's own sampler;
+#: ``shrink`` learns the colliding region from the collisions it meets; ``oracle`` has the
+#: base's region carved from the known geometry up front; ``arm-oracle`` and ``valid-oracle``
+#: are ceilings, measuring sticks rather than planners, that hand out only states free of base
+#: and arm-link collisions with the boxes, or fully valid
 #: (:mod:`shrink_sampler.planning.ceiling_samplers`).
-SAMPLERS = ("uniform", "shrink", "oracle", "arm-oracle", "valid-oracle")
+SAMPLER_KINDS: dict[str, SamplerKind] = {kind.name: kind for kind in (
+    SamplerKind("uniform", "OMPL's own uniform sampler", time_budget=True),
+    SamplerKind("shrink", "learns where the robot certainly collides, draws from the rest",
+                keeps_tree=True, time_budget=True, learns=True),
+    SamplerKind("oracle", "the base's obstacle region carved from the world up front", keeps_tree=True),
+    SamplerKind("arm-oracle", "ceiling: only states whose base and arm links touch no box"),
+    SamplerKind("valid-oracle", "ceiling: only valid states"),
+)}
 
 
-#: The samplers that keep a sample space tree: a carved region to draw, a tree to save and load.
-#: Only they use the carve rule.
-TREE_SAMPLERS = ("shrink", "oracle")
+def samplers_where(**capabilities: bool) -> tuple[str, ...]:
+    """The names of the samplers whose capabilities (``keeps_tree``, ``time_budget``, ``learns``) are as given."""
+    return tuple(name for name, kind in SAMPLER_KINDS.items()
+                 if all(getattr(kind, flag) == value for flag, value in capabilities.items()))
 
-#: Samplers that may run on a CPU-time budget. The others are measuring sticks whose own
-#: knowledge costs nothing on the planner's clock (carved up front, or checked in a scene of
-#: their own), so at equal time they would be handed free work: they run on iteration budgets.
-TIME_BUDGET_SAMPLERS = ("uniform", "shrink")
+
+#: Views of :data:`SAMPLER_KINDS` by capability.
+SAMPLERS = tuple(SAMPLER_KINDS)
+TREE_SAMPLERS = samplers_where(keeps_tree=True)
+TIME_BUDGET_SAMPLERS = samplers_where(time_budget=True)
+LEARNING_SAMPLERS = samplers_where(learns=True)
 
 #: Task ids and suite names: they name files.
 ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
-
-#: The samplers that learn from the collisions they meet, so that their sample space is worth
-#: saving and loading (``--save-tree``, ``--load-tree``); the others know nothing (uniform) or
-#: everything (the oracles) before the first mission.
-LEARNING_SAMPLERS = ("shrink",)
-
 
 def make_world(world_seed: int, rooms: int, width: float, length: float) -> World:
     """The world of a seed: the one place runs and the CLI call the world generator."""
@@ -159,7 +193,7 @@ class RunSpec:
     time_limit_s : float
         Wall-time cap per mission, a safety net on top of the budgets.
     carve : str
-        One of ``CARVE_MODES``; ignored (and left out of the key) outside ``TREE_SAMPLERS``.
+        A rule of ``carve_rule_names()``; ignored (and left out of the key) outside ``TREE_SAMPLERS``.
     planner : str
         One of ``PLANNERS``.
     max_distance : float or None
@@ -195,8 +229,8 @@ class RunSpec:
         _check_integer("seed", self.seed, 0)
         if self.sampler not in SAMPLERS:
             raise ValueError(f"sampler must be one of {SAMPLERS}, got {self.sampler!r}")
-        if self.carve not in CARVE_MODES:
-            raise ValueError(f"carve must be one of {CARVE_MODES}, got {self.carve!r}")
+        if self.carve not in carve_rule_names():
+            raise ValueError(f"carve must be one of {carve_rule_names()}, got {self.carve!r}")
         if self.time_budget_s is not None and self.sampler not in TIME_BUDGET_SAMPLERS:
             raise ValueError(f"time_budget_s: the {self.sampler} sampler runs on iteration budgets only "
                              f"(time budgets are for {TIME_BUDGET_SAMPLERS}), got {self.time_budget_s}")
@@ -330,7 +364,7 @@ def sampling_strategy(spec: RunSpec, world: World) -> ShrinkingSampling | Ceilin
     """
     if spec.sampler == "uniform":
         return None
-    if spec.sampler not in TREE_SAMPLERS:
+    if not SAMPLER_KINDS[spec.sampler].keeps_tree:
         from shrink_sampler.planning.ceiling_samplers import CeilingSampling
 
         return CeilingSampling(world, spec.sampler, rng=spec.sampler_rng())

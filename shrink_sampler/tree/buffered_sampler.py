@@ -20,8 +20,6 @@ __all__ = ["BufferedDraws", "BufferedSampler", "ChangeLog", "EMPTY_BATCHES"]
 
 #: Proposal batches in a row without one free row before a draw gives up.
 EMPTY_BATCHES = 64
-#: Changes remembered one by one before they are merged into their bounding box.
-_MAX_PENDING = 8
 
 
 class ChangeLog:
@@ -49,10 +47,11 @@ class ChangeLog:
         """The boxes of the carves after ``serial``; None when one is unknown or forgotten."""
         if serial == self.serial:
             return []
-        newer = [box for number, box in self._entries if number > serial]
-        if len(newer) != self.serial - serial or any(box is None for box in newer):
-            return None
-        return newer
+        wanted = self.serial - serial
+        if wanted > len(self._entries):
+            return None  # forgotten
+        newer = [box for _, box in self._entries[-wanted:]]
+        return None if any(box is None for box in newer) else newer
 
 
 class BufferedDraws:
@@ -66,12 +65,14 @@ class BufferedDraws:
     carve touched.
 
     Soundness: no row is handed out from space carved before it is handed out. After a carve
-    the remaining rows are re-checked lazily, in chunks of ``check_size``, just before they are
-    handed out, and only rows inside the bounding boxes of the carves since they were checked
-    go through ``is_free`` (the rest cannot have been carved: every voxel a carve removes lies
-    inside its region's bounds). Rows dropped because they were carved are exactly those a
-    full re-check would drop, so the handed-out sequence does not depend on the chunking.
-    After a restore (the free set grew) the batch is discarded and redrawn.
+    the remaining rows that lie inside the carve's bounding box are marked suspect (one
+    vectorised box test; every voxel a carve removes lies inside its region's bounds, so the
+    others cannot have been carved; after a change without bounds every row is suspect).
+    Suspect rows are re-checked with ``is_free`` lazily, in chunks of ``check_size``, just
+    before they are handed out. Rows dropped are exactly those a full re-check would drop, so
+    the handed-out sequence does not depend on the chunking, and dropping carved rows of a
+    uniform batch leaves it uniform over the new free set. After a restore (the free set grew)
+    the batch is discarded and redrawn.
 
     Parameters
     ----------
@@ -96,10 +97,9 @@ class BufferedDraws:
         self.check_size = int(check_size)
         self._batch = np.empty((0, 0))
         self._next = 0  # next row to hand out
-        self._valid = 0  # rows [_next, _valid) are free in the current regions
-        # Per region, the changes since the rows beyond _valid were checked: a list of
-        # (lo, hi) boxes over the region's columns, or None when unknown (check everything).
-        self._pending: list[list[tuple[np.ndarray, np.ndarray]] | None] = [[] for _ in self._regions]
+        # Per region, which rows of the batch may have been carved since they were checked.
+        self._suspect = [np.zeros(0, dtype=bool) for _ in self._regions]
+        self._suspects = False  # whether any row is suspect (the fast path per draw)
         self._seen = [self._counters(region) for region, _ in self._regions]
         self._mutations = self._mutation_total()
 
@@ -116,50 +116,53 @@ class BufferedDraws:
         return total
 
     def _note_changes(self) -> None:
-        """Fold the regions' changes since the last look into the pending lists."""
-        for k, (region, _) in enumerate(self._regions):
+        """Mark the remaining rows the regions' changes since the last look may have carved."""
+        for k, (region, columns) in enumerate(self._regions):
             now, then = self._counters(region), self._seen[k]
             if now == then:
                 continue
             self._seen[k] = now
             if now[1] != then[1]:
-                self._batch = self._batch[:0]  # restored space must become reachable: start afresh
-                self._next = self._valid = 0
-                self._pending = [[] for _ in self._regions]
+                self._set_batch(self._batch[:0])  # restored space must become reachable: start afresh
                 continue
-            pending = self._pending[k]
-            # A change the log did not record (its serial stood still) is unknown: check all.
+            rest = self._batch[self._next:]
+            if not rest.shape[0]:
+                continue
+            # A change the log did not record (its serial stood still) is unknown: all suspect.
             logged = now[2] >= 0 and now[2] != then[2]
             boxes = region.change_log.since(then[2]) if logged else None
-            if pending is None or boxes is None:
-                self._pending[k] = None
-                continue
-            pending.extend(boxes)
-            if len(pending) > _MAX_PENDING:
-                lows, highs = zip(*pending)
-                self._pending[k] = [(np.min(lows, axis=0), np.max(highs, axis=0))]
-        self._valid = self._next
-
-    def _free(self, rows: np.ndarray, fresh: bool) -> np.ndarray:
-        """(n,) bool: rows free in every region (fresh: a new batch; else: against the pending changes)."""
-        free = np.ones(rows.shape[0], dtype=bool)
-        for k, (region, columns) in enumerate(self._regions):
-            if fresh and k < self._proposed_free:
-                continue
-            points = rows if columns is None else rows[:, columns]
-            pending = None if fresh else self._pending[k]
-            if pending is not None:
-                if not pending:
-                    continue
-                suspect = np.zeros(rows.shape[0], dtype=bool)
-                for lo, hi in pending:
+            suspect = self._suspect[k][self._next:]
+            if boxes is None:
+                suspect[:] = True
+            else:
+                points = rest if columns is None else rest[:, columns]
+                for lo, hi in boxes:
                     suspect |= ((points >= lo) & (points <= hi)).all(axis=1)
-                suspect &= free
-                if suspect.any():
-                    free[suspect] = region.is_free(points[suspect])
-                continue
-            free &= region.is_free(points)
-        return free
+            self._suspects = self._suspects or bool(suspect.any())
+
+    def _set_batch(self, batch: np.ndarray) -> None:
+        self._batch, self._next = batch, 0
+        self._suspect = [np.zeros(batch.shape[0], dtype=bool) for _ in self._regions]
+        self._suspects = False
+
+    def _recheck(self) -> None:
+        """Re-check the suspect rows of the next chunk, dropping the carved ones (order kept)."""
+        start, stop = self._next, min(self._next + self.check_size, self._batch.shape[0])
+        chunk = self._batch[start:stop]
+        free = np.ones(stop - start, dtype=bool)
+        for k, (region, columns) in enumerate(self._regions):
+            suspect = self._suspect[k][start:stop] & free
+            if suspect.any():
+                points = chunk[suspect] if columns is None else chunk[suspect][:, columns]
+                free[suspect] = region.is_free(points)
+        kept = chunk[free]
+        # Kept rows move to the end of the chunk, in order; the rows before stay unused.
+        begin = stop - kept.shape[0]
+        self._batch[begin:stop] = kept
+        for suspect in self._suspect:
+            suspect[start:stop] = False
+        self._next = begin
+        self._suspects = any(suspect[stop:].any() for suspect in self._suspect)
 
     def draw(self) -> np.ndarray:
         """One row (D,). Raises NoFreeSpaceError when nothing is free."""
@@ -167,13 +170,15 @@ class BufferedDraws:
             self._mutations = self._mutation_total()
             self._note_changes()
         empty = 0
-        while self._next >= self._valid:
+        while True:
             if self._next >= self._batch.shape[0]:
                 batch = self._propose(self.batch_size)
                 if len(self._regions) > self._proposed_free:
-                    batch = batch[self._free(batch, fresh=True)]
-                self._batch, self._next, self._valid = batch, 0, batch.shape[0]
-                self._pending = [[] for _ in self._regions]
+                    free = np.ones(batch.shape[0], dtype=bool)
+                    for region, columns in self._regions[self._proposed_free:]:
+                        free &= region.is_free(batch if columns is None else batch[:, columns])
+                    batch = batch[free]
+                self._set_batch(batch)
                 empty = empty + 1 if not batch.shape[0] else 0
                 if empty >= EMPTY_BATCHES:
                     from shrink_sampler.tree.sample_space_tree import NoFreeSpaceError
@@ -181,13 +186,10 @@ class BufferedDraws:
                     raise NoFreeSpaceError(f"{EMPTY_BATCHES} batches of {self.batch_size} proposals held no "
                                            "row free in every region")
                 continue
-            start, stop = self._next, min(self._next + self.check_size, self._batch.shape[0])
-            chunk = self._batch[start:stop]
-            kept = chunk[self._free(chunk, fresh=False)]
-            # Kept rows move to the end of the chunk, in order; the rows before stay unused.
-            begin = stop - kept.shape[0]
-            self._batch[begin:stop] = kept
-            self._next, self._valid = begin, stop
+            if self._suspects and any(suspect[self._next] for suspect in self._suspect):
+                self._recheck()
+                continue
+            break
         row = self._batch[self._next]
         self._next += 1
         return row
