@@ -208,7 +208,10 @@ class ShrinkingSampler:
             raise ValueError(f"this ShrinkingSampler was made for state space {self.space.getName()!r}, but OMPL "
                              f"asked its allocator for a sampler of {space.getName()!r}; make one ShrinkingSampler "
                              f"per space")
-        sampler = ShrinkingStateSampler(space, TrackedRealDraws(space, self))
+        sampler = ShrinkingStateSampler(space, None)
+        # After the sampler itself: each OMPL sampler seeds its RNG from OMPL's seed sequence
+        # when made, so the default sampler comes second, as it always did.
+        sampler.draws = TrackedRealDraws(space, self)
         self._samplers.append(sampler)
         self.samplers_allocated += 1
         return sampler

@@ -50,9 +50,9 @@ class ShrinkingStateSampler(ob.StateSampler):
     ``draw_gaussian`` for the rooms robot, the drop-in module's docstring for any space.
     """
 
-    def __init__(self, space: ob.StateSpace, draws: StateDraws) -> None:
+    def __init__(self, space: ob.StateSpace, draws: StateDraws | None) -> None:
         super().__init__(space)
-        self.draws = draws
+        self.draws = draws  # None: set right after (a bridge that allocates OMPL samplers itself)
 
     def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
         self.draws.sample_uniform(state)
