@@ -20,6 +20,8 @@ from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
 from shrink_sampler.carving.knowledge_files import NamedTree, is_knowledge_file, load_trees, save_trees
 from shrink_sampler.errors import FileFormatError
 from shrink_sampler.robot.model import JOINT_NAMES, STATE_DIMENSION, urdf_path
+from shrink_sampler.tree.file_container import peek_magic
+from shrink_sampler.tree.persistence import MAGIC as TREE_MAGIC
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 
 if TYPE_CHECKING:
@@ -118,6 +120,8 @@ def load_into(knowledge: ShrinkingSampling, path: str | os.PathLike) -> tuple[Sa
         rule's file for an arm rule); nothing is changed.
     """
     knowledge_file = is_knowledge_file(path)
+    if not knowledge_file and peek_magic(path) != TREE_MAGIC:
+        SampleSpaceTree.load(path)  # neither kind: refused, with what its first bytes are
     carve = knowledge.options.carve
     keeps_state = knowledge.rule.to_state() is not None
     if keeps_state and not knowledge_file:

@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, SamplerCore
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.ompl_adapter.bindings import ob, ou, require_sampler_allocator
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
@@ -91,19 +92,19 @@ class ShrinkingSamplerOptions:
     def __post_init__(self) -> None:
         tracked = tuple(self.tracked)
         if not tracked:
-            raise ValueError("tracked must name at least one real")
+            raise ConfigurationError("tracked must name at least one real")
         for index in tracked:
             if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
-                raise ValueError(f"tracked indices must be integers (positions in copyToReals), got {index!r}")
+                raise ConfigurationError(f"tracked indices must be integers (positions in copyToReals), got {index!r}")
         tracked = tuple(int(i) for i in tracked)
         if len(set(tracked)) != len(tracked):
-            raise ValueError(f"tracked indices repeat: {list(tracked)}")
+            raise ConfigurationError(f"tracked indices repeat: {list(tracked)}")
         object.__setattr__(self, "tracked", tracked)
         if isinstance(self.depth, bool) or not isinstance(self.depth, (int, np.integer)) or self.depth < 1:
-            raise ValueError(f"depth must be a positive integer, got {self.depth!r}")
+            raise ConfigurationError(f"depth must be a positive integer, got {self.depth!r}")
         if isinstance(self.batch_size, bool) or not isinstance(self.batch_size, (int, np.integer)) \
                 or self.batch_size < 1:
-            raise ValueError(f"batch_size must be a positive integer, got {self.batch_size!r}")
+            raise ConfigurationError(f"batch_size must be a positive integer, got {self.batch_size!r}")
 
 
 class ShrinkingSampler:
@@ -147,7 +148,7 @@ class ShrinkingSampler:
     def __init__(self, space: ob.StateSpace, tracked: Sequence[int] = (0, 1), depth: int = 8, *,
                  rng: np.random.Generator, batch_size: int = 1024) -> None:
         if not isinstance(rng, np.random.Generator):
-            raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+            raise ConfigurationError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         self.options = ShrinkingSamplerOptions(tuple(tracked), depth, batch_size)
         self.space = space
         self._rng = rng
@@ -163,7 +164,7 @@ class ShrinkingSampler:
         try:
             self._reset_tree()
         except ValueError as error:  # the tree's own limits on dimensions and depth
-            raise ValueError(f"tracked reals {list(self.tracked)} at depth {depth}: {error}") from None
+            raise ConfigurationError(f"tracked reals {list(self.tracked)} at depth {depth}: {error}") from None
         self.samplers_allocated = 0
         self.samples_drawn = 0
         self.carves = 0
@@ -205,7 +206,7 @@ class ShrinkingSampler:
 
     def _allocate(self, space: ob.StateSpace) -> ShrinkingStateSampler:
         if space.getName() != self.space.getName():
-            raise ValueError(f"this ShrinkingSampler was made for state space {self.space.getName()!r}, but OMPL "
+            raise ConfigurationError(f"this ShrinkingSampler was made for state space {self.space.getName()!r}, but OMPL "
                              f"asked its allocator for a sampler of {space.getName()!r}; make one ShrinkingSampler "
                              f"per space")
         sampler = ShrinkingStateSampler(space, None)
@@ -274,11 +275,11 @@ class ShrinkingSampler:
         coordinates, optionally ``axes`` and ``classify``. Returns the voxels newly removed.
         """
         if not (callable(getattr(region, "contains", None)) or callable(region)):
-            raise ValueError(f"a region needs contains(lo, hi) and intersects(lo, hi) over the {len(self.tracked)} "
+            raise ConfigurationError(f"a region needs contains(lo, hi) and intersects(lo, hi) over the {len(self.tracked)} "
                              f"tracked coordinates (see shrink_sampler.tree.regions), got {type(region).__name__}")
         axes = getattr(region, "axes", None)
         if axes is not None and any(not 0 <= int(a) < len(self.tracked) for a in axes):
-            raise ValueError(f"region axes {tuple(axes)} are outside the {len(self.tracked)} tracked coordinates "
+            raise ConfigurationError(f"region axes {tuple(axes)} are outside the {len(self.tracked)} tracked coordinates "
                              f"(tree axis k is tracked index {list(self.tracked)}[k])")
         removed = self.tree.carve_region(region)
         self._note_carve()
@@ -294,19 +295,19 @@ class ShrinkingSampler:
         low = np.asarray(low, dtype=float).reshape(-1)
         high = np.asarray(high, dtype=float).reshape(-1)
         if low.shape != (k,) or high.shape != (k,):
-            raise ValueError(f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
+            raise ConfigurationError(f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
                              f"got {low.size} and {high.size}")
         for axis, coordinate in enumerate(self.coordinates):
             name = f"tracked index {coordinate.index} ({coordinate.path})"
             if math.isnan(low[axis]) or math.isnan(high[axis]):
-                raise ValueError(f"box bound of {name} is NaN: low={low[axis]}, high={high[axis]}")
+                raise ConfigurationError(f"box bound of {name} is NaN: low={low[axis]}, high={high[axis]}")
             if coordinate.periodic:
                 continue
             if low[axis] > high[axis]:
-                raise ValueError(f"box of {name} has low {low[axis]:.6g} > high {high[axis]:.6g} "
+                raise ConfigurationError(f"box of {name} has low {low[axis]:.6g} > high {high[axis]:.6g} "
                                  "(only SO(2) angles wrap)")
             if high[axis] < coordinate.low or low[axis] > coordinate.high:
-                raise ValueError(f"box [{low[axis]:.6g}, {high[axis]:.6g}] of {name} lies outside its bounds "
+                raise ConfigurationError(f"box [{low[axis]:.6g}, {high[axis]:.6g}] of {name} lies outside its bounds "
                                  f"[{coordinate.low:.6g}, {coordinate.high:.6g}]")
         return low, high
 
@@ -328,7 +329,7 @@ class ShrinkingSampler:
     def save(self, path: str | os.PathLike, *, signature: str) -> None:
         """Write the tree atomically, stamped with ``signature`` (what it is valid for: your world, robot, ...)."""
         if not isinstance(signature, str):
-            raise ValueError(f"signature must be a string, got {type(signature).__name__}")
+            raise ConfigurationError(f"signature must be a string, got {type(signature).__name__}")
         self.tree.save(path, signature=f"{signature}{_TRACKED_TAG}{','.join(map(str, self.tracked))}")
 
     def load(self, path: str | os.PathLike, *, signature: str) -> None:
@@ -336,30 +337,30 @@ class ShrinkingSampler:
 
         Raises
         ------
-        ValueError
+        FileFormatError
             When the file is damaged, was saved with another signature (both are named), for
             other tracked indices, bounds, periodicity or depth, or has no free space left.
             The current tree is then left untouched.
         """
         if not isinstance(signature, str):
-            raise ValueError(f"signature must be a string, got {type(signature).__name__}")
+            raise ConfigurationError(f"signature must be a string, got {type(signature).__name__}")
         tree = SampleSpaceTree.load(path)
         saved, tag, saved_tracked = tree.signature.rpartition(_TRACKED_TAG)
         if not tag:
-            raise ValueError(f"{path} was not written by ShrinkingSampler.save (its signature is {tree.signature!r})")
+            raise FileFormatError(f"{path} was not written by ShrinkingSampler.save (its signature is {tree.signature!r})")
         if saved != signature:
-            raise ValueError(f"{path} was saved with signature {saved!r}, not {signature!r}")
+            raise FileFormatError(f"{path} was saved with signature {saved!r}, not {signature!r}")
         tracked = ",".join(map(str, self.tracked))
         if saved_tracked != tracked:
-            raise ValueError(f"{path} tracks reals [{saved_tracked}], this sampler tracks [{tracked}]")
+            raise FileFormatError(f"{path} tracks reals [{saved_tracked}], this sampler tracks [{tracked}]")
         if not (np.array_equal(tree.low, self.low) and np.array_equal(tree.high, self.high)
                 and np.array_equal(tree.periodic, self.periodic) and tree.depth == self.options.depth):
-            raise ValueError(f"{path} covers {tree.low.tolist()}..{tree.high.tolist()} (periodic "
+            raise FileFormatError(f"{path} covers {tree.low.tolist()}..{tree.high.tolist()} (periodic "
                              f"{tree.periodic.tolist()}) at depth {tree.depth}, this sampler "
                              f"{self.low.tolist()}..{self.high.tolist()} (periodic {self.periodic.tolist()}) at depth "
                              f"{self.options.depth}")
         if tree.free_volume <= 0:
-            raise ValueError(f"{path} has no free space left")
+            raise FileFormatError(f"{path} has no free space left")
         self._use_tree(tree)
 
     def reset(self) -> None:
@@ -392,17 +393,17 @@ class ShrinkingSampler:
 def _trackable(layout: tuple[RealCoordinate, ...], index: int, space_name: str) -> RealCoordinate:
     if not 0 <= index < len(layout):
         listing = ", ".join(f"{c.index}: {c.path} ({c.kind})" for c in layout)
-        raise ValueError(f"tracked index {index} is outside the layout of {space_name!r}: copyToReals lists "
+        raise ConfigurationError(f"tracked index {index} is outside the layout of {space_name!r}: copyToReals lists "
                          f"{len(layout)} reals ({listing})")
     coordinate = layout[index]
     if coordinate.kind == "quaternion":
-        raise ValueError(f"tracked index {index} is a quaternion real of {coordinate.path}: a box of quaternion "
+        raise ConfigurationError(f"tracked index {index} is a quaternion real of {coordinate.path}: a box of quaternion "
                          f"components is no box of rotations, so it cannot be tracked; track positions instead")
     if not coordinate.trackable:
-        raise ValueError(f"tracked index {index} ({coordinate.path}) is neither a RealVector coordinate nor an SO(2) "
+        raise ConfigurationError(f"tracked index {index} ({coordinate.path}) is neither a RealVector coordinate nor an SO(2) "
                          f"angle; only those can be tracked (the others are drawn by the space's default sampler)")
     if not (math.isfinite(coordinate.low) and math.isfinite(coordinate.high)):
-        raise ValueError(f"tracked index {index} ({coordinate.path}) is unbounded: [{coordinate.low}, "
+        raise ConfigurationError(f"tracked index {index} ({coordinate.path}) is unbounded: [{coordinate.low}, "
                          f"{coordinate.high}]; give its RealVectorBounds finite values")
     return coordinate
 
