@@ -8,6 +8,7 @@ import pytest
 
 from shrink_sampler import SampleSpaceTree
 from shrink_sampler.carving.base_regions import DiscRegion
+from shrink_sampler.errors import FileFormatError
 
 
 @pytest.fixture
@@ -143,3 +144,78 @@ def test_wrong_magic_and_version(tree, tmp_path):
     (tmp_path / "v.sst").write_bytes(data[:8] + struct.pack("<I", 99) + data[12:])
     with pytest.raises(ValueError, match="version 99"):
         SampleSpaceTree.load(tmp_path / "v.sst")
+
+
+class _CountingOpen:
+    """``open`` that counts the bytes read through it."""
+
+    def __init__(self) -> None:
+        self.read = 0
+
+    def __call__(self, path, mode="r"):
+        stream = open(path, mode)
+        counter = self
+
+        class Reader:
+            def __enter__(self):
+                return self
+
+            def __exit__(self, *exc):
+                stream.close()
+
+            def fileno(self):
+                return stream.fileno()
+
+            def read(self, n=-1):
+                data = stream.read(n)
+                counter.read += len(data)
+                return data
+
+        return Reader()
+
+
+@pytest.mark.parametrize("kind", ["tree", "knowledge"])
+def test_a_huge_file_is_refused_by_its_header_without_reading_the_payload(tree, tmp_path, monkeypatch, kind):
+    from shrink_sampler.carving.knowledge_files import NamedTree, load_trees, save_trees
+    from shrink_sampler.tree import file_container
+
+    path = tmp_path / "huge.sst"
+    if kind == "tree":
+        tree.save(path, signature="s")
+    else:
+        save_trees(path, "s", [NamedTree("base", ("a", "b", "c"), tree)], {"boxes": []})
+    size = path.stat().st_size
+    with open(path, "r+b") as stream:
+        stream.truncate(1_500_000_000)  # sparse: 1.5 GB of trailing bytes after a valid file
+    counting = _CountingOpen()
+    monkeypatch.setattr(file_container, "open", counting, raising=False)
+    load = SampleSpaceTree.load if kind == "tree" else load_trees
+    with pytest.raises(FileFormatError, match=f"{1_500_000_000 - size} trailing bytes"):
+        load(path)
+    assert counting.read < 2 * size  # the prefix and the header, never the payload
+    # A header that declares more payload than the file holds: truncated, said before reading it.
+    data = path.read_bytes()[:size] if kind == "tree" else None
+    if data is not None:
+        prefix = struct.unpack_from("<8sII", data)
+        header = json.loads(data[16:16 + prefix[2]])
+        header["payload_length"] = 1_500_000_000
+        hb = json.dumps(header).encode()
+        path.write_bytes(struct.pack("<8sII", prefix[0], prefix[1], len(hb)) + hb + data[16 + prefix[2]:])
+        counting.read = 0
+        with pytest.raises(FileFormatError, match="invalid header|truncated"):
+            SampleSpaceTree.load(path)
+        assert counting.read < 2 * size
+
+
+def test_the_files_of_the_previous_version_still_load():
+    from pathlib import Path
+
+    from shrink_sampler.carving.knowledge import load_knowledge
+
+    data = Path(__file__).parent / "data"
+    tree = SampleSpaceTree.load(data / "obstacle_depth6_world41.sst")
+    assert tree.depth == 6 and tree.removed_voxels > 0
+    saved = load_knowledge(data / "arm_depth6_world41.sst")
+    assert saved.carve == "arm" and len(saved.arm_obstacles) == 0
+    q = np.array([[4.9, 2.9, 0, 0, 0, 0, 0], [-4.9, -2.9, 0, 0, 0, 0, 0]])
+    assert saved.is_carved(q).tolist() == [True, False]

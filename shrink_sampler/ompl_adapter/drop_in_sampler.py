@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shrink_sampler.carving.penetration_certificate import boxes_within_bounds
 from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, SamplerCore
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.ompl_adapter.bindings import ob, ou, require_sampler_allocator
@@ -55,19 +56,31 @@ from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
 from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler
 from shrink_sampler.tree import SampleSpaceTree
+from shrink_sampler.tree.voxel_blocks import VoxelBlock, voxel_aligned_box
 
-__all__ = ["ShrinkingSampler", "ShrinkingSamplerOptions", "TrackedRealDraws", "GAUSSIAN_TRIES"]
+#: The box helpers for carving certified boxes (``docs/usage.md``) are public here too:
+#: ``boxes_within_bounds`` (a box's part inside the bounds, wrapped on angles, as boxes) and
+#: ``voxel_aligned_box`` (a box as a ``VoxelBlock`` of whole grid cells, for ``carve_region``).
+__all__ = ["ShrinkingSampler", "ShrinkingSamplerOptions", "TrackedRealDraws", "CarveTooSmallWarning", "GAUSSIAN_TRIES",
+           "boxes_within_bounds", "voxel_aligned_box", "VoxelBlock"]
 
 #: Carves reported while OMPL has never allocated a sampler before :class:`SamplerNotUsedWarning`
 #: is given: a planner that uses the sampler allocates it before its first collision check of
 #: a sample, while carving a few known obstacles before planning must not warn.
 WARN_AFTER_CARVES = 50
 
+#: Carves kept waiting at most while no OMPL sampler is allocated (beyond, they are applied).
+MAX_DEFERRED = 100_000
+
 #: Boxes remembered by :meth:`ShrinkingSampler.carve_box` so that carving one again is free.
 RECENT_BOXES = 256
 
 #: Separates the caller's signature from the tracked indices in a saved tree's signature.
 _TRACKED_TAG = "|tracked="
+
+
+class CarveTooSmallWarning(UserWarning):
+    """A carved box held no whole cell of the tree, so it removed nothing (given once per sampler)."""
 
 
 @dataclass(frozen=True)
@@ -153,6 +166,7 @@ class ShrinkingSampler:
         self.space = space
         self._rng = rng
         layout = real_layout(space)
+        self._layout = layout
         self.coordinates = tuple(_trackable(layout, index, space.getName()) for index in self.options.tracked)
         self.low = np.array([c.low for c in self.coordinates])
         self.high = np.array([c.high for c in self.coordinates])
@@ -170,6 +184,8 @@ class ShrinkingSampler:
         self.carves = 0
         self._at_previous_check = (0, 0)
         self._warned_unused = False
+        self.small_boxes = 0  # carve_box calls whose box held no whole cell (see CarveTooSmallWarning)
+        self._warned_small = False
         # Every sampler handed to OMPL (and the allocator) is referenced here as well, so none
         # is freed while OMPL may still call it, whatever order C++ and Python tear down in.
         self._samplers: list[ShrinkingStateSampler] = []
@@ -186,7 +202,24 @@ class ShrinkingSampler:
 
     @property
     def tree(self) -> SampleSpaceTree:
+        """The tree, with every deferred carve applied (see :meth:`carve_box`)."""
+        if self._deferred:
+            self._apply_deferred()
         return self.core.tree
+
+    def _deferring(self) -> bool:
+        # Past the carves after which an unused sampler is warned about, no OMPL sampler will
+        # read the tree soon: carves wait until one is allocated or the tree is read.
+        return not self.samplers_allocated and self.carves > WARN_AFTER_CARVES
+
+    def _apply_deferred(self) -> None:
+        deferred, self._deferred = self._deferred, []
+        tree = self.core.tree
+        for kind, *what in deferred:
+            if kind == "box":
+                tree.carve_box(*what)
+            else:
+                tree.carve_region(*what)
 
     # -- the OMPL side -------------------------------------------------------------------------
 
@@ -206,9 +239,12 @@ class ShrinkingSampler:
 
     def _allocate(self, space: ob.StateSpace) -> ShrinkingStateSampler:
         if space.getName() != self.space.getName():
-            raise ConfigurationError(f"this ShrinkingSampler was made for state space {self.space.getName()!r}, but OMPL "
-                             f"asked its allocator for a sampler of {space.getName()!r}; make one ShrinkingSampler "
-                             f"per space")
+            raise ConfigurationError(
+                f"this ShrinkingSampler was made for state space {self.space.getName()!r}, but OMPL "
+                f"asked its allocator for a sampler of {space.getName()!r}; make one ShrinkingSampler "
+                f"per space")
+        if self._deferred:
+            self._apply_deferred()
         sampler = ShrinkingStateSampler(space, None)
         # After the sampler itself: each OMPL sampler seeds its RNG from OMPL's seed sequence
         # when made, so the default sampler comes second, as it always did.
@@ -237,7 +273,16 @@ class ShrinkingSampler:
         reaching past the bounds is clipped (an obstacle may cross the border); one lying
         entirely outside them is refused, as it is almost surely in other coordinates. On
         periodic (SO(2)) axes ``low > high`` wraps through +-pi; infinite bounds mean the whole
-        axis.
+        axis. A box over *every* real of the layout (e.g. a certificate's box over all joints) is
+        projected onto the tracked reals when it spans each untracked real's whole range, and
+        refused, naming the slice, when it does not. A box holding no whole cell removes nothing:
+        it is counted in ``small_boxes`` and warned about once (:class:`CarveTooSmallWarning`,
+        with the cell size and the depth that would resolve it).
+
+        While OMPL has allocated no sampler and more than ``WARN_AFTER_CARVES`` carves came
+        (a planner that draws its samples elsewhere, e.g. an informed one), carves wait in a
+        list, return 0 and cost almost nothing; they are applied when a sampler is allocated or
+        the tree is read (``tree``, ``free_fraction``, ``save``).
 
         Returns
         -------
@@ -254,14 +299,21 @@ class ShrinkingSampler:
         """
         low, high = self._checked_box(low, high)
         self._note_carve()
-        if self.tree.grow_count != self._recent_boxes_grow_count:  # someone restored voxels of the tree
+        tree = self.core.tree
+        if tree.grow_count != self._recent_boxes_grow_count:  # someone restored voxels of the tree
             self._recent_boxes.clear()
-            self._recent_boxes_grow_count = self.tree.grow_count
+            self._recent_boxes_grow_count = tree.grow_count
         key = (low.tobytes(), high.tobytes())
         if key in self._recent_boxes:  # carved already, and carving never regrows the tree
             self._recent_boxes.move_to_end(key)
             return 0
-        removed = self.tree.carve_box(low, high)
+        if not self._holds_a_voxel(low, high):
+            self._too_small(low, high)
+        if self._deferring() and len(self._deferred) < MAX_DEFERRED:
+            self._deferred.append(("box", low, high))
+            removed = 0
+        else:
+            removed = self.tree.carve_box(low, high)
         self._recent_boxes[key] = None
         if len(self._recent_boxes) > RECENT_BOXES:
             self._recent_boxes.popitem(last=False)
@@ -275,15 +327,53 @@ class ShrinkingSampler:
         coordinates, optionally ``axes`` and ``classify``. Returns the voxels newly removed.
         """
         if not (callable(getattr(region, "contains", None)) or callable(region)):
-            raise ConfigurationError(f"a region needs contains(lo, hi) and intersects(lo, hi) over the {len(self.tracked)} "
-                             f"tracked coordinates (see shrink_sampler.tree.regions), got {type(region).__name__}")
+            raise ConfigurationError(
+                f"a region needs contains(lo, hi) and intersects(lo, hi) over the {len(self.tracked)} "
+                f"tracked coordinates (see shrink_sampler.tree.regions), got {type(region).__name__}")
         axes = getattr(region, "axes", None)
         if axes is not None and any(not 0 <= int(a) < len(self.tracked) for a in axes):
-            raise ConfigurationError(f"region axes {tuple(axes)} are outside the {len(self.tracked)} tracked coordinates "
-                             f"(tree axis k is tracked index {list(self.tracked)}[k])")
-        removed = self.tree.carve_region(region)
+            raise ConfigurationError(
+                f"region axes {tuple(axes)} are outside the {len(self.tracked)} tracked coordinates "
+                f"(tree axis k is tracked index {list(self.tracked)}[k])")
         self._note_carve()
-        return removed
+        if self._deferring() and len(self._deferred) < MAX_DEFERRED:
+            self._deferred.append(("region", region))
+            return 0
+        return self.tree.carve_region(region)
+
+    def _holds_a_voxel(self, low: np.ndarray, high: np.ndarray) -> bool:
+        """Whether the box (clipped to the bounds) holds one whole voxel on every axis."""
+        voxel = (self.high - self.low) / 2**self.options.depth
+        for axis in range(len(self.tracked)):
+            lo, hi = low[axis], high[axis]
+            if self.periodic[axis] and (lo > hi or hi - lo >= self.high[axis] - self.low[axis]):
+                continue  # wraps: spans the period's edge, which a voxel edge is
+            lo, hi = max(lo, self.low[axis]), min(hi, self.high[axis])
+            if math.floor((hi - self.low[axis]) / voxel[axis]) - math.ceil((lo - self.low[axis]) / voxel[axis]) < 1:
+                return False
+        return True
+
+    def _too_small(self, low: np.ndarray, high: np.ndarray) -> None:
+        """Count a box that cannot remove a voxel; warn the first time, with the depth that would."""
+        self.small_boxes += 1
+        if self._warned_small:
+            return
+        self._warned_small = True
+        span = self.high - self.low
+        width = np.maximum(np.minimum(high, self.high) - np.maximum(low, self.low), 0.0)
+        # A box of width w holds a whole voxel of any alignment once the voxel is at most w / 2.
+        needed = [int(math.ceil(math.log2(2 * span[a] / width[a]))) if width[a] > 0 else None
+                  for a in range(len(self.tracked))]
+        depth = None if None in needed else max(needed)
+        limit = 62 // len(self.tracked)
+        advice = (f"depth={depth} would resolve boxes this size" + ("" if depth <= limit else
+                  f", beyond this sampler's limit of {limit} for {len(self.tracked)} tracked reals")
+                  if depth is not None else "a box of zero width never removes anything")
+        cells = ", ".join(f"{c.path}: {v:.4g}" for c, v in zip(self.coordinates, span / 2**self.options.depth))
+        warnings.warn(CarveTooSmallWarning(
+            f"carve_box({low.tolist()}, {high.tolist()}) removes nothing: it holds no whole cell of the tree "
+            f"(cell size at depth {self.options.depth}: {cells}); {advice}. Such boxes are counted in "
+            f"sampler.small_boxes; this warning is given once."), stacklevel=3)
 
     @property
     def free_fraction(self) -> float:
@@ -294,9 +384,12 @@ class ShrinkingSampler:
         k = len(self.tracked)
         low = np.asarray(low, dtype=float).reshape(-1)
         high = np.asarray(high, dtype=float).reshape(-1)
+        if low.shape == high.shape == (len(self._layout),) and len(self._layout) != k:
+            low, high = self._projected(low, high)
         if low.shape != (k,) or high.shape != (k,):
-            raise ConfigurationError(f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
-                             f"got {low.size} and {high.size}")
+            raise ConfigurationError(
+                f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
+                f"got {low.size} and {high.size}")
         for axis, coordinate in enumerate(self.coordinates):
             name = f"tracked index {coordinate.index} ({coordinate.path})"
             if math.isnan(low[axis]) or math.isnan(high[axis]):
@@ -305,11 +398,35 @@ class ShrinkingSampler:
                 continue
             if low[axis] > high[axis]:
                 raise ConfigurationError(f"box of {name} has low {low[axis]:.6g} > high {high[axis]:.6g} "
-                                 "(only SO(2) angles wrap)")
+                                         "(only SO(2) angles wrap)")
             if high[axis] < coordinate.low or low[axis] > coordinate.high:
                 raise ConfigurationError(f"box [{low[axis]:.6g}, {high[axis]:.6g}] of {name} lies outside its bounds "
-                                 f"[{coordinate.low:.6g}, {coordinate.high:.6g}]")
+                                         f"[{coordinate.low:.6g}, {coordinate.high:.6g}]")
         return low, high
+
+    def _projected(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A box over every real of the layout, as a box of tracked reals.
+
+        Sound only when the box spans every untracked real's whole range: the tree removes a
+        box of tracked reals for all values of the others.
+        """
+        partial = []
+        for c in self._layout:
+            if c.index in self.tracked:
+                continue
+            whole = (high[c.index] - low[c.index] >= 2 * math.pi) if c.periodic else (
+                low[c.index] <= c.low and high[c.index] >= c.high)
+            if not whole:
+                partial.append(f"{c.index} ({c.path}): [{low[c.index]:.6g}, {high[c.index]:.6g}] of "
+                               f"[{c.low:.6g}, {c.high:.6g}]")
+        if partial:
+            raise ConfigurationError(
+                f"a box over all {len(self._layout)} reals covers the untracked reals only in part "
+                f"({'; '.join(partial)}), and the tree removes a box of the tracked reals {list(self.tracked)} for "
+                f"every value of the others; pass low[{list(self.tracked)}], high[{list(self.tracked)}] only if every "
+                f"state in that slice collides whatever the untracked reals are")
+        index = list(self.tracked)
+        return low[index], high[index]
 
     def _note_carve(self) -> None:
         self.carves += 1
@@ -347,7 +464,8 @@ class ShrinkingSampler:
         tree = SampleSpaceTree.load(path)
         saved, tag, saved_tracked = tree.signature.rpartition(_TRACKED_TAG)
         if not tag:
-            raise FileFormatError(f"{path} was not written by ShrinkingSampler.save (its signature is {tree.signature!r})")
+            raise FileFormatError(
+                f"{path} was not written by ShrinkingSampler.save (its signature is {tree.signature!r})")
         if saved != signature:
             raise FileFormatError(f"{path} was saved with signature {saved!r}, not {signature!r}")
         tracked = ",".join(map(str, self.tracked))
@@ -355,10 +473,11 @@ class ShrinkingSampler:
             raise FileFormatError(f"{path} tracks reals [{saved_tracked}], this sampler tracks [{tracked}]")
         if not (np.array_equal(tree.low, self.low) and np.array_equal(tree.high, self.high)
                 and np.array_equal(tree.periodic, self.periodic) and tree.depth == self.options.depth):
-            raise FileFormatError(f"{path} covers {tree.low.tolist()}..{tree.high.tolist()} (periodic "
-                             f"{tree.periodic.tolist()}) at depth {tree.depth}, this sampler "
-                             f"{self.low.tolist()}..{self.high.tolist()} (periodic {self.periodic.tolist()}) at depth "
-                             f"{self.options.depth}")
+            raise FileFormatError(
+                f"{path} covers {tree.low.tolist()}..{tree.high.tolist()} (periodic "
+                f"{tree.periodic.tolist()}) at depth {tree.depth}, this sampler "
+                f"{self.low.tolist()}..{self.high.tolist()} (periodic {self.periodic.tolist()}) at depth "
+                f"{self.options.depth}")
         if tree.free_volume <= 0:
             raise FileFormatError(f"{path} has no free space left")
         self._use_tree(tree)
@@ -371,6 +490,7 @@ class ShrinkingSampler:
         self._use_tree(SampleSpaceTree(self.low, self.high, self.options.depth, periodic=self.periodic))
 
     def _use_tree(self, tree: SampleSpaceTree) -> None:
+        self._deferred: list[tuple] = []  # carves waiting for a sampler (see carve_box)
         if getattr(self, "core", None) is None:
             angles = [axis for axis, periodic in enumerate(self.periodic) if periodic]
             self.core = SamplerCore(tree, self.low, self.high, np.arange(len(self.tracked)), angles, self._rng,
@@ -394,17 +514,19 @@ def _trackable(layout: tuple[RealCoordinate, ...], index: int, space_name: str) 
     if not 0 <= index < len(layout):
         listing = ", ".join(f"{c.index}: {c.path} ({c.kind})" for c in layout)
         raise ConfigurationError(f"tracked index {index} is outside the layout of {space_name!r}: copyToReals lists "
-                         f"{len(layout)} reals ({listing})")
+                                 f"{len(layout)} reals ({listing})")
     coordinate = layout[index]
     if coordinate.kind == "quaternion":
-        raise ConfigurationError(f"tracked index {index} is a quaternion real of {coordinate.path}: a box of quaternion "
-                         f"components is no box of rotations, so it cannot be tracked; track positions instead")
+        raise ConfigurationError(
+            f"tracked index {index} is a quaternion real of {coordinate.path}: a box of quaternion "
+            f"components is no box of rotations, so it cannot be tracked; track positions instead")
     if not coordinate.trackable:
-        raise ConfigurationError(f"tracked index {index} ({coordinate.path}) is neither a RealVector coordinate nor an SO(2) "
-                         f"angle; only those can be tracked (the others are drawn by the space's default sampler)")
+        raise ConfigurationError(
+            f"tracked index {index} ({coordinate.path}) is neither a RealVector coordinate nor an SO(2) "
+            f"angle; only those can be tracked (the others are drawn by the space's default sampler)")
     if not (math.isfinite(coordinate.low) and math.isfinite(coordinate.high)):
         raise ConfigurationError(f"tracked index {index} ({coordinate.path}) is unbounded: [{coordinate.low}, "
-                         f"{coordinate.high}]; give its RealVectorBounds finite values")
+                                 f"{coordinate.high}]; give its RealVectorBounds finite values")
     return coordinate
 
 
