@@ -16,8 +16,8 @@ from shrink_sampler.carving.carve_rules import (
     carve_rule_names,
     register_carve_rule,
 )
-from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
-from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions, load_knowledge
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.planning.runs import (
     LEARNING_SAMPLERS,
     SAMPLER_KINDS,
@@ -88,6 +88,8 @@ def test_a_rule_written_here_is_drawn_around_saved_and_loaded(registered, world4
     again.load_tree(path)
     q = rng.uniform(knowledge.low, knowledge.high, size=(5000, 7))
     np.testing.assert_array_equal(again.is_carved(q), knowledge.is_carved(q))
+    with pytest.raises(FileFormatError, match="whose state only that rule reads"):
+        load_knowledge(path)
     with pytest.raises(ValueError, match="carve=test-low-elbow, this sampler has carve=arm"):
         ShrinkingSampling(world41, ShrinkingSamplingOptions(carve="arm"), rng=np.random.default_rng(6)).load_tree(path)
 

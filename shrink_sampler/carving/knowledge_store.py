@@ -238,6 +238,11 @@ def load_knowledge(path: str | os.PathLike) -> SavedKnowledge:
         refuse_retired(signature, path)
         known = None
         boxes = state.get("boxes") if state is not None else None
+        if state is not None and boxes is None:
+            carve = signature_fields(signature).get("carve", "?")
+            raise FileFormatError(f"{path} was saved by the carve rule {carve!r}, whose state only that rule reads: "
+                                  f"load it with ShrinkingSampling(world, ShrinkingSamplingOptions(carve={carve!r}))"
+                                  f".load_tree(path) and ask its is_carved(q)")
         if boxes is not None:
             margin = signature_fields(signature).get("margin", "")
             try:
