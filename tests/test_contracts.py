@@ -25,7 +25,7 @@ from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
 from shrink_sampler.carving.base_regions import RoundedRectangleRegion
 from shrink_sampler.carving.carve_rules import BaseRule, carve_rule_names, register_carve_rule
 from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
-from shrink_sampler.collision.reports import ObstacleFootprint
+from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.errors import FileFormatError
 from shrink_sampler.ompl_adapter import ob, ou
 from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES
@@ -119,11 +119,18 @@ def shrink_case(rule: str, tmp_path) -> Case:
                                   rng=np.random.default_rng(7))
     _carve_boxes(knowledge)
     reference: list[Callable[[np.ndarray], np.ndarray]] = [_boxes_carved]
+    later: list = []
     if rule == "arm":
+        # Half the boxes known up front, the rest learnt from collision reports between draws.
         footprints = _world_footprints()
-        knowledge.rule.from_state({"boxes": KnownArmObstacles(0.005, footprints).to_json()}, "test")
-        fresh = KnownArmObstacles(0.005, footprints)
-        reference.append(fresh.collides)
+        names = sorted(footprints)
+        first = {name: footprints[name] for name in names[::2]}
+        knowledge.rule.from_state({"boxes": KnownArmObstacles(0.005, first).to_json()}, "test")
+        reference.append(KnownArmObstacles(0.005, first).collides)
+        rest = [CollisionReport(np.zeros(7), "forearm_link", name, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1),
+                                footprints[name]) for name in names[1::2]]
+        later.append(lambda: knowledge.on_collision(rest))
+        later.append(lambda: reference.append(KnownArmObstacles(0.005, footprints).collides))
     elif rule == "test-no-high-shoulder":
         knowledge.rule.from_state({"active": True}, "test")  # as after a first collision
         reference.append(lambda q: q[:, 3] > SHOULDER_LIMIT)
@@ -138,6 +145,8 @@ def shrink_case(rule: str, tmp_path) -> Case:
     def carve_more():
         knowledge.tree.carve_box(np.array([0.0, -3.0]), np.array([1.25, -1.5]))
         extra.append(lambda q: (q[:, 0] >= 0.0) & (q[:, 0] < 1.25) & (q[:, 1] < -1.5))
+        for step in later:
+            step()
 
     def load_copy(path):
         copy = ShrinkingSampling(WORLD, knowledge.options, rng=np.random.default_rng(8))

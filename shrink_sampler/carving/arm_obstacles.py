@@ -55,6 +55,7 @@ from shrink_sampler.robot.cell_kinematics import (
     AxisPoints,
     axis_point_positions,
 )
+from shrink_sampler.tree.buffered_sampler import ChangeLog
 
 __all__ = ["KnownArmObstacles", "ARM_REACH", "MAX_ARM_SAFETY_MARGIN", "box_frames"]
 
@@ -106,6 +107,8 @@ class KnownArmObstacles:
         self.footprints: dict[str, ObstacleFootprint] = {}
         self.mutation_count = 0
         self.grow_count = 0  # known boxes are never forgotten
+        # Which base positions each new box can concern: buffered draws re-check only those.
+        self.change_log = ChangeLog()
         self._index: _ReachIndex | None = None  # rebuilt lazily after boxes were added
         for name, footprint in (footprints or {}).items():
             self._add(name, footprint)
@@ -132,6 +135,11 @@ class KnownArmObstacles:
         self.footprints[name] = footprint
         self._index = None
         self.mutation_count += 1
+        # No arm axis point is farther than ARM_REACH from the base's axis, and no point of the
+        # footprint farther than its half-diagonal from its centre.
+        reach = ARM_REACH + math.hypot(*footprint.half_extents) + 1e-6
+        center = np.asarray(footprint.center, dtype=float)
+        self.change_log.record((center - reach, center + reach))  # over base x and y, the first columns
 
     def collides(self, q: np.ndarray) -> np.ndarray:
         """(n,) bool: configurations (n, >= 6) that certainly put an arm link into a known box.

@@ -173,6 +173,11 @@ class ArmRule(BaseRule):
     def mutation_count(self, value: int) -> None:
         pass  # the known boxes count their own changes
 
+    @property
+    def change_log(self):
+        """Where new known boxes can remove configurations (base positions within reach)."""
+        return self.arm_obstacles.change_log
+
     def learn(self, reports: list[CollisionReport]) -> bool:
         carved = super().learn(reports)
         return self.arm_obstacles.learn(reports) > 0 or carved

@@ -82,6 +82,11 @@ class _RuleRegion:
     def grow_count(self) -> int:
         return getattr(self.rule, "grow_count", 0)
 
+    @property
+    def change_log(self):
+        """The rule's :class:`~shrink_sampler.tree.buffered_sampler.ChangeLog`, if it keeps one."""
+        return getattr(self.rule, "change_log", None)
+
     def is_free(self, q: np.ndarray) -> np.ndarray:
         return ~np.asarray(self.rule.is_carved(q), dtype=bool)
 

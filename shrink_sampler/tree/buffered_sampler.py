@@ -47,6 +47,8 @@ class ChangeLog:
         """The boxes of the carves after ``serial``; None when one is unknown or forgotten."""
         if serial == self.serial:
             return []
+        if serial > self.serial:
+            return None  # another log's serial
         wanted = self.serial - serial
         if wanted > len(self._entries):
             return None  # forgotten
@@ -61,8 +63,8 @@ class BufferedDraws:
     ``proposed_free`` regions times a box; rows another region holds are dropped, which leaves
     the rest uniform over what every region leaves. A region is any object with a vectorised
     ``is_free(points)`` over its ``columns`` of a row, and ``mutation_count`` / ``grow_count``
-    counters (:class:`SampleSpaceTree` is one); a tree's ``change_log`` tells which boxes a
-    carve touched.
+    counters (:class:`SampleSpaceTree` is one); a region's ``change_log`` (:class:`ChangeLog`)
+    tells which boxes a change touched, over all its columns or the leading ones.
 
     Soundness: no row is handed out from space carved before it is handed out. After a carve
     the remaining rows that lie inside the carve's bounding box are marked suspect (one
@@ -136,8 +138,9 @@ class BufferedDraws:
                 suspect[:] = True
             else:
                 points = rest if columns is None else rest[:, columns]
-                for lo, hi in boxes:
-                    suspect |= ((points >= lo) & (points <= hi)).all(axis=1)
+                for lo, hi in boxes:  # a box may bound only the leading columns
+                    lead = points[:, :lo.size]
+                    suspect |= ((lead >= lo) & (lead <= hi)).all(axis=1)
             self._suspects = self._suspects or bool(suspect.any())
 
     def _set_batch(self, batch: np.ndarray) -> None:
