@@ -16,7 +16,7 @@ import argparse
 
 import numpy as np
 
-from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.carving.carve_rules import carve_rule_names
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
 
@@ -26,7 +26,7 @@ def main() -> None:
     parser.add_argument("--worlds", type=int, default=5)
     parser.add_argument("--goals", type=int, default=3)
     parser.add_argument("--iterations", type=int, default=1000)
-    parser.add_argument("--carve", choices=CARVE_MODES, default="contact")
+    parser.add_argument("--carve", choices=carve_rule_names(), default="contact")
     args = parser.parse_args()
 
     print(f"{args.worlds} worlds x {args.goals} missions x {args.iterations} iterations, carve={args.carve}")
