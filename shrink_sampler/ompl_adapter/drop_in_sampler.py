@@ -247,7 +247,7 @@ class ShrinkingSampler:
             self._apply_deferred()
         sampler = ShrinkingStateSampler(space, None)
         # After the sampler itself: each OMPL sampler seeds its RNG from OMPL's seed sequence
-        # when made, so the default sampler comes second, as it always did.
+        # when made, so this order fixes every draw of a seeded run.
         sampler.draws = TrackedRealDraws(space, self)
         self._samplers.append(sampler)
         self.samplers_allocated += 1
