@@ -101,7 +101,9 @@ class BufferedDraws:
         self._next = 0  # next row to hand out
         # Per region, which rows of the batch may have been carved since they were checked.
         self._suspect = [np.zeros(0, dtype=bool) for _ in self._regions]
+        self._any = np.zeros(0, dtype=bool)  # suspect in some region
         self._suspects = False  # whether any row is suspect (the fast path per draw)
+        self._clear_until = 0  # rows [_next, _clear_until) are not suspect
         self._seen = [self._counters(region) for region, _ in self._regions]
         self._mutations = self._mutation_total()
 
@@ -141,12 +143,16 @@ class BufferedDraws:
                 for lo, hi in boxes:  # a box may bound only the leading columns
                     lead = points[:, :lo.size]
                     suspect |= ((lead >= lo) & (lead <= hi)).all(axis=1)
+            self._any[self._next:] |= suspect
             self._suspects = self._suspects or bool(suspect.any())
+        self._clear_until = self._next
 
     def _set_batch(self, batch: np.ndarray) -> None:
         self._batch, self._next = batch, 0
         self._suspect = [np.zeros(batch.shape[0], dtype=bool) for _ in self._regions]
+        self._any = np.zeros(batch.shape[0], dtype=bool)
         self._suspects = False
+        self._clear_until = batch.shape[0]
 
     def _recheck(self) -> None:
         """Re-check the suspect rows of the next chunk, dropping the carved ones (order kept)."""
@@ -158,14 +164,17 @@ class BufferedDraws:
             if suspect.any():
                 points = chunk[suspect] if columns is None else chunk[suspect][:, columns]
                 free[suspect] = region.is_free(points)
-        kept = chunk[free]
-        # Kept rows move to the end of the chunk, in order; the rows before stay unused.
-        begin = stop - kept.shape[0]
-        self._batch[begin:stop] = kept
+        # Every row kept is checked now: no flag of the chunk holds any more.
         for suspect in self._suspect:
             suspect[start:stop] = False
-        self._next = begin
-        self._suspects = any(suspect[stop:].any() for suspect in self._suspect)
+        self._any[start:stop] = False
+        if not free.all():
+            kept = chunk[free]
+            # Kept rows move to the end of the chunk, in order; the rows before stay unused.
+            begin = stop - kept.shape[0]
+            self._batch[begin:stop] = kept
+            self._next = begin
+        self._clear_until = stop
 
     def draw(self) -> np.ndarray:
         """One row (D,). Raises NoFreeSpaceError when nothing is free."""
@@ -189,9 +198,14 @@ class BufferedDraws:
                     raise NoFreeSpaceError(f"{EMPTY_BATCHES} batches of {self.batch_size} proposals held no "
                                            "row free in every region")
                 continue
-            if self._suspects and any(suspect[self._next] for suspect in self._suspect):
-                self._recheck()
-                continue
+            if self._suspects and self._next >= self._clear_until:
+                # Hand out the rows up to the next suspect one unchecked; re-check from it.
+                window = self._any[self._next:self._next + self.check_size]
+                hits = np.flatnonzero(window)
+                if hits.size and hits[0] == 0:
+                    self._recheck()
+                    continue
+                self._clear_until = self._next + (int(hits[0]) if hits.size else window.size)
             break
         row = self._batch[self._next]
         self._next += 1
