@@ -47,22 +47,37 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shrink_sampler.carving.penetration_certificate import boxes_within_bounds
+from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, SamplerCore
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.ompl_adapter.bindings import ob, ou, require_sampler_allocator
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
-from shrink_sampler.tree import NoFreeSpaceError, SampleSpaceTree
+from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler
+from shrink_sampler.tree import SampleSpaceTree
+from shrink_sampler.tree.voxel_blocks import VoxelBlock, voxel_aligned_box
 from shrink_sampler.tree.voxel_grid import flat_floats
 
-#: Gaussian redraws of the tracked reals before the default draw is kept.
-GAUSSIAN_TRIES = 100
+#: The box helpers for carving certified boxes (``docs/usage.md``) are public here too:
+#: ``boxes_within_bounds`` (a box's part inside the bounds, wrapped on angles, as boxes) and
+#: ``voxel_aligned_box`` (a box as a ``VoxelBlock`` of whole grid cells, for ``carve_region``).
+__all__ = ["ShrinkingSampler", "ShrinkingSamplerOptions", "TrackedRealDraws", "CarveTooSmallWarning", "GAUSSIAN_TRIES",
+           "boxes_within_bounds", "voxel_aligned_box", "VoxelBlock"]
 
 #: Carves reported while OMPL has never allocated a sampler before :class:`SamplerNotUsedWarning`
 #: is given: a planner that uses the sampler allocates it before its first collision check of
 #: a sample, while carving a few known obstacles before planning must not warn.
 WARN_AFTER_CARVES = 50
 
+#: Carves kept waiting at most while no OMPL sampler is allocated (beyond, they are applied).
+MAX_DEFERRED = 100_000
+
 #: Separates the caller's signature from the tracked indices in a saved tree's signature.
 _TRACKED_TAG = "|tracked="
+
+
+class CarveTooSmallWarning(UserWarning):
+    """A carved box held no whole cell of the tree, so it removed nothing (given once per sampler)."""
 
 
 @dataclass(frozen=True)
@@ -87,19 +102,19 @@ class ShrinkingSamplerOptions:
     def __post_init__(self) -> None:
         tracked = tuple(self.tracked)
         if not tracked:
-            raise ValueError("tracked must name at least one real")
+            raise ConfigurationError("tracked must name at least one real")
         for index in tracked:
             if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
-                raise ValueError(f"tracked indices must be integers (positions in copyToReals), got {index!r}")
+                raise ConfigurationError(f"tracked indices must be integers (positions in copyToReals), got {index!r}")
         tracked = tuple(int(i) for i in tracked)
         if len(set(tracked)) != len(tracked):
-            raise ValueError(f"tracked indices repeat: {list(tracked)}")
+            raise ConfigurationError(f"tracked indices repeat: {list(tracked)}")
         object.__setattr__(self, "tracked", tracked)
         if isinstance(self.depth, bool) or not isinstance(self.depth, (int, np.integer)) or self.depth < 1:
-            raise ValueError(f"depth must be a positive integer, got {self.depth!r}")
+            raise ConfigurationError(f"depth must be a positive integer, got {self.depth!r}")
         if isinstance(self.batch_size, bool) or not isinstance(self.batch_size, (int, np.integer)) \
                 or self.batch_size < 1:
-            raise ValueError(f"batch_size must be a positive integer, got {self.batch_size!r}")
+            raise ConfigurationError(f"batch_size must be a positive integer, got {self.batch_size!r}")
 
 
 class ShrinkingSampler:
@@ -121,9 +136,13 @@ class ShrinkingSampler:
 
     Attributes
     ----------
-    space, options, rng
+    space, options
+    rng : numpy.random.Generator
+        Read-only: the stream given at construction (the draws hold it).
     coordinates : tuple of RealCoordinate
         The tracked reals, in ``tracked`` order (the tree's axes).
+    core : SamplerCore
+        The tree and the draws (:mod:`shrink_sampler.carving.sampler_core`).
     tree : SampleSpaceTree
         Replaced by :meth:`load` and :meth:`reset`; never hold on to it across those.
     samplers_allocated, samples_drawn, carves : int
@@ -139,11 +158,12 @@ class ShrinkingSampler:
     def __init__(self, space: ob.StateSpace, tracked: Sequence[int] = (0, 1), depth: int = 8, *,
                  rng: np.random.Generator, batch_size: int = 1024) -> None:
         if not isinstance(rng, np.random.Generator):
-            raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+            raise ConfigurationError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         self.options = ShrinkingSamplerOptions(tuple(tracked), depth, batch_size)
         self.space = space
-        self.rng = rng
+        self._rng = rng
         layout = real_layout(space)
+        self._layout = layout
         self.coordinates = tuple(_trackable(layout, index, space.getName()) for index in self.options.tracked)
         self.low = np.array([c.low for c in self.coordinates])
         self.high = np.array([c.high for c in self.coordinates])
@@ -155,20 +175,48 @@ class ShrinkingSampler:
         try:
             self._reset_tree()
         except ValueError as error:  # the tree's own limits on dimensions and depth
-            raise ValueError(f"tracked reals {list(self.tracked)} at depth {depth}: {error}") from None
+            raise ConfigurationError(f"tracked reals {list(self.tracked)} at depth {depth}: {error}") from None
         self.samplers_allocated = 0
         self.samples_drawn = 0
         self.carves = 0
         self._at_previous_check = (0, 0)
         self._warned_unused = False
+        self.small_boxes = 0  # carve_box calls whose box held no whole cell (see CarveTooSmallWarning)
+        self._warned_small = False
         # Every sampler handed to OMPL (and the allocator) is referenced here as well, so none
         # is freed while OMPL may still call it, whatever order C++ and Python tear down in.
-        self._samplers: list[TreeStateSampler] = []
+        self._samplers: list[ShrinkingStateSampler] = []
         self._allocator: ob.StateSamplerAllocator | None = None
 
     @property
     def tracked(self) -> tuple[int, ...]:
         return self.options.tracked
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator of every tree draw (read-only: the draws hold it from the start)."""
+        return self._rng
+
+    @property
+    def tree(self) -> SampleSpaceTree:
+        """The tree, with every deferred carve applied (see :meth:`carve_box`)."""
+        if self._deferred:
+            self._apply_deferred()
+        return self.core.tree
+
+    def _deferring(self) -> bool:
+        # Past the carves after which an unused sampler is warned about, no OMPL sampler will
+        # read the tree soon: carves wait until one is allocated or the tree is read.
+        return not self.samplers_allocated and self.carves > WARN_AFTER_CARVES
+
+    def _apply_deferred(self) -> None:
+        deferred, self._deferred = self._deferred, []
+        tree = self.core.tree
+        for kind, *what in deferred:
+            if kind == "box":
+                tree.carve_box(*what)
+            else:
+                tree.carve_region(*what)
 
     # -- the OMPL side -------------------------------------------------------------------------
 
@@ -186,12 +234,18 @@ class ShrinkingSampler:
             self._allocator = ob.StateSamplerAllocator(self._allocate)
         return self._allocator
 
-    def _allocate(self, space: ob.StateSpace) -> "TreeStateSampler":
+    def _allocate(self, space: ob.StateSpace) -> ShrinkingStateSampler:
         if space.getName() != self.space.getName():
-            raise ValueError(f"this ShrinkingSampler was made for state space {self.space.getName()!r}, but OMPL "
-                             f"asked its allocator for a sampler of {space.getName()!r}; make one ShrinkingSampler "
-                             f"per space")
-        sampler = TreeStateSampler(space, self)
+            raise ConfigurationError(
+                f"this ShrinkingSampler was made for state space {self.space.getName()!r}, but OMPL "
+                f"asked its allocator for a sampler of {space.getName()!r}; make one ShrinkingSampler "
+                f"per space")
+        if self._deferred:
+            self._apply_deferred()
+        sampler = ShrinkingStateSampler(space, None)
+        # After the sampler itself: each OMPL sampler seeds its RNG from OMPL's seed sequence
+        # when made, so this order fixes every draw of a seeded run.
+        sampler.draws = TrackedRealDraws(space, self)
         self._samplers.append(sampler)
         self.samplers_allocated += 1
         return sampler
@@ -216,15 +270,23 @@ class ShrinkingSampler:
         reaching past the bounds is clipped (an obstacle may cross the border); one lying
         entirely outside them is refused, as it is almost surely in other coordinates. On
         periodic (SO(2)) axes ``low > high`` wraps through +-pi; infinite bounds mean the whole
-        axis.
+        axis. A box over *every* real of the layout (e.g. a certificate's box over all joints) is
+        projected onto the tracked reals when it spans each untracked real's whole range, and
+        refused, naming the slice, when it does not. A box holding no whole cell removes nothing:
+        it is counted in ``small_boxes`` and warned about once (:class:`CarveTooSmallWarning`,
+        with the cell size and the depth that would resolve it).
+
+        While OMPL has allocated no sampler and more than ``WARN_AFTER_CARVES`` carves came
+        (a planner that draws its samples elsewhere, e.g. an informed one), carves wait in a
+        list, return 0 and cost almost nothing; they are applied when a sampler is allocated or
+        the tree is read (``tree``, ``free_fraction``, ``save``).
 
         Returns
         -------
         int
-            Voxels newly removed. A box carved before, one holding no whole voxel and one
-            inside carved space return 0 in microseconds (see
-            :meth:`SampleSpaceTree.carve_box`), so a validity checker may carve what it hits
-            on every hit.
+            Voxels newly removed. The tree remembers the boxes it carved, so a box carved
+            before returns 0 in about a microsecond and a validity checker may carve an
+            obstacle on every hit.
 
         Raises
         ------
@@ -234,6 +296,11 @@ class ShrinkingSampler:
         """
         low, high = self._checked_box(low, high)
         self._note_carve()
+        if not self._holds_a_voxel(low, high):
+            self._too_small(low, high)
+        if self._deferring() and len(self._deferred) < MAX_DEFERRED:
+            self._deferred.append(("box", low, high))
+            return 0
         return self.tree.carve_box(low, high)  # the tree answers boxes carved before at once
 
     def carve_region(self, region: object) -> int:
@@ -244,15 +311,54 @@ class ShrinkingSampler:
         coordinates, optionally ``axes`` and ``classify``. Returns the voxels newly removed.
         """
         if not (callable(getattr(region, "contains", None)) or callable(region)):
-            raise ValueError(f"a region needs contains(lo, hi) and intersects(lo, hi) over the {len(self.tracked)} "
-                             f"tracked coordinates (see shrink_sampler.tree.regions), got {type(region).__name__}")
+            raise ConfigurationError(
+                f"a region needs contains(lo, hi) and intersects(lo, hi) over the {len(self.tracked)} "
+                f"tracked coordinates (see shrink_sampler.tree.regions), got {type(region).__name__}")
         axes = getattr(region, "axes", None)
         if axes is not None and any(not 0 <= int(a) < len(self.tracked) for a in axes):
-            raise ValueError(f"region axes {tuple(axes)} are outside the {len(self.tracked)} tracked coordinates "
-                             f"(tree axis k is tracked index {list(self.tracked)}[k])")
-        removed = self.tree.carve_region(region)
+            raise ConfigurationError(
+                f"region axes {tuple(axes)} are outside the {len(self.tracked)} tracked coordinates "
+                f"(tree axis k is tracked index {list(self.tracked)}[k])")
         self._note_carve()
-        return removed
+        if self._deferring() and len(self._deferred) < MAX_DEFERRED:
+            self._deferred.append(("region", region))
+            return 0
+        return self.tree.carve_region(region)
+
+    def _holds_a_voxel(self, low: list[float], high: list[float]) -> bool:
+        """Whether the box (clipped to the bounds) holds one whole voxel on every axis."""
+        voxel = (self.high - self.low) / 2**self.options.depth
+        for axis in range(len(self.tracked)):
+            lo, hi = low[axis], high[axis]
+            if self.periodic[axis] and (lo > hi or hi - lo >= self.high[axis] - self.low[axis]):
+                continue  # wraps: spans the period's edge, which a voxel edge is
+            lo, hi = max(lo, self.low[axis]), min(hi, self.high[axis])
+            if math.floor((hi - self.low[axis]) / voxel[axis]) - math.ceil((lo - self.low[axis]) / voxel[axis]) < 1:
+                return False
+        return True
+
+    def _too_small(self, low: list[float], high: list[float]) -> None:
+        """Count a box that cannot remove a voxel; warn the first time, with the depth that would."""
+        self.small_boxes += 1
+        if self._warned_small:
+            return
+        self._warned_small = True
+        low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+        span = self.high - self.low
+        width = np.maximum(np.minimum(high, self.high) - np.maximum(low, self.low), 0.0)
+        # A box of width w holds a whole voxel of any alignment once the voxel is at most w / 2.
+        needed = [int(math.ceil(math.log2(2 * span[a] / width[a]))) if width[a] > 0 else None
+                  for a in range(len(self.tracked))]
+        depth = None if None in needed else max(needed)
+        limit = 62 // len(self.tracked)
+        advice = (f"depth={depth} would resolve boxes this size" + ("" if depth <= limit else
+                  f", beyond this sampler's limit of {limit} for {len(self.tracked)} tracked reals")
+                  if depth is not None else "a box of zero width never removes anything")
+        cells = ", ".join(f"{c.path}: {v:.4g}" for c, v in zip(self.coordinates, span / 2**self.options.depth))
+        warnings.warn(CarveTooSmallWarning(
+            f"carve_box({low.tolist()}, {high.tolist()}) removes nothing: it holds no whole cell of the tree "
+            f"(cell size at depth {self.options.depth}: {cells}); {advice}. Such boxes are counted in "
+            f"sampler.small_boxes; this warning is given once."), stacklevel=3)
 
     @property
     def free_fraction(self) -> float:
@@ -266,22 +372,49 @@ class ShrinkingSampler:
         if low_list is None or high_list is None or len(low_list) != k or len(high_list) != k:
             low_array = np.asarray(low, dtype=float).reshape(-1)
             high_array = np.asarray(high, dtype=float).reshape(-1)
+            if low_array.shape == high_array.shape == (len(self._layout),) and len(self._layout) != k:
+                low_array, high_array = self._projected(low_array, high_array)
             if low_array.shape != (k,) or high_array.shape != (k,):
-                raise ValueError(f"a box has {k} low and {k} high values (one per tracked index "
-                                 f"{list(self.tracked)}), got {low_array.size} and {high_array.size}")
+                raise ConfigurationError(
+                    f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
+                    f"got {low_array.size} and {high_array.size}")
             low_list, high_list = low_array.tolist(), high_array.tolist()
         for coordinate, low_a, high_a in zip(self.coordinates, low_list, high_list):
             if math.isnan(low_a) or math.isnan(high_a):
-                raise ValueError(f"box bound of {_axis_name(coordinate)} is NaN: low={low_a}, high={high_a}")
+                raise ConfigurationError(f"box bound of {_axis_name(coordinate)} is NaN: low={low_a}, high={high_a}")
             if coordinate.periodic:
                 continue
             if low_a > high_a:
-                raise ValueError(f"box of {_axis_name(coordinate)} has low {low_a:.6g} > high {high_a:.6g} "
-                                 "(only SO(2) angles wrap)")
+                raise ConfigurationError(f"box of {_axis_name(coordinate)} has low {low_a:.6g} > high {high_a:.6g} "
+                                         "(only SO(2) angles wrap)")
             if high_a < coordinate.low or low_a > coordinate.high:
-                raise ValueError(f"box [{low_a:.6g}, {high_a:.6g}] of {_axis_name(coordinate)} lies outside its "
-                                 f"bounds [{coordinate.low:.6g}, {coordinate.high:.6g}]")
+                raise ConfigurationError(f"box [{low_a:.6g}, {high_a:.6g}] of {_axis_name(coordinate)} lies outside "
+                                         f"its bounds [{coordinate.low:.6g}, {coordinate.high:.6g}]")
         return low_list, high_list
+
+    def _projected(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A box over every real of the layout, as a box of tracked reals.
+
+        Sound only when the box spans every untracked real's whole range: the tree removes a
+        box of tracked reals for all values of the others.
+        """
+        partial = []
+        for c in self._layout:
+            if c.index in self.tracked:
+                continue
+            whole = (high[c.index] - low[c.index] >= 2 * math.pi) if c.periodic else (
+                low[c.index] <= c.low and high[c.index] >= c.high)
+            if not whole:
+                partial.append(f"{c.index} ({c.path}): [{low[c.index]:.6g}, {high[c.index]:.6g}] of "
+                               f"[{c.low:.6g}, {c.high:.6g}]")
+        if partial:
+            raise ConfigurationError(
+                f"a box over all {len(self._layout)} reals covers the untracked reals only in part "
+                f"({'; '.join(partial)}), and the tree removes a box of the tracked reals {list(self.tracked)} for "
+                f"every value of the others; pass low[{list(self.tracked)}], high[{list(self.tracked)}] only if every "
+                f"state in that slice collides whatever the untracked reals are")
+        index = list(self.tracked)
+        return low[index], high[index]
 
     def _note_carve(self) -> None:
         self.carves += 1
@@ -301,7 +434,7 @@ class ShrinkingSampler:
     def save(self, path: str | os.PathLike, *, signature: str) -> None:
         """Write the tree atomically, stamped with ``signature`` (what it is valid for: your world, robot, ...)."""
         if not isinstance(signature, str):
-            raise ValueError(f"signature must be a string, got {type(signature).__name__}")
+            raise ConfigurationError(f"signature must be a string, got {type(signature).__name__}")
         self.tree.save(path, signature=f"{signature}{_TRACKED_TAG}{','.join(map(str, self.tracked))}")
 
     def load(self, path: str | os.PathLike, *, signature: str) -> None:
@@ -309,30 +442,32 @@ class ShrinkingSampler:
 
         Raises
         ------
-        ValueError
+        FileFormatError
             When the file is damaged, was saved with another signature (both are named), for
             other tracked indices, bounds, periodicity or depth, or has no free space left.
             The current tree is then left untouched.
         """
         if not isinstance(signature, str):
-            raise ValueError(f"signature must be a string, got {type(signature).__name__}")
+            raise ConfigurationError(f"signature must be a string, got {type(signature).__name__}")
         tree = SampleSpaceTree.load(path)
         saved, tag, saved_tracked = tree.signature.rpartition(_TRACKED_TAG)
         if not tag:
-            raise ValueError(f"{path} was not written by ShrinkingSampler.save (its signature is {tree.signature!r})")
+            raise FileFormatError(
+                f"{path} was not written by ShrinkingSampler.save (its signature is {tree.signature!r})")
         if saved != signature:
-            raise ValueError(f"{path} was saved with signature {saved!r}, not {signature!r}")
+            raise FileFormatError(f"{path} was saved with signature {saved!r}, not {signature!r}")
         tracked = ",".join(map(str, self.tracked))
         if saved_tracked != tracked:
-            raise ValueError(f"{path} tracks reals [{saved_tracked}], this sampler tracks [{tracked}]")
+            raise FileFormatError(f"{path} tracks reals [{saved_tracked}], this sampler tracks [{tracked}]")
         if not (np.array_equal(tree.low, self.low) and np.array_equal(tree.high, self.high)
                 and np.array_equal(tree.periodic, self.periodic) and tree.depth == self.options.depth):
-            raise ValueError(f"{path} covers {tree.low.tolist()}..{tree.high.tolist()} (periodic "
-                             f"{tree.periodic.tolist()}) at depth {tree.depth}, this sampler "
-                             f"{self.low.tolist()}..{self.high.tolist()} (periodic {self.periodic.tolist()}) at depth "
-                             f"{self.options.depth}")
+            raise FileFormatError(
+                f"{path} covers {tree.low.tolist()}..{tree.high.tolist()} (periodic "
+                f"{tree.periodic.tolist()}) at depth {tree.depth}, this sampler "
+                f"{self.low.tolist()}..{self.high.tolist()} (periodic {self.periodic.tolist()}) at depth "
+                f"{self.options.depth}")
         if tree.free_volume <= 0:
-            raise ValueError(f"{path} has no free space left")
+            raise FileFormatError(f"{path} has no free space left")
         self._use_tree(tree)
 
     def reset(self) -> None:
@@ -343,8 +478,17 @@ class ShrinkingSampler:
         self._use_tree(SampleSpaceTree(self.low, self.high, self.options.depth, periodic=self.periodic))
 
     def _use_tree(self, tree: SampleSpaceTree) -> None:
-        self.tree = tree
-        self._draw_tracked = tree.sampler(self.rng, self.options.batch_size).draw
+        self._deferred: list[tuple] = []  # carves waiting for a sampler (see carve_box)
+        if getattr(self, "core", None) is None:
+            angles = [axis for axis, periodic in enumerate(self.periodic) if periodic]
+            self.core = SamplerCore(tree, self.low, self.high, np.arange(len(self.tracked)), angles, self._rng,
+                                    self.options.batch_size)
+        else:
+            self.core.use_tree(tree)
+
+    def draw_tracked(self) -> np.ndarray:
+        """One draw (k,) of the tracked reals, uniform over the free voxels (what ``sampleUniform`` writes)."""
+        return self.core.draw()
 
     def __repr__(self) -> str:
         return (f"ShrinkingSampler(space={self.space.getName()!r}, tracked={list(self.tracked)}, "
@@ -352,42 +496,35 @@ class ShrinkingSampler:
                 f"samplers_allocated={self.samplers_allocated})")
 
 
-def _axis_name(coordinate: RealCoordinate) -> str:
-    return f"tracked index {coordinate.index} ({coordinate.path})"
-
-
 def _trackable(layout: tuple[RealCoordinate, ...], index: int, space_name: str) -> RealCoordinate:
     if not 0 <= index < len(layout):
         listing = ", ".join(f"{c.index}: {c.path} ({c.kind})" for c in layout)
-        raise ValueError(f"tracked index {index} is outside the layout of {space_name!r}: copyToReals lists "
-                         f"{len(layout)} reals ({listing})")
+        raise ConfigurationError(f"tracked index {index} is outside the layout of {space_name!r}: copyToReals lists "
+                                 f"{len(layout)} reals ({listing})")
     coordinate = layout[index]
     if coordinate.kind == "quaternion":
-        raise ValueError(f"tracked index {index} is a quaternion real of {coordinate.path}: a box of quaternion "
-                         f"components is no box of rotations, so it cannot be tracked; track positions instead")
+        raise ConfigurationError(
+            f"tracked index {index} is a quaternion real of {coordinate.path}: a box of quaternion "
+            f"components is no box of rotations, so it cannot be tracked; track positions instead")
     if not coordinate.trackable:
-        raise ValueError(f"tracked index {index} ({coordinate.path}) is neither a RealVector coordinate nor an SO(2) "
-                         f"angle; only those can be tracked (the others are drawn by the space's default sampler)")
+        raise ConfigurationError(
+            f"tracked index {index} ({coordinate.path}) is neither a RealVector coordinate nor an SO(2) "
+            f"angle; only those can be tracked (the others are drawn by the space's default sampler)")
     if not (math.isfinite(coordinate.low) and math.isfinite(coordinate.high)):
-        raise ValueError(f"tracked index {index} ({coordinate.path}) is unbounded: [{coordinate.low}, "
-                         f"{coordinate.high}]; give its RealVectorBounds finite values")
+        raise ConfigurationError(f"tracked index {index} ({coordinate.path}) is unbounded: [{coordinate.low}, "
+                                 f"{coordinate.high}]; give its RealVectorBounds finite values")
     return coordinate
 
 
-class TreeStateSampler(ob.StateSampler):
-    """The OMPL sampler :meth:`ShrinkingSampler.allocator` hands out; all of them share one tree.
-
-    See the module docstring for what each method draws.
+class TrackedRealDraws:
+    """The drop-in bridge of :class:`ShrinkingStateSampler`: the space's default sampler fills
+    the state, then the tracked reals are drawn from the owner's core (module docstring).
     """
 
     def __init__(self, space: ob.StateSpace, owner: ShrinkingSampler) -> None:
-        # The default sampler first: its RNG then takes the seed OMPL's own sampler would
-        # have taken, so while nothing is carved the draws are those of uniform sampling.
-        default = space.allocDefaultStateSampler()
-        super().__init__(space)
-        self._default = default
         self._space = space
         self._owner = owner
+        self._default = space.allocDefaultStateSampler()
         self._reals = ou.vectorDouble()
         self._tracked = owner.tracked
 
@@ -403,41 +540,46 @@ class TreeStateSampler(ob.StateSampler):
             reals[index] = value
         self._space.copyFromReals(state, reals)
 
-    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+    def sample_uniform(self, state) -> None:
         owner = self._owner
         self._default.sampleUniform(state)
         owner.samples_drawn += 1
-        if owner.tree.removed_voxels:
-            self._write(state, owner._draw_tracked().tolist())
+        if owner.core.tree.removed_voxels:
+            self._write(state, owner.core.draw().tolist())
 
-    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+    def sample_near(self, state, near, distance: float) -> None:
         owner = self._owner
         self._default.sampleUniformNear(state, near, distance)
         owner.samples_drawn += 1
-        if not owner.tree.removed_voxels or not distance > 0:
+        if not owner.core.tree.removed_voxels or not distance > 0:
             return
-        try:
-            values = owner.tree.sample_near(self._tracked_values(near), distance * owner._near_scale, 1, owner.rng)[0]
-        except NoFreeSpaceError:
+        values = owner.core.sample_near(self._tracked_values(near), distance * owner._near_scale, 1)
+        if values is None:
             return  # nothing free within the distance: keep the default draw (the checker rejects it)
-        self._write(state, values.tolist())
+        self._write(state, values[0].tolist())
 
-    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
+    def sample_gaussian(self, state, mean, std: float) -> None:
         owner = self._owner
-        self._default.sampleGaussian(state, mean, stdDev)
+        self._default.sampleGaussian(state, mean, std)
         owner.samples_drawn += 1
-        tree = owner.tree
+        core = owner.core
+        tree = core.tree
         if not tree.removed_voxels or tree.is_free(self._tracked_values(state)[None, :])[0]:
             return
         center = self._tracked_values(mean)
-        sigma = float(stdDev) * owner._near_scale
+        sigma = float(std) * owner._near_scale
         gaussian = np.isfinite(sigma)
         shape = (GAUSSIAN_TRIES, center.size)
-        draws = np.where(gaussian, center + owner.rng.standard_normal(shape) * np.where(gaussian, sigma, 0.0),
-                         owner.rng.uniform(owner.low, owner.high, shape))
+        rng = core.rng
+        draws = np.where(gaussian, center + rng.standard_normal(shape) * np.where(gaussian, sigma, 0.0),
+                         rng.uniform(owner.low, owner.high, shape))
         period = owner.high - owner.low
         draws = np.where(owner.periodic, owner.low + np.mod(draws - owner.low, period),
                          np.clip(draws, owner.low, owner.high))
         free = np.flatnonzero(tree.is_free(draws))
         if free.size:
             self._write(state, draws[free[0]].tolist())
+
+
+def _axis_name(coordinate: RealCoordinate) -> str:
+    return f"tracked index {coordinate.index} ({coordinate.path})"
