@@ -242,10 +242,10 @@ class ShrinkingSampler:
                 f"per space")
         if self._deferred:
             self._apply_deferred()
-        sampler = ShrinkingStateSampler(space, None)
-        # After the sampler itself: each OMPL sampler seeds its RNG from OMPL's seed sequence
-        # when made, so this order fixes every draw of a seeded run.
-        sampler.draws = TrackedRealDraws(space, self)
+        # The default sampler (inside the bridge) first: each OMPL sampler seeds its RNG from
+        # OMPL's seed sequence when made, so the default one takes the seed OMPL's own sampler
+        # would have taken, and while nothing is carved the draws are those of uniform sampling.
+        sampler = ShrinkingStateSampler(space, TrackedRealDraws(space, self))
         self._samplers.append(sampler)
         self.samplers_allocated += 1
         return sampler
