@@ -272,11 +272,11 @@ class RunSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "RunSpec":
-        """Inverse of :meth:`to_dict`. Every field is required: a spec written before a field
-        existed was made with whatever that field's value was then, which need not be today's
-        default (run files of the range-1.5 era lack ``time_budget_s`` and are redone). The
-        exceptions are ``IMPLIED_FIELDS``: a spec without one of them was made when every run had
-        that field's value.
+        """Inverse of :meth:`to_dict`. Every field is required: a spec that lacks a field was
+        made with some value of it that need not be the current default (a run file without
+        ``time_budget_s``, for one, is refused, and the bench redoes its run). The exceptions
+        are ``IMPLIED_FIELDS``: a spec without one of them was made when every run had that
+        field's value.
 
         Raises
         ------
