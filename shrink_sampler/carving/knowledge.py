@@ -30,6 +30,7 @@ from shrink_sampler.carving.arm_obstacles import MAX_ARM_SAFETY_MARGIN
 from shrink_sampler.carving.base_carving import ARM_CARVE_MODES, BASE_CARVE_MODES, BaseCarvingOptions
 from shrink_sampler.carving.base_mask import carved_base_mask
 from shrink_sampler.carving.carve_rules import RuleContext, carve_rule_names, make_rule
+from shrink_sampler.carving.experience import ExperienceDraws, ExperienceMemory
 from shrink_sampler.carving.knowledge_metrics import ESTIMATE_SAMPLES, TRACE_EVERY, KnowledgeMetrics
 from shrink_sampler.carving.knowledge_store import (
     BASE_TREE_NAME,
@@ -47,6 +48,7 @@ from shrink_sampler.carving.knowledge_store import (
 from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, NEAR_BATCH, NEAR_TRIES, SamplerCore
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.validation import require_number
 from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, JOINT_NAMES, STATE_DIMENSION, configuration_bounds
 from shrink_sampler.tree.buffered_sampler import EMPTY_BATCHES
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
@@ -83,6 +85,12 @@ class ShrinkingSamplingOptions:
     safety_margin : float
         Metres of the base radius that carving never removes (see BaseCarvingOptions), and
         the depth inside a box an arm certificate demands.
+    experience_share : float in [0, 1)
+        Probability that a draw comes from near a state an earlier mission's solution passed
+        (:mod:`shrink_sampler.carving.experience`; the states are given by
+        :meth:`ShrinkingSampling.remember_path`); the rest are uniform over what is left, which
+        keeps probabilistic completeness and asymptotic optimality. 0 (the default): off, and
+        the draws are exactly those without the feature.
     """
 
     carve: str = "obstacle"
@@ -90,8 +98,13 @@ class ShrinkingSamplingOptions:
     depth: int = 9
     batch_size: int = 2048
     safety_margin: float = 0.005
+    experience_share: float = 0.0
 
     def __post_init__(self) -> None:
+        share = require_number("experience_share", self.experience_share)
+        if not 0.0 <= share < 1.0:
+            raise ConfigurationError(f"experience_share must lie in [0, 1) (a uniform share must remain), "
+                                     f"got {self.experience_share!r}")
         unknown = [name for name in self.tracked if name not in JOINT_NAMES]
         if unknown:
             raise ConfigurationError(f"tracked dimensions {unknown} do not exist; the space has {list(JOINT_NAMES)}")
@@ -151,6 +164,7 @@ class ShrinkingSampling:
         tree = SampleSpaceTree(self.low[self.tracked_dimensions], self.high[self.tracked_dimensions],
                                self.options.depth,
                                periodic=[int(d) in CONTINUOUS_JOINT_INDICES for d in self.tracked_dimensions])
+        self.experience_memory = ExperienceMemory(STATE_DIMENSION, CONTINUOUS_JOINT_INDICES)
         self.rule, self.core = self._make_rule(tree)
         self.samplers_allocated = 0
         self._metrics = KnowledgeMetrics(self)
@@ -164,6 +178,8 @@ class ShrinkingSampling:
             rule.from_state(state, where)
         core = SamplerCore(tree, self.low, self.high, self.tracked_dimensions, CONTINUOUS_JOINT_INDICES,
                            self.rng, self.options.batch_size, [rule])
+        if self.options.experience_share > 0.0:
+            core.experience = ExperienceDraws(core, self.experience_memory, self.options.experience_share)
         return rule, core
 
     @property
@@ -216,6 +232,11 @@ class ShrinkingSampling:
 
     def flush(self) -> None:
         """Nothing is queued: every rule learns at once (kept for callers that read final trees)."""
+
+    def remember_path(self, configurations: np.ndarray) -> None:
+        """Remember the states of a solved mission's path (n, 7) for experience draws (kept in
+        memory only, not in knowledge files; without ``experience_share`` nothing draws from them)."""
+        self.experience_memory.remember(checked_configurations(configurations))
 
     # -- drawing (SamplerCore) -----------------------------------------------------------------
 

@@ -121,6 +121,9 @@ class SamplerCore(DrawChain):
         self.batch_size = int(batch_size)
         self.rules = list(rules)
         self.samples_drawn = 0
+        #: An :class:`~shrink_sampler.carving.experience.ExperienceDraws` mixing draws near earlier
+        #: solutions into :meth:`draw` (None: draws are uniform over what is left, and only that).
+        self.experience = None
         self.use_tree(tree)
 
     def use_tree(self, tree: SampleSpaceTree) -> None:
@@ -160,9 +163,18 @@ class SamplerCore(DrawChain):
     def draw(self) -> np.ndarray:
         """One configuration (D,), uniform over what the tree and the rules leave.
 
+        With :attr:`experience` set, a mixture: near an earlier solution with its share, this
+        uniform draw otherwise (see :mod:`shrink_sampler.carving.experience`).
+
         Raises NoFreeSpaceError when nothing is free.
         """
         self.samples_drawn += 1
+        if self.experience is not None:
+            return self.experience.draw(self._draw_uniform)
+        return self._draw_uniform()
+
+    def _draw_uniform(self) -> np.ndarray:
+        """One configuration (D,), uniform over what the tree and the rules leave."""
         if self._free_draws is not None:
             return self._free_draws.draw()
         if self.tracked.size == self.dimension:

@@ -466,6 +466,10 @@ class MissionPlanner:
                    **({f"certified_{k}": v for k, v in self.certified_validator.statistics.to_dict().items()}
                       if self.certified_validator is not None else {})},
         )
+        remember_path = getattr(self.strategy, "remember_path", None)
+        if solved and remember_path is not None:
+            # Off the clock: the next missions' experience draws start from this path's states.
+            remember_path(np.asarray(path, dtype=float))
         self.missions_planned += 1
         return result
 

@@ -98,7 +98,7 @@ LEARNING_SAMPLERS = samplers_where(learns=True)
 
 #: Run-spec fields a spec may lack, with the value every run had before the field existed (so
 #: that resumed benches still find their runs): missions ran to their budgets.
-IMPLIED_FIELDS = {"stop_at_first_solution": False}
+IMPLIED_FIELDS = {"stop_at_first_solution": False, "experience_share": 0.0}
 
 #: Task ids and suite names: they name files.
 ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
@@ -209,6 +209,9 @@ class RunSpec:
         One of ``MOTION_CHECKS``.
     stop_at_first_solution : bool
         End every mission at its first solution (``PlannerOptions.stop_at_first_solution``).
+    experience_share : float
+        ``ShrinkingSamplingOptions.experience_share``; ignored (and left out of the key) outside
+        ``TREE_SAMPLERS`` and at 0.
 
     Raises
     ------
@@ -229,6 +232,7 @@ class RunSpec:
     time_budget_s: float | None = PlannerOptions.time_budget_s
     motion_check: str = PlannerOptions.motion_check
     stop_at_first_solution: bool = PlannerOptions.stop_at_first_solution
+    experience_share: float = ShrinkingSamplingOptions.experience_share
 
     def __post_init__(self) -> None:
         if not isinstance(self.task, TaskSpec):
@@ -242,6 +246,7 @@ class RunSpec:
             raise ValueError(f"time_budget_s: the {self.sampler} sampler runs on iteration budgets only "
                              f"(time budgets are for {TIME_BUDGET_SAMPLERS}), got {self.time_budget_s}")
         self.planner_options()
+        ShrinkingSamplingOptions(experience_share=self.experience_share)
 
     def planner_options(self) -> PlannerOptions:
         return PlannerOptions(iterations=self.iterations, time_limit_s=self.time_limit_s, planner=self.planner,
@@ -256,7 +261,7 @@ class RunSpec:
         (the benchmark logs use it). Settings, in this order: the carve rule (``TREE_SAMPLERS``),
         the planner, ``range<r>``, ``it<n>`` (``itnone`` for no iteration budget),
         ``cpu<s>`` (CPU-time budget), ``wall<s>`` (wall-time cap), the motion check, ``first``
-        (missions stopped at their first solution).
+        (missions stopped at their first solution), ``exp<share>`` (experience draws, ``TREE_SAMPLERS``).
         """
         parts = [self.sampler]
         if _uses_carve(self.sampler) and self.carve != ShrinkingSamplingOptions.carve:
@@ -275,6 +280,8 @@ class RunSpec:
             parts.append(self.motion_check)
         if self.stop_at_first_solution:
             parts.append("first")
+        if _uses_carve(self.sampler) and self.experience_share != ShrinkingSamplingOptions.experience_share:
+            parts.append(f"exp{_number(self.experience_share)}")
         return "-".join(parts)
 
     @property
@@ -298,11 +305,16 @@ class RunSpec:
         """
         theirs = RunSpec.from_dict(other)
         if not _uses_carve(self.sampler):
-            theirs = replace(theirs, carve=self.carve)
+            theirs = replace(theirs, carve=self.carve, experience_share=self.experience_share)
         return theirs == self
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Every field; ``experience_share`` only when it is on (``IMPLIED_FIELDS`` reads it back),
+        so that the files of runs without experience stay as they are."""
+        data = asdict(self)
+        if data["experience_share"] == IMPLIED_FIELDS["experience_share"]:
+            del data["experience_share"]
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "RunSpec":
@@ -384,7 +396,8 @@ def sampling_strategy(spec: RunSpec, world: World) -> ShrinkingSampling | Ceilin
     from shrink_sampler.carving.knowledge import ShrinkingSampling
 
     build = ShrinkingSampling if spec.sampler == "shrink" else ShrinkingSampling.oracle
-    return build(world, ShrinkingSamplingOptions(carve=spec.carve), rng=spec.sampler_rng())
+    return build(world, ShrinkingSamplingOptions(carve=spec.carve, experience_share=spec.experience_share),
+                 rng=spec.sampler_rng())
 
 
 def execute_run(spec: RunSpec, *, tree: str | PathLike | None = None,
