@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 from shrink_sampler.collision.bullet_scene import BulletScene
-from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.ompl_adapter.state_space import array_to_state
+from shrink_sampler.planning.mission_planner import MissionPlanner, PlannerOptions
 from shrink_sampler.world import WorldOptions, generate_world
 
 

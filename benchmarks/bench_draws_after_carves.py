@@ -8,17 +8,21 @@ the draw right after a carve and of the others, the tree's ``is_free`` calls and
 cost (a deterministic proxy: the buffered draws re-check rows after carves), and one draw on the
 settled knowledge.
 """
-import sys, time
+import sys
+import time
+
 import numpy as np
-from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
+
 from shrink_sampler.carving.base_regions import DiscRegion
+from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 from shrink_sampler.world import generate_world
 
 calls = {"n": 0, "rows": 0}
 original = SampleSpaceTree.is_free
 def counted(self, points):
-    calls["n"] += 1; calls["rows"] += len(points)
+    calls["n"] += 1
+    calls["rows"] += len(points)
     return original(self, points)
 SampleSpaceTree.is_free = counted
 
@@ -37,9 +41,15 @@ for every in (1, 8):
     for i in range(n_draws):
         if i % every == 0:
             k.tree.carve_region(DiscRegion(centers[i // every], 0.15, axes=(0, 1)))
-            b = time.process_time(); k.draw(); after += time.process_time() - b; n_after += 1
+            b = time.process_time()
+            k.draw()
+            after += time.process_time() - b
+            n_after += 1
         else:
-            b = time.process_time(); k.draw(); settled += time.process_time() - b; n_settled += 1
+            b = time.process_time()
+            k.draw()
+            settled += time.process_time() - b
+            n_settled += 1
     c = dict(calls)
     b = time.process_time()
     for _ in range(20000):

@@ -4,8 +4,9 @@ Usage: python benchmarks/bench_samplers.py [--worlds 5] [--goals 3] [--iteration
                                            [--carve contact|obstacle]
 
 For each world (seeds 1..N, 6 rooms) both samplers make the bench's run of that world with run
-seed 0 (:mod:`shrink_sampler.planning.runs`): the same start, goals and planner seeds. Prints per world: planning CPU time of each (wall time is at the mercy of
-whatever else runs on the machine), the ratio, the share of the
+seed 0 (:mod:`shrink_sampler.planning.runs`): the same start, goals and planner seeds. Prints per
+world: planning CPU time of each (wall time is at the mercy of whatever else runs on the machine),
+the ratio, the share of the
 shrinking run's planning time spent in sampling plus carving, and the time per collision
 check (the samplers steer RRT* differently, so they do different numbers of checks).
 """

@@ -18,8 +18,8 @@ import os
 import platform
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -60,7 +60,7 @@ def bench_sampling(rows: list, quick: bool, clock: Callable[[], float]) -> None:
             tree.carve_region(region)
         tree.sample(10_000, rng)  # warm up
         batches = 20 if quick else 100
-        t = timed(lambda: tree.sample(10_000, rng), batches, clock)
+        t = timed(lambda tree=tree: tree.sample(10_000, rng), batches, clock)
         rows.append((f"sample, batches of 10,000 ({label})", f"{10_000 / np.median(t) / 1e6:.2f} M samples/s",
                      ">= 1.0 M/s", f"median of {batches} batches; free fraction {tree.free_fraction:.3f}"))
         sampler = tree.sampler(rng, batch_size=1024)
@@ -126,7 +126,7 @@ def bench_carving(rows: list, quick: bool, clock: Callable[[], float]) -> None:
     t = []
     for region in random_discs(rng, 50):
         solo.carve_region(region)
-        t.append(timed(lambda: solo.restore_region(region), 1, clock)[0])
+        t.append(timed(lambda region=region: solo.restore_region(region), 1, clock)[0])
     rows.append(("restore a carved disc", f"{np.median(t) * 1e3:.3f} ms", "", "median of 50"))
 
 

@@ -12,9 +12,15 @@ from hypothesis import strategies as st
 
 from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
 from shrink_sampler.carving.base_carving import BaseCarver, BaseCarvingOptions
+from shrink_sampler.carving.base_provenance import (
+    BaseProvenanceCarver,
+    base_regions,
+    infer_footprint_provenance,
+    record_reports,
+    report_box_id,
+    report_name_mapping,
+)
 from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
-from shrink_sampler.carving.base_provenance import (BaseProvenanceCarver, base_regions, infer_footprint_provenance,
-                                                    record_reports, report_box_id, report_name_mapping)
 from shrink_sampler.carving.provenance import CarveProvenance
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.errors import ConfigurationError, FileFormatError

@@ -149,7 +149,17 @@ def test_the_arm_and_wrist_roll_subspaces_never_ask_python_for_an_override():
         built = build()
         calls: list[int] = []
         for i in range(3):
-            built.getSubspace(i).distance = (lambda i: lambda a, b: calls.append(i) or 0.0)(i)
+            built.getSubspace(i).distance = _recording_distance(calls, i)
         s1, s2 = array_to_state(built, np.zeros(7)), array_to_state(built, np.full(7, 0.5))
         built.distance(s1(), s2())
         assert calls == python_side
+
+
+def _recording_distance(calls: list[int], index: int):
+    """A Python ``distance`` override that records which subspace it was called on."""
+
+    def distance(a, b) -> float:
+        calls.append(index)
+        return 0.0
+
+    return distance

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dense_tree_model import DenseModel
+
 from shrink_sampler import SampleSpaceTree
 from shrink_sampler.tree.voxel_codes import key_box_has_free
 from shrink_sampler.tree.voxel_grid import VoxelGrid
@@ -69,7 +69,7 @@ def test_key_box_has_free_equals_dense(d, depth):
     model = DenseModel(tree)
     n = 1 << depth
     unknown = 0
-    for step in range(60):
+    for _ in range(60):
         lo = rng.uniform(-0.1, 1.0, d)
         hi = lo + rng.uniform(0.0, 0.6, d)
         model.apply(model.voxel_mask_inside_box(lo, hi), carve=True)
@@ -99,7 +99,7 @@ def test_noop_and_repeated_carves_change_nothing_and_later_carves_match_dense(pe
     rng = np.random.default_rng(3)
     size = float(tree.voxel_size[0])
     carved = []
-    for step in range(40):
+    for _ in range(40):
         lo = rng.uniform(0.0, 7.0, d)
         hi = lo + rng.uniform(0.5, 3.0, d)
         expected = model.apply(model.voxel_mask_inside_box(lo, hi), carve=True)

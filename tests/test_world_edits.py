@@ -14,8 +14,7 @@ from hypothesis import strategies as st
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.world import Box, World, WorldOptions, generate_world
 from shrink_sampler.world.changes import Changes, load_changes
-from shrink_sampler.world.edits import (AddBox, AddGate, MoveObstacle, RemoveObstacle, edited_signature,
-                                        world_difference)
+from shrink_sampler.world.edits import AddBox, AddGate, MoveObstacle, RemoveObstacle, edited_signature, world_difference
 
 
 @pytest.fixture(scope="module")

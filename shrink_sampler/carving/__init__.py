@@ -1,1 +1,2 @@
-"""Carving (pure numpy): turning collision reports into regions that certainly collide, and the knowledge the shrinking sampler draws from."""
+"""Carving (pure numpy): collision reports turned into regions that certainly collide, and the
+knowledge the shrinking sampler draws from."""

@@ -200,7 +200,7 @@ class KnownArmObstacles:
                  "z_range": list(f.z_range)} for name, f in self.footprints.items()]
 
     @classmethod
-    def from_json(cls, records: list[dict[str, Any]], safety_margin: float, where: str) -> "KnownArmObstacles":
+    def from_json(cls, records: list[dict[str, Any]], safety_margin: float, where: str) -> KnownArmObstacles:
         """The inverse of :meth:`to_json`; ``where`` names the source in errors."""
         footprints = {}
         try:

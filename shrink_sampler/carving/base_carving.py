@@ -77,7 +77,7 @@ class CarvingStatistics:
     arm_reports: int = 0
     self_reports: int = 0
 
-    def copy(self) -> "CarvingStatistics":
+    def copy(self) -> CarvingStatistics:
         return CarvingStatistics(self.carves, self.skipped, self.voxels_removed, self.arm_reports, self.self_reports)
 
 

@@ -153,7 +153,7 @@ class CertificateStatistics:
     untracked: int = 0
     self_skipped: int = 0
 
-    def copy(self) -> "CertificateStatistics":
+    def copy(self) -> CertificateStatistics:
         return CertificateStatistics(**{f.name: getattr(self, f.name) for f in fields(self)})
 
 

@@ -58,9 +58,9 @@ from pathlib import Path
 from shrink_sampler.atomic_files import atomic_write, atomic_write_text
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.experiments.benchmark_log import suite_logs, write_benchmark_database, write_benchmark_log
+from shrink_sampler.experiments.planner_comparison import planner_comparison_section
 from shrink_sampler.experiments.report_csv import tables_csv
 from shrink_sampler.experiments.report_markdown import build_markdown, machine_description
-from shrink_sampler.experiments.planner_comparison import planner_comparison_section
 from shrink_sampler.experiments.report_plots import (
     plot_carved_fraction,
     plot_percent_differences,

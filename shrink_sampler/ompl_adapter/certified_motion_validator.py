@@ -285,12 +285,9 @@ class CertifiedMotionValidator(ob.MotionValidator):
         Removing a box only grows clearances, so the cached values stay lower bounds (sound)
         and need no call.
         """
-        cx, cy = float(center[0]), float(center[1])
-        stale = [key for key, entry in self._cache.items()
-                 if math.hypot(*(np.frombuffer(key, dtype=float)[:2] - (cx, cy))) < float(radius) + entry[0]]
-        for key in stale:
-            del self._cache[key]
-        return len(stale)
+        cx, cy, radius = float(center[0]), float(center[1]), float(radius)
+        # Keys are the configurations' values; entry[0] is the cap the clearance was measured with.
+        return self._cache.forget_where(lambda key, entry: math.hypot(key[0] - cx, key[1] - cy) < radius + entry[0])
 
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
         valid, reached = self._walk(s1, s2, end_first=not last_valid)

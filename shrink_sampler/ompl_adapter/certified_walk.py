@@ -84,8 +84,19 @@ class EndpointCache:
         if len(entries) > self.size:
             entries.popitem(last=False)
 
+    def items(self):
+        """(key, entry) pairs, least recently used first."""
+        return self._entries.items()
+
     def clear(self) -> None:
         self._entries.clear()
+
+    def forget_where(self, stale: Callable[[tuple[float, ...], CacheEntry], bool]) -> int:
+        """Drop the entries for which ``stale(key, entry)`` holds; returns how many."""
+        keys = [key for key, entry in self._entries.items() if stale(key, entry)]
+        for key in keys:
+            del self._entries[key]
+        return len(keys)
 
 
 class Levers:

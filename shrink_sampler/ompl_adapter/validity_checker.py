@@ -34,10 +34,10 @@ class CollisionCounters:
     arm_collisions: int = 0
     self_collisions: int = 0
 
-    def copy(self) -> "CollisionCounters":
+    def copy(self) -> CollisionCounters:
         return CollisionCounters(**{f.name: getattr(self, f.name) for f in fields(self)})
 
-    def since(self, earlier: "CollisionCounters") -> "CollisionCounters":
+    def since(self, earlier: CollisionCounters) -> CollisionCounters:
         """Counts accumulated after the snapshot ``earlier``."""
         return CollisionCounters(**{f.name: getattr(self, f.name) - getattr(earlier, f.name) for f in fields(self)})
 

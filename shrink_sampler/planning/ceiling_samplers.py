@@ -232,7 +232,7 @@ class CeilingSampling(DrawChain):
         """Disconnect the ceiling's scene (idempotent)."""
         self.scene.close()
 
-    def __enter__(self) -> "CeilingSampling":
+    def __enter__(self) -> CeilingSampling:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -6,7 +6,7 @@ these helpers read small rows and bit patterns as single integers or table looku
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -23,7 +23,7 @@ def popcount(words: np.ndarray) -> np.ndarray:
     return _BYTE_POPCOUNT[as_bytes].sum(axis=1, dtype=np.int64)
 
 
-@lru_cache(maxsize=None)
+@cache
 def select_table(d: int) -> np.ndarray:
     """T[(pattern << d) + r] = position of the r-th set bit of a 2**d-bit pattern."""
     B = 1 << d
@@ -63,7 +63,7 @@ def as_rows(table: np.ndarray) -> np.ndarray:
     return table.view(_row_dtype(table.shape[1] * table.itemsize)).reshape(-1)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _row_dtype(nbytes: int) -> np.dtype:
     # Cached: building a dtype from a tuple goes through Python code and costs microseconds.
     return np.dtype((np.void, nbytes))

@@ -13,7 +13,7 @@ against bit-by-bit references of their own).
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -37,7 +37,7 @@ def _validate(d: int, bits: int) -> None:
         )
 
 
-@lru_cache(maxsize=None)
+@cache
 def _spread_table(d: int) -> np.ndarray:
     """SPREAD[v] = v with its bit j moved to bit j * d, for v < 2**_ENCODE_CHUNK_BITS."""
     values = np.arange(1 << _ENCODE_CHUNK_BITS, dtype=np.uint64)
@@ -48,7 +48,7 @@ def _spread_table(d: int) -> np.ndarray:
     return spread
 
 
-@lru_cache(maxsize=None)
+@cache
 def _decode_chunk(d: int) -> tuple[int, np.ndarray]:
     """Bits per axis k and table T[c, a] = axis-a bits of the (d*k)-bit code chunk c."""
     k = max(1, 12 // d)  # table of at most 4096 rows (2**(d*k))

@@ -10,7 +10,7 @@ are recounted bottom-up afterwards.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -343,8 +343,8 @@ class RegionDescent:
             return  # nothing was created or carved: the counts still hold
         self._recount_descent(inner, leaf)
 
-    def _next_batch(self, batch: "_CellBatch | None", classify: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                    plan: _RegionPlan, start_cell: np.ndarray, cells: np.ndarray, level: int) -> tuple["_CellBatch", np.ndarray]:
+    def _next_batch(self, batch: _CellBatch | None, classify: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                    plan: _RegionPlan, start_cell: np.ndarray, cells: np.ndarray, level: int) -> tuple[_CellBatch, np.ndarray]:
         """The cell tests from ``level`` on, after ``batch`` (None: from ``start_cell`` (d, 1)).
 
         ``cells`` are the cells of nodes at ``level`` in ``batch``'s numbering (all 0 when
@@ -357,7 +357,7 @@ class RegionDescent:
         return self._test_cells(classify, plan, parents, level), cells
 
     def _test_cells(self, classify: Callable[[np.ndarray, np.ndarray], np.ndarray], plan: _RegionPlan,
-                    parents: np.ndarray, level: int) -> "_CellBatch":
+                    parents: np.ndarray, level: int) -> _CellBatch:
         """Region tests of all cells below ``parents`` for one or more levels from ``level``.
 
         ``parents`` (d, p) int64 are the voxel origins of the cells of the nodes at ``level``.

@@ -19,7 +19,7 @@ __all__ = ["voxel_aligned_box", "VoxelBlock"]
 
 
 def voxel_aligned_box(low: np.ndarray, high: np.ndarray, bounds_low: np.ndarray, bounds_high: np.ndarray,
-                      depth: int, max_cells: int = 1) -> "VoxelBlock | None":
+                      depth: int, max_cells: int = 1) -> VoxelBlock | None:
     """The voxels of a tree's grid to carve for a certified box ``[low, high]``, or None.
 
     The tree stores a carved box by its boundary, node by node, and its cells are cubes of the

@@ -9,7 +9,7 @@ voxel keys ``(n, d)`` are kept apart from float coordinates, as in OctoMap.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

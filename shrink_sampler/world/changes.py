@@ -77,7 +77,7 @@ class Changes:
         """Every edit applied before ``mission`` starts, in order (those of earlier missions too)."""
         return tuple(edit for m, edits in self.steps if m <= mission for edit in edits)
 
-    def world_before(self, world: "World", mission: int) -> "World":
+    def world_before(self, world: World, mission: int) -> World:
         """The world ``mission`` is planned in, from the world of mission 0 before any change."""
         return apply_edits(world, self.edits_through(mission))
 
@@ -98,7 +98,7 @@ class Changes:
                 return mission
         return None
 
-    def validate_for(self, world: "World") -> None:
+    def validate_for(self, world: World) -> None:
         """Apply every step to ``world``; ConfigurationError naming the step, mission and edit."""
         current = world
         for k, (mission, edits) in enumerate(self.steps):
@@ -112,7 +112,7 @@ class Changes:
                 "changes": [{"mission": m, "edits": [e.to_dict() for e in edits]} for m, edits in self.steps]}
 
     @classmethod
-    def from_dict(cls, data: Any) -> "Changes":
+    def from_dict(cls, data: Any) -> Changes:
         """Validate a changes document; ConfigurationError names the field, mission and index."""
         _fields(data, ("format", "version", "changes"), (), "changes file")
         if data["format"] != CHANGES_FORMAT:
@@ -149,7 +149,7 @@ def _mission_index(value: Any, field: str) -> int:
     return mission
 
 
-def load_changes(path: str | os.PathLike[str], world: "World | None" = None) -> Changes:
+def load_changes(path: str | os.PathLike[str], world: World | None = None) -> Changes:
     """Read a changes file; with ``world``, also check that every edit applies in turn.
 
     Raises

@@ -33,8 +33,9 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Mapping, Sequence, Union
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -81,7 +82,7 @@ class RemoveObstacle:
 class AddBox:
     """Put ``box`` into the world under ``id`` (None: ``"box-<n>"``, the smallest unused n)."""
 
-    box: "Box"
+    box: Box
     id: str | None = None
 
     def __post_init__(self) -> None:
@@ -103,7 +104,7 @@ class AddBox:
 class AddGate:
     """Cut ``gate`` into the wall it lies on, under ``id`` (None: ``"gate-<n>"``)."""
 
-    gate: "Gate"
+    gate: Gate
     id: str | None = None
 
     def __post_init__(self) -> None:
@@ -150,15 +151,15 @@ class MoveObstacle:
         return data
 
 
-Edit = Union[RemoveObstacle, AddBox, AddGate, MoveObstacle]
+Edit = RemoveObstacle | AddBox | AddGate | MoveObstacle
 _EDIT_TYPES = (RemoveObstacle, AddBox, AddGate, MoveObstacle)
 
 
-def _box_dict(box: "Box") -> dict[str, Any]:
+def _box_dict(box: Box) -> dict[str, Any]:
     return {"center": list(box.center), "size": list(box.size), "yaw": box.yaw, "kind": box.kind}
 
 
-def _gate_dict(gate: "Gate") -> dict[str, Any]:
+def _gate_dict(gate: Gate) -> dict[str, Any]:
     return {"rooms": list(gate.rooms), "center": list(gate.center), "width": gate.width,
             "lintel_height": gate.lintel_height, "yaw": gate.yaw}
 
@@ -252,7 +253,7 @@ class EditOrigin:
         return {"signature": self.signature, "edits": [edit.to_dict() for edit in self.edits]}
 
     @classmethod
-    def from_dict(cls, data: Any) -> "EditOrigin":
+    def from_dict(cls, data: Any) -> EditOrigin:
         _fields(data, ("signature", "edits"), (), "edited_from")
         if not isinstance(data["edits"], list):
             raise ConfigurationError("edited_from.edits must be a list")
@@ -266,7 +267,7 @@ class EditOrigin:
 class _Draft:
     """The mutable lists a sequence of edits works on, turned into a World at the end."""
 
-    def __init__(self, world: "World") -> None:
+    def __init__(self, world: World) -> None:
         self.world = world
         self.boxes: list[Box] = list(world.boxes)
         self.box_ids: list[str] = list(world.box_ids)
@@ -282,18 +283,18 @@ class _Draft:
             n += 1
         return f"{prefix}-{n}"
 
-    def add_box(self, box: "Box", identifier: str) -> None:
+    def add_box(self, box: Box, identifier: str) -> None:
         if self.taken(identifier):
             raise ConfigurationError(f"id {identifier!r} is taken already")
         self.boxes.append(box)
         self.box_ids.append(identifier)
 
-    def remove_box(self, identifier: str) -> "Box":
+    def remove_box(self, identifier: str) -> Box:
         index = self.box_ids.index(identifier)
         self.box_ids.pop(index)
         return self.boxes.pop(index)
 
-    def close_gate(self, identifier: str) -> "Gate":
+    def close_gate(self, identifier: str) -> Gate:
         from shrink_sampler.world.model import Box
 
         index = self.gate_ids.index(identifier)
@@ -304,7 +305,7 @@ class _Draft:
         self.add_box(door, f"{identifier}-door")
         return gate
 
-    def cut_gate(self, gate: "Gate", identifier: str) -> None:
+    def cut_gate(self, gate: Gate, identifier: str) -> None:
         from shrink_sampler.world.model import Box
 
         if self.taken(identifier):
@@ -332,7 +333,7 @@ class _Draft:
             cut_any = True
             self.remove_box(box_id)
 
-            def piece(start: float, end: float, z_low: float, z_high: float, kind: str) -> Box:
+            def piece(start: float, end: float, z_low: float, z_high: float, kind: str, box: Box = box) -> Box:
                 mid = centre + 0.5 * (start + end) * direction
                 return Box(center=(float(mid[0]), float(mid[1]), 0.5 * (z_low + z_high)),
                            size=(end - start, box.size[1], z_high - z_low),
@@ -383,7 +384,7 @@ class _Draft:
             return
         raise ConfigurationError(f"no box or gate has the id {edit.id!r}")
 
-    def build(self, origin: EditOrigin) -> "World":
+    def build(self, origin: EditOrigin) -> World:
         from shrink_sampler.world.model import World
 
         w = self.world
@@ -401,7 +402,7 @@ def _describe(edit: Edit) -> str:
     return f"{'remove' if isinstance(edit, RemoveObstacle) else 'move'} {edit.id}"
 
 
-def apply_edits(world: "World", edits: Sequence[Edit] | Edit) -> "World":
+def apply_edits(world: World, edits: Sequence[Edit] | Edit) -> World:
     """The world after ``edits``, in order (what :meth:`World.with_edits` returns).
 
     Raises
@@ -448,7 +449,7 @@ class WorldDifference:
         return not (self.removed_boxes or self.added_boxes or self.removed_gates or self.added_gates)
 
 
-def world_difference(before: "World", after: "World") -> WorldDifference:
+def world_difference(before: World, after: World) -> WorldDifference:
     """The ids whose box or gate is gone from ``before`` or new in ``after`` (sorted)."""
     old_boxes = dict(zip(before.box_ids, before.boxes))
     new_boxes = dict(zip(after.box_ids, after.boxes))

@@ -8,7 +8,8 @@ the ids of what they leave alone and name what they add (see :mod:`shrink_sample
 from __future__ import annotations
 
 import re
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from shrink_sampler.errors import ConfigurationError
 
