@@ -1,7 +1,7 @@
 """Every room of the package imports only what its row in ``ROOMS`` allows.
 
 A room is a folder of ``shrink_sampler/`` (``tree``, ``world``, ...) or one of its top-level
-modules (``cli.py``, ``atomic_files.py``, ``__init__.py`` for the package itself). Its row
+modules (``atomic_files.py``, ``errors.py``, ``__init__.py`` for the package itself). Its row
 says which third-party libraries and which other rooms its modules may import (the standard
 library is always allowed, and so is the room itself), and which libraries must stay out of
 ``sys.modules`` when every module of the room is imported in a fresh interpreter, so the
@@ -99,7 +99,7 @@ ROOMS: dict[str, Room] = {
     # Dask distributed is the bench's engine, tqdm its progress bar.
     "experiments": _room(libraries={"numpy", "scipy", "matplotlib", "dask", "distributed", "tqdm"},
                          rooms=_BELOW_THE_CLI),
-    "cli.py": _room(libraries={"numpy"}, rooms={*_BELOW_THE_CLI, "experiments", "scenarios"}),
+    "cli": _room(libraries={"numpy"}, rooms={*_BELOW_THE_CLI, "experiments", "scenarios"}),
     "atomic_files.py": _room(never_loads=HEAVY | {"scipy"}),
     "errors.py": _room(never_loads=HEAVY | {"scipy"}),
     "validation.py": _room(never_loads=HEAVY | {"scipy"}),
@@ -247,13 +247,13 @@ def _room_modules(room: str) -> list[str]:
     ("carving/new.py", "from shrink_sampler.collision.bullet_scene import BulletScene\n",
      "may not import room 'collision'"),
     ("carving/new.py", "import shrink_sampler.ompl_adapter.state_space\n", "may not import room 'ompl_adapter'"),
-    ("tree/new.py", "from shrink_sampler import cli\n", "may not import room 'cli.py'"),
+    ("tree/new.py", "from shrink_sampler import cli\n", "may not import room 'cli'"),
     ("tree/new.py", "from shrink_sampler import SampleSpaceTree\n", "may not import room '__init__.py'"),
-    ("drawing/new.py", "from .. import cli\n", "may not import room 'cli.py'"),
+    ("drawing/new.py", "from .. import cli\n", "may not import room 'cli'"),
     ("drawing/new.py", "from ..experiments import runner\n", "may not import room 'experiments'"),
     ("drawing/new.py", "from . import world_drawing\nfrom .world_drawing import save_world_figure\n", None),
     ("tree/__init__.py", "from . import regions\nfrom .regions import DiscRegion\n", None),
-    ("experiments/new.py", "from shrink_sampler.cli import main\n", "may not import room 'cli.py'"),
+    ("experiments/new.py", "from shrink_sampler.cli import main\n", "may not import room 'cli'"),
     ("atomic_files.py", "import numpy\n", "may not import 'numpy'"),
     ("helpers.py", "import os\n", "room 'helpers.py' has no row in ROOMS"),
     ("misc/new.py", "import os\n", "room 'misc' has no row in ROOMS"),
@@ -272,7 +272,7 @@ def test_checker_resolves_relative_imports():
         "shrink_sampler.tree.morton", "shrink_sampler.atomic_files"]
     assert [i.target for i in imports_of("from . import regions\n", "tree/__init__.py")] == [
         "shrink_sampler.tree.regions"]
-    assert room_of("tree/sample_space_tree.py") == "tree" and room_of("cli.py") == "cli.py"
+    assert room_of("tree/sample_space_tree.py") == "tree" and room_of("cli/__init__.py") == "cli"
 
 
 # -- the package obeys them --------------------------------------------------------------------
@@ -297,12 +297,12 @@ def test_the_table_keeps_the_architecture():
         # robot may read URDFs (yourdfpy, trimesh) on demand, never at import (never_loads).
         assert ROOMS[room].libraries - {"yourdfpy", "trimesh"} == {"numpy"}, room
         assert HEAVY <= ROOMS[room].never_loads, room
-    assert not {"ompl_adapter", "planning", "experiments", "cli.py", "drawing"} & (
+    assert not {"ompl_adapter", "planning", "experiments", "cli", "drawing"} & (
         ROOMS["tree"].rooms | ROOMS["robot"].rooms | ROOMS["world"].rooms | ROOMS["carving"].rooms)
     # Carving sees the collision reports, not the scene.
     assert "collision/reports.py" in ROOMS["carving"].rooms and "collision" not in ROOMS["carving"].rooms
     assert "ompl_adapter" not in ROOMS["drawing"].rooms
-    assert "cli.py" not in set().union(*(row.rooms for row in ROOMS.values()))
+    assert "cli" not in set().union(*(row.rooms for row in ROOMS.values()))
 
 
 @pytest.mark.parametrize("room", sorted(ROOMS))

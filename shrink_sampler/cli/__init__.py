@@ -16,12 +16,10 @@ A signal outside planning, or a second one, ends the command at once.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import signal
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +27,15 @@ import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_text, check_writable, check_writable_folder
 from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.cli.output import (
+    demo_summary,
+    film_mission,
+    mission_route,
+    mission_table,
+    picture_files,
+    write_pictures,
+)
+from shrink_sampler.cli.signals import Interruption, SignalStop, interrupted_line
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.planning.missions import mission_number
 from shrink_sampler.planning.planner_options import MOTION_CHECKS, PlannerOptions
@@ -56,98 +63,8 @@ MOTION_CHECK_HELP = f"how motions are checked (default {PlannerOptions.motion_ch
 #: Run seed of ``plan`` and ``demo``: ``plan --seed S`` is the bench's run (world seed S, run seed 0).
 PLAN_RUN_SEED = 0
 
-TABLE_COLUMNS = (
-    ("mission", "mission", None),
-    ("sampler", "sampler", "{}"),
-    ("solved", "solved", "{}"),
-    ("first", "first_solution_iteration", "{}"),
-    ("rejected", "rejected_nodes", "{}"),
-    ("length", "path_length", "{:.3f}"),
-    ("iters", "iterations", "{:d}"),
-    ("rewires", "rewires", "{:d}"),
-    ("checks", "collision_checks", "{:d}"),
-    ("base/arm hits", None, None),
-    ("carved", "carved_fraction", "{:.3f}"),
-    ("time s", "planning_time_s", "{:.2f}"),
-)
-
-
 class UsageError(ValueError):
     """A bad command-line value: reported with exit code 2."""
-
-
-class Interruption(BaseException):
-    """SIGINT or SIGTERM that ends a command at once (a BaseException, like KeyboardInterrupt,
-    so that no ``except Exception`` swallows it)."""
-
-    def __init__(self, signal_number: int, kept: Sequence[str]) -> None:
-        super().__init__(signal.Signals(signal_number).name)
-        self.signal_number = signal_number
-        self.kept = list(kept)
-
-
-class SignalStop:
-    """SIGINT and SIGTERM while a command runs: a request to stop planning, or an interruption.
-
-    Within :meth:`deferred` (planning, then saving and printing what it made) the first signal
-    is only recorded; the planner asks ``stop()`` at every RRT* iteration and ends its mission,
-    and the command then keeps what it can and reports it. Elsewhere, or for a second signal,
-    the signal raises :class:`Interruption` at once. ``kept`` lists, for the report, what the
-    command has kept so far. Used as a context manager, which installs the handlers (in the
-    main thread only; elsewhere signals keep their handlers and ``stop()`` stays False).
-    """
-
-    def __init__(self) -> None:
-        self.signal_number: int | None = None
-        self.kept: list[str] = []
-        self._deferring = False
-        self._previous: dict[int, Any] = {}
-
-    def __call__(self) -> bool:
-        return self.signal_number is not None
-
-    @property
-    def exit_code(self) -> int:
-        """128 + the signal's number, as shells report a process a signal ended."""
-        return 128 + (self.signal_number or 0)
-
-    @property
-    def signal_name(self) -> str:
-        return signal.Signals(self.signal_number).name if self.signal_number else ""
-
-    def _on_signal(self, signal_number: int, _frame: Any) -> None:
-        first = self.signal_number is None
-        if first:
-            self.signal_number = signal_number
-        if not (first and self._deferring):
-            raise Interruption(signal_number, self.kept)
-
-    @contextlib.contextmanager
-    def deferred(self) -> Iterator[None]:
-        """A block in which the first signal is recorded, not raised."""
-        self._deferring = True
-        try:
-            yield
-        finally:
-            self._deferring = False
-
-    def __enter__(self) -> "SignalStop":
-        try:
-            for number in (signal.SIGINT, signal.SIGTERM):
-                self._previous[number] = signal.signal(number, self._on_signal)
-        except ValueError:  # not the main thread: signals cannot be caught here
-            pass
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        for number, handler in self._previous.items():
-            signal.signal(number, handler)
-        self._previous.clear()
-
-
-def _interrupted_line(command: str, signal_name: str, where: str, kept: Sequence[str]) -> str:
-    kept_text = ", ".join(kept) if kept else "nothing"
-    return f"shrink-sampler {command}: interrupted by {signal_name}{where}; kept: {kept_text}"
 
 
 def _progress(message: str) -> None:
@@ -179,31 +96,6 @@ def _positive_float(text: str) -> float:
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
     return value
-
-
-def mission_table(rows: Sequence[dict[str, Any]]) -> str:
-    """Fixed-width text table of mission dicts (as produced by ``MissionResult.to_dict``).
-
-    Missions are numbered from 1 (``mission_number``), as in the pictures and progress lines.
-    """
-    header = [name for name, _, _ in TABLE_COLUMNS]
-    lines = []
-    for row in rows:
-        cells = []
-        for name, key, fmt in TABLE_COLUMNS:
-            if key is None:
-                cells.append(f"{row['base_collisions']}/{row['arm_collisions']}")
-                continue
-            if key == "mission":
-                cells.append(str(mission_number(row["mission"])))
-                continue
-            value = row.get(key)
-            cells.append("-" if value is None else fmt.format(value))
-        lines.append(cells)
-    widths = [max(len(h), *(len(r[i]) for r in lines)) if lines else len(h) for i, h in enumerate(header)]
-    out = ["  ".join(h.rjust(w) for h, w in zip(header, widths))]
-    out += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in lines]
-    return "\n".join(out)
 
 
 def _add_world_arguments(parser: argparse.ArgumentParser) -> None:
@@ -379,49 +271,6 @@ def plan_document(result: RunResult) -> dict[str, Any]:
     }
 
 
-def carved_overlay(strategy, resolution: int = 400) -> dict[str, Any]:
-    """The carved base region as ``draw_world_top_down(carved=...)`` wants it.
-
-    ``resolution`` cells along the floor's longer side, so that the mask stays small on any floor.
-    """
-    xmin, xmax, ymin, ymax = strategy.world.bounds
-    along_x = max(1, int(resolution * min(1.0, (xmax - xmin) / (ymax - ymin))))
-    return {"mask": strategy.carved_base_mask(along_x),
-            "label": f"carved base region ({strategy.options.carve})"}
-
-
-def _picture_files(out: Path, stem: str) -> list[Path]:
-    """What :func:`_write_pictures` writes for one run: top-down drawing and pybullet render."""
-    return [out / f"{stem}_top.png", out / f"{stem}_render.png"]
-
-
-def _mission_route(index: int) -> str:
-    """Where mission ``index`` (0-based) goes, in the goals' names of the pictures."""
-    number = mission_number(index)
-    return f"{'start' if number == 1 else f'G{number - 1}'} to G{number}"
-
-
-def _write_pictures(world, document: dict[str, Any], out: Path, stem: str, strategy=None) -> list[Path]:
-    from shrink_sampler.drawing.scene_render import save_run_render
-    from shrink_sampler.drawing.world_drawing import save_world_figure
-
-    top, render = _picture_files(out, stem)
-    configurations = np.asarray(document["configurations"])
-    missions = document["missions"]
-    paths = [np.asarray(m["path"], float).reshape(-1, 7) if m["solved"] else None for m in missions]
-    labels = [f"mission {mission_number(m['mission'])}: {_mission_route(m['mission'])}" for m in missions]
-    solved = sum(m["solved"] for m in missions)
-    summary = f"world seed {document['seed']}, {len(missions)} missions, {solved} solved"
-    save_world_figure(world, top, base_traces=paths, trace_labels=labels, start=configurations[0, :2],
-                      goals=configurations[1:, :2], title=f"{stem} sampler: {summary}",
-                      carved=carved_overlay(strategy) if strategy is not None else None)
-    captions = ["start"] + [f"G{mission_number(m['mission'])}: end of mission {mission_number(m['mission'])} "
-                            f"({'solved' if m['solved'] else 'not solved'})" for m in missions]
-    save_run_render(world, render, configurations, paths, labels=captions,
-                    title=f"{stem} sampler: {summary}; planned base paths with arm poses along them")
-    return [top, render]
-
-
 def _print_missions(document: dict[str, Any], as_json: bool) -> None:
     if as_json:
         json.dump(document, sys.stdout)
@@ -438,7 +287,7 @@ def _missions_kept(finished: int, of: int) -> str:
 def command_plan(args) -> int:
     spec = plan_run_spec(args, args.sampler)
     _refuse_options_that_do_not_apply(args)
-    pictures = _picture_files(args.out, args.sampler) if args.out is not None else []
+    pictures = picture_files(args.out, args.sampler) if args.out is not None else []
     document_file = args.out / f"{args.sampler}_missions.json" if args.out is not None else None
     if args.out is not None:
         _check_output_folder(args.out, [*pictures, document_file])
@@ -459,10 +308,10 @@ def command_plan(args) -> int:
                 if len(result.missions) < spec.task.goals else ""
             if args.out is not None:
                 stop.kept.append("no pictures written")
-            print(_interrupted_line("plan", stop.signal_name, where, stop.kept), file=sys.stderr)
+            print(interrupted_line("plan", stop.signal_name, where, stop.kept), file=sys.stderr)
             return stop.exit_code
         if args.out is not None:
-            _write_pictures(result.world, document, args.out, args.sampler,
+            write_pictures(result.world, document, args.out, args.sampler,
                             result.strategy if spec.sampler in TREE_SAMPLERS else None)
             atomic_write_text(document_file, json.dumps(document, indent=1))
             if not args.json:
@@ -473,17 +322,8 @@ def command_plan(args) -> int:
 
 def _demo_files(out: Path) -> list[Path]:
     """Everything ``demo`` writes into ``--out``."""
-    return [*_picture_files(out, "uniform"), *_picture_files(out, "shrink"), out / "demo.json",
+    return [*picture_files(out, "uniform"), *picture_files(out, "shrink"), out / "demo.json",
             out / "demo_path.gif"]
-
-
-def _film_mission(runs: Sequence[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, Any], dict[str, Any]] | None:
-    """The mission the demo films: the first solved one of the shrinking sampler, else of uniform."""
-    for stem, document in reversed(runs):
-        for mission in document["missions"]:
-            if mission["solved"] and len(mission["path"]) >= 2:
-                return stem, document, mission
-    return None
 
 
 def command_demo(args) -> int:
@@ -514,18 +354,18 @@ def command_demo(args) -> int:
             where = f" during the {sampler} run, mission {mission_number(finished)} of {args.goals}" \
                 if finished < args.goals else ""
             kept = [f"{run.spec.sampler} {_missions_kept(len(run.missions), args.goals)}" for run in runs]
-            print(_interrupted_line("demo", stop.signal_name, where, kept + ["no pictures written"]),
+            print(interrupted_line("demo", stop.signal_name, where, kept + ["no pictures written"]),
                   file=sys.stderr)
             return stop.exit_code
         uniform, shrink = documents
-        print(_demo_summary(uniform["missions"], shrink["missions"]), flush=True)
+        print(demo_summary(uniform["missions"], shrink["missions"]), flush=True)
         stop.kept.append("the table (printed)")
         out: Path = args.out
-        pictures = (_write_pictures(runs[0].world, uniform, out, "uniform")
-                    + _write_pictures(runs[1].world, shrink, out, "shrink", runs[1].strategy))
+        pictures = (write_pictures(runs[0].world, uniform, out, "uniform")
+                    + write_pictures(runs[1].world, shrink, out, "shrink", runs[1].strategy))
         stop.kept.append(f"the pictures in {out}")
         atomic_write_text(out / "demo.json", json.dumps({"uniform": uniform, "shrink": shrink}, indent=1))
-        filmed = _film_mission([("uniform", uniform), ("shrink", shrink)])
+        filmed = film_mission([("uniform", uniform), ("shrink", shrink)])
         if filmed is not None:
             from shrink_sampler.drawing.scene_render import save_path_animation
 
@@ -534,7 +374,7 @@ def command_demo(args) -> int:
             film = files[-1]
             _progress(f"demo: filming the {stem} sampler's mission {mission_number(index)} ({film.name})")
             save_path_animation(runs[0].world, film, mission["path"], colour=mission_colour(index),
-                                title=f"{stem} sampler, mission {mission_number(index)}: {_mission_route(index)} "
+                                title=f"{stem} sampler, mission {mission_number(index)}: {mission_route(index)} "
                                       f"(world seed {document['seed']})")
             pictures.append(film)
         else:
@@ -548,17 +388,6 @@ def _budget_text(iterations: int | None, time_budget_s: float | None) -> str:
     budgets = ([f"{iterations} iterations"] if iterations is not None else []) + \
         ([f"{time_budget_s:g} CPU s"] if time_budget_s is not None else [])
     return " or ".join(budgets)
-
-
-def _demo_summary(uniform: list[dict], shrink: list[dict]) -> str:
-    def total(rows, key):
-        return sum(r[key] for r in rows if r[key] is not None)
-
-    ru, rs = total(uniform, "rejected_nodes"), total(shrink, "rejected_nodes")
-    tu, ts = total(uniform, "planning_time_s"), total(shrink, "planning_time_s")
-    change = f"{100.0 * (rs - ru) / ru:+.1f} %" if ru else "n/a"
-    return (f"rejected nodes: uniform {ru}, shrink {rs} ({change}); "
-            f"planning time: uniform {tu:.1f} s, shrink {ts:.1f} s ({ts / tu if tu else float('nan'):.2f}x)")
 
 
 def command_scenario(args) -> int:
@@ -604,9 +433,5 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"shrink-sampler {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except Interruption as interruption:
-        print(_interrupted_line(args.command, str(interruption), "", interruption.kept), file=sys.stderr)
+        print(interrupted_line(args.command, str(interruption), "", interruption.kept), file=sys.stderr)
         return 128 + interruption.signal_number
-
-
-if __name__ == "__main__":
-    sys.exit(main())
