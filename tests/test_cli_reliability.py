@@ -283,6 +283,11 @@ def test_demo_interrupted_reports_each_run(tmp_path):
 def test_signal_stop_defers_only_the_first_signal_inside_its_block():
     with SignalStop() as stop:
         with stop.deferred():
+            with pytest.raises(Interruption):
+                os.kill(os.getpid(), signal.SIGINT)  # nothing has polled yet: at once
+    with SignalStop() as stop:
+        with stop.deferred():
+            assert not stop()  # the planner's first poll
             os.kill(os.getpid(), signal.SIGINT)
             assert stop() and stop.signal_name == "SIGINT" and stop.exit_code == 130
             with pytest.raises(Interruption):
@@ -310,3 +315,57 @@ def test_readme_bench_command_writes_to_out_and_says_how_long_it_takes():
     assert any("--docs" not in line for line in commands)
     assert parser.parse_args(["bench"]).out == Path("out/bench") and parser.parse_args(["bench"]).docs is None
     assert re.search(r"about \d+(\.\d+)? hours? on 2 cores", readme)
+
+
+# ---- signals from the first line on: world generation, mission placement, scenarios -------------
+
+
+@pytest.mark.parametrize(("args", "after"), [
+    # 40 rooms on the default floor: about 14 s of draws that all fail (measured), all before planning.
+    (["plan", "--seed", "41", "--rooms", "40", "--goals", "1"], "plan: world seed 41"),
+    # A million goals: placing them takes minutes before the first mission.
+    (["plan", "--seed", "41", "--goals", "1000000", "--iterations", "1"], "plan: world seed 41"),
+])
+def test_a_signal_before_planning_ends_plan_at_once(tmp_path, args, after):
+    result = _interrupted(args, after, signal.SIGINT, tmp_path)
+    assert result.returncode == 130 and "Traceback" not in result.stderr
+    assert result.stderr.strip().splitlines()[-1] == "shrink-sampler plan: interrupted by SIGINT; kept: nothing"
+    assert "mission 1/" not in result.stderr
+
+
+def test_world_generation_polls_the_stop_request(tmp_path):
+    out = tmp_path / "w.png"
+    result = _interrupted(["world", "--seed", "41", "--rooms", "40", "--out", str(out)],
+                          "draws gave no valid world", signal.SIGTERM, tmp_path)
+    assert result.returncode == 143, result.stderr[-2000:]
+    assert result.stderr.strip().splitlines()[-1] == ("shrink-sampler world: interrupted by SIGTERM while generating "
+                                                      "the world; kept: nothing")
+    assert not out.exists()
+
+
+def test_scenario_is_interrupted_like_plan(tmp_path):
+    stderr_path = tmp_path / "stderr.txt"
+    with open(stderr_path, "w") as stderr:
+        process = subprocess.Popen([sys.executable, "-m", "shrink_sampler.cli", "scenario", "point-2d", "--goals",
+                                    "100000", "--json"], stdout=subprocess.PIPE, stderr=stderr, text=True)
+        try:
+            # The scenario prints nothing while it plans: wait until it holds OMPL (its planner is loaded).
+            deadline = time.monotonic() + 240
+            while "libompl" not in Path(f"/proc/{process.pid}/maps").read_text():
+                assert process.poll() is None and time.monotonic() < deadline, stderr_path.read_text()
+                time.sleep(0.1)
+            process.send_signal(signal.SIGINT)
+            stdout, _ = process.communicate(timeout=120)
+        finally:
+            if process.poll() is None:
+                process.kill()
+    assert process.returncode == 130 and stdout == ""
+    assert stderr_path.read_text().strip().splitlines()[-1] == ("shrink-sampler scenario: interrupted by SIGINT; "
+                                                                "kept: nothing")
+
+
+def test_an_unusable_world_is_refused_up_front_with_the_estimate(tmp_path):
+    # 60 discs of radius 0.45 m on the 10 x 6 m floor: pi * 0.45**2 * 60 / (10 * 6) = 64 % cover.
+    result = _cli("world", "--seed", "41", "--rooms", "60", "--out", str(tmp_path / "w.png"))
+    assert result.returncode == 2 and "jam before 54.7%" in result.stderr and "cover 64%" in result.stderr
+    assert "draws gave no valid world" not in result.stderr  # refused before the first draw

@@ -19,14 +19,28 @@ import argparse
 import json
 import sys
 import time
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from shrink_sampler.atomic_files import atomic_write_text, check_writable, check_writable_folder
+from shrink_sampler.atomic_files import (
+    atomic_write_text,
+    check_writable,
+    check_writable_folder,
+    is_special_file,
+)
 from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
+from shrink_sampler.cli.errors import (
+    BUG_HEADER,
+    EXIT_BUG,
+    EXIT_USAGE,
+    is_users_error,
+    removed_if_left_empty,
+)
 from shrink_sampler.cli.output import (
     demo_summary,
     film_mission,
@@ -36,7 +50,7 @@ from shrink_sampler.cli.output import (
     write_pictures,
 )
 from shrink_sampler.cli.signals import Interruption, SignalStop, interrupted_line
-from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.planning.missions import mission_number
 from shrink_sampler.planning.planner_options import MOTION_CHECKS, PlannerOptions
 from shrink_sampler.planning.runs import (
@@ -50,8 +64,7 @@ from shrink_sampler.planning.runs import (
     make_world,
 )
 from shrink_sampler.scenarios import SCENARIOS
-
-EXIT_USAGE = 2
+from shrink_sampler.world.voronoi_rooms import MAX_SEED, GenerationStopped
 
 #: What OMPL's default range is, for ``--help`` (a test checks the number against OMPL).
 OMPL_DEFAULT_RANGE_HELP = "0.2 x the state space's maximum extent, 4.36 on the default 10 x 6 m floor"
@@ -63,7 +76,7 @@ MOTION_CHECK_HELP = f"how motions are checked (default {PlannerOptions.motion_ch
 #: Run seed of ``plan`` and ``demo``: ``plan --seed S`` is the bench's run (world seed S, run seed 0).
 PLAN_RUN_SEED = 0
 
-class UsageError(ValueError):
+class UsageError(ConfigurationError):
     """A bad command-line value: reported with exit code 2."""
 
 
@@ -88,6 +101,13 @@ def _int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
 
 
+def _seed(text: str) -> int:
+    value = _int(text)
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected a whole number in [0, 2**63 - 1], got {value}")
+    return value
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -99,7 +119,7 @@ def _positive_float(text: str) -> float:
 
 
 def _add_world_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seed", type=_int, required=True, help="seed of the world and the missions")
+    parser.add_argument("--seed", type=_seed, required=True, help="seed of the world and the missions")
     parser.add_argument("--rooms", type=_int, default=6, help="number of rooms (default 6)")
     parser.add_argument("--width", type=_positive_float, default=10.0, help="floor size along x in m")
     parser.add_argument("--length", type=_positive_float, default=6.0, help="floor size along y in m")
@@ -155,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plan_arguments(plan)
 
     demo = commands.add_parser("demo", help="compare uniform and shrinking samplers on one world")
-    demo.add_argument("--seed", type=_int, default=41)
+    demo.add_argument("--seed", type=_seed, default=41)
     demo.add_argument("--rooms", type=_int, default=6)
     demo.add_argument("--width", type=_positive_float, default=10.0)
     demo.add_argument("--length", type=_positive_float, default=6.0)
@@ -166,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help=f"one of {', '.join(sorted(SCENARIOS))} (see scenarios/*.md)")
     scenario.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform")
     scenario.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
-    scenario.add_argument("--seed", type=_int, help="seed of the scenario's world and missions (its own default)")
+    scenario.add_argument("--seed", type=_seed, help="seed of the scenario's world and missions (its own default)")
     scenario.add_argument("--motion-check", choices=MOTION_CHECKS, dest="motion_check",
                           help=f"how motions are checked: {MOTION_CHECKS_HELP} (default: the scenario's own, "
                                f"{PlannerOptions.motion_check} for rooms, discrete for arm-shelf, where it was "
@@ -202,12 +222,31 @@ def _check_output_folder(folder: Path, files: Sequence[Path]) -> None:
     _check_output_files([(path, "--out") for path in files])
 
 
+def _check_png_name(path: Path | None, option: str) -> None:
+    """Refuse a picture path whose extension says another format (a device or FIFO takes any name)."""
+    if path is not None and path.suffix.lower() != ".png" and not is_special_file(path):
+        raise UsageError(f"{option} {path}: the picture is PNG data, so the file name must end in .png")
+
+
+def _world_progress(attempt: int, max_attempts: int) -> None:
+    if attempt % 10 == 0:
+        _progress(f"world: {attempt} of at most {max_attempts} draws gave no valid world; drawing again")
+
+
 def command_world(args) -> int:
     from shrink_sampler.drawing.world_drawing import save_world_figure
 
+    _check_png_name(args.out, "--out")
+    _check_png_name(args.render, "--render")
     _check_output_files([(args.out, "--out"), (args.json_path, "--json"), (args.render, "--render")])
-    with SignalStop() as stop:
-        world = make_world(args.seed, args.rooms, args.width, args.length)
+    with SignalStop() as stop, stop.deferred():
+        try:
+            world = make_world(args.seed, args.rooms, args.width, args.length, should_stop=stop,
+                               progress=_world_progress)
+        except GenerationStopped:
+            print(interrupted_line("world", stop.signal_name, " while generating the world", []), file=sys.stderr)
+            return stop.exit_code
+        stop.expect_poll()  # writing the pictures does not poll: a signal ends it at once
         save_world_figure(world, args.out, title=f"world seed {args.seed}, {args.rooms} rooms")
         print(f"wrote {args.out}")
         stop.kept.append(str(args.out))
@@ -292,6 +331,7 @@ def command_plan(args) -> int:
     if args.out is not None:
         _check_output_folder(args.out, [*pictures, document_file])
     _check_output_files([(args.save_tree, "--save-tree")])
+    _progress(f"plan: world seed {args.seed}, {args.rooms} rooms, {args.goals} goals, sampler {args.sampler}")
     with SignalStop() as stop:
         with stop.deferred():
             result = execute_run(spec, tree=args.load_tree, progress=_progress, stop_requested=stop)
@@ -331,8 +371,8 @@ def command_demo(args) -> int:
 
     began = time.perf_counter()
     files = _demo_files(args.out)
+    carve = plan_run_spec(args, "shrink").carve  # refuses bad options before the folder is made
     _check_output_folder(args.out, files)
-    carve = plan_run_spec(args, "shrink").carve
     _progress(f"demo: world seed {args.seed} (run seed {PLAN_RUN_SEED}), {args.rooms} rooms, {args.goals} goals, "
               f"{_budget_text(plan_iterations(args), args.time_budget)} per mission, samplers uniform and shrink "
               f"({carve})")
@@ -343,6 +383,7 @@ def command_demo(args) -> int:
             for sampler in ("uniform", "shrink"):
                 if stop():
                     break
+                stop.expect_poll()  # until this run plans, a signal ends the demo at once
                 runs.append(execute_run(plan_run_spec(args, sampler), progress=_progress, stop_requested=stop))
             documents = [plan_document(run) for run in runs]
             rows = [row for document in documents for row in document["missions"]]
@@ -396,7 +437,8 @@ def command_scenario(args) -> int:
     run = scenario_runner(args.name)
     seed = {} if args.seed is None else {"seed": args.seed}
     check = {} if args.motion_check is None else {"motion_check": args.motion_check}
-    document = run(sampler=args.sampler, goals=args.goals, **check, **seed)
+    with SignalStop():  # a signal ends the scenario at once (exit 130 or 143), like plan outside planning
+        document = run(sampler=args.sampler, goals=args.goals, **check, **seed)
     if args.json:
         json.dump(document, sys.stdout)
         sys.stdout.write("\n")
@@ -424,14 +466,26 @@ COMMANDS = {"world": command_world, "plan": command_plan, "demo": command_demo, 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; exit status 0, 1 (failed runs of a bench, or a bug), 2 (refused) or 128 + signal."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
-    except (ValueError, OSError) as error:
-        # OSError: a file named on the command line that cannot be read or written.
-        print(f"shrink-sampler {args.command}: error: {error}", file=sys.stderr)
-        return EXIT_USAGE
+        if args.command == "bench":  # the runner installs its own handlers: it closes its cluster first
+            return COMMANDS[args.command](args)
+        with SignalStop(), removed_if_left_empty(_out_folder(args)):
+            return COMMANDS[args.command](args)
     except Interruption as interruption:
         print(interrupted_line(args.command, str(interruption), "", interruption.kept), file=sys.stderr)
         return 128 + interruption.signal_number
+    except Exception as error:  # noqa: BLE001 - sorted here into the user's mistakes and the package's bugs
+        if not is_users_error(error, args):
+            print(BUG_HEADER.format(command=args.command), file=sys.stderr)
+            traceback.print_exc()
+            return EXIT_BUG
+        print(f"shrink-sampler {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _out_folder(args: argparse.Namespace) -> Path | None:
+    """The folder ``--out`` of plan and demo (a picture file for world)."""
+    return getattr(args, "out", None) if args.command in ("plan", "demo") else None

@@ -65,9 +65,12 @@ ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 LEARNING_SAMPLERS = ("shrink",)
 
 
-def make_world(world_seed: int, rooms: int, width: float, length: float) -> World:
-    """The world of a seed: the one place runs and the CLI call the world generator."""
-    return generate_world(world_seed, WorldOptions(rooms=rooms, width=width, length=length))
+def make_world(world_seed: int, rooms: int, width: float, length: float, **generation: Any) -> World:
+    """The world of a seed: the one place runs and the CLI call the world generator.
+
+    ``generation``: ``should_stop`` and ``progress`` of :func:`~shrink_sampler.world.generate_world`.
+    """
+    return generate_world(world_seed, WorldOptions(rooms=rooms, width=width, length=length), **generation)
 
 
 def _check_integer(name: str, value: Any, minimum: int) -> None:

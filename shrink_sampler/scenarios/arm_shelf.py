@@ -48,7 +48,9 @@ from shrink_sampler.collision.scene_building import (
     pybullet_data_path,
 )
 from shrink_sampler.ompl_adapter.bindings import ob, og
-from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
+from shrink_sampler.ompl_adapter.certified_motion_validator import (
+    CertifiedMotionValidator,
+)
 from shrink_sampler.ompl_adapter.drop_in_sampler import ShrinkingSampler
 from shrink_sampler.ompl_adapter.motion_clearances import RobotClearances
 from shrink_sampler.ompl_adapter.robot_validity_checker import RobotValidityChecker
@@ -56,6 +58,8 @@ from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 from shrink_sampler.planning.planner_options import MOTION_CHECKS
 from shrink_sampler.robot.kinematic_chain import KinematicChain
 from shrink_sampler.tree.regions import Region
+from shrink_sampler.validation import require_integer
+from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
 __all__ = ["ROBOT_URDF", "JOINT_NAMES", "SAMPLERS", "HOME", "ArmShelfOptions", "ArmShelfScene", "shelf_boxes",
            "goal_regions", "goal_configurations", "voxel_aligned_box", "VoxelBlock", "run"]
@@ -273,8 +277,7 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0, iterations: int 
         raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
         raise ValueError(f"iterations must be a positive integer, got {iterations!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise ValueError(f"seed must be an integer, got {seed!r}")
+    seed = require_integer("seed", seed, 0, MAX_SEED)
     options = options or ArmShelfOptions()
     with ArmShelfScene() as scene:
         configurations = goal_configurations(scene, goals, np.random.default_rng([seed, 1]))

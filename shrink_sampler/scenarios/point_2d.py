@@ -21,6 +21,8 @@ import numpy as np
 from shrink_sampler.ompl_adapter import ob, og
 from shrink_sampler.ompl_adapter.drop_in_sampler import ShrinkingSampler
 from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
+from shrink_sampler.validation import require_integer
+from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
 NAME = "point-2d"
 SAMPLERS = ("uniform", "shrink")
@@ -144,6 +146,7 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0,
     if motion_check != "discrete":
         raise ValueError(f"point-2d checks motions discretely only (its validity function is plain Python, with no "
                          f"clearance to ask), got motion_check {motion_check!r}")
+    seed = require_integer("seed", seed, 0, MAX_SEED)
     options = options or Point2dOptions()
     rng = np.random.default_rng([int(seed), 2])
     boxes = make_boxes(options, rng)

@@ -10,6 +10,8 @@ from typing import Any
 
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
+from shrink_sampler.validation import require_integer
+from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
 NAME = "rooms"
 
@@ -34,6 +36,7 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 41, iterations: int
     """
     if sampler not in ("uniform", "shrink"):
         raise ValueError(f"sampler must be 'uniform' or 'shrink', got {sampler!r}")
+    seed = require_integer("seed", seed, 0, MAX_SEED)
     spec = RunSpec(TaskSpec(f"world{seed}", rooms, goals, seed), 0, sampler, iterations, motion_check=motion_check)
     result = execute_run(spec)
     missions = [{key: m.to_dict(include_path=False).get(key) for key in MISSION_FIELDS} for m in result.missions]

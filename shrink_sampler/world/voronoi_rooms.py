@@ -16,18 +16,19 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
+from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 from scipy import ndimage
 from scipy.spatial import Voronoi
 
+from shrink_sampler.errors import ConfigurationError, ShrinkSamplerError
 from shrink_sampler.robot.model import BASE_HEIGHT, BASE_RADIUS
 from shrink_sampler.world.fields import float_tuple, integer, non_negative_float, positive_float
 from shrink_sampler.world.floor_geometry import blocked_grid, grid_shape
 from shrink_sampler.world.model import Box, Gate, World
 
-__all__ = ["MEMORY_LIMIT_BYTES", "WorldOptions", "generate_world"]
+__all__ = ["MEMORY_LIMIT_BYTES", "RANDOM_PACKING_LIMIT", "GenerationStopped", "WorldOptions", "generate_world"]
 
 # Voronoi vertices computed from mirrored points land on the border only up to rounding; closer
 # than this they are put exactly on it so that no wall ends a hair short of (or past) the border.
@@ -41,6 +42,19 @@ MEMORY_LIMIT_BYTES = 2 * 2**30
 #: Peak bytes per cell of the gate check's occupancy grid, which dominates the generator's
 #: memory (58 measured with tracemalloc, on floors from 10 x 6 m to 40 x 30 m; tested).
 GATE_CHECK_BYTES_PER_CELL = 64
+#: The covered fraction at which random sequential placement of equal discs jams in the plane
+#: (0.547, Feder 1980; lower still in a bounded box): the room points are placed so, each a
+#: disc of half their least separation, so a floor asking for more cover is refused up front
+#: instead of failing every one of its draws.
+RANDOM_PACKING_LIMIT = 0.547
+#: The largest world seed: what numpy's generators and SQLite's 64-bit signed integers both take.
+MAX_SEED = 2**63 - 1
+#: Candidate points drawn between two polls of ``should_stop``.
+_POLL_EVERY = 256
+
+
+class GenerationStopped(ShrinkSamplerError):
+    """``generate_world``'s ``should_stop`` answered True: the caller asked it to stop."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -108,7 +122,7 @@ class WorldOptions:
 
         rooms = integer(self.rooms, "rooms")
         if rooms < 2:
-            raise ValueError(f"rooms must be at least 2, got {rooms}")
+            raise ConfigurationError(f"rooms must be at least 2, got {rooms}")
         store("rooms", rooms)
         for name in ("width", "length", "wall_height", "wall_thickness"):
             store(name, positive_float(getattr(self, name), name))
@@ -116,7 +130,7 @@ class WorldOptions:
         store("gate_min_width", positive_float(self.gate_min_width, "gate_min_width"))
         gate_width_fraction = positive_float(self.gate_width_fraction, "gate_width_fraction")
         if gate_width_fraction > 1.0:
-            raise ValueError(f"gate_width_fraction must be at most 1, got {gate_width_fraction}")
+            raise ConfigurationError(f"gate_width_fraction must be at most 1, got {gate_width_fraction}")
         store("gate_width_fraction", gate_width_fraction)
         store("gate_end_margin", positive_float(self.gate_end_margin, "gate_end_margin"))
         lintel_low, lintel_high = float_tuple(self.lintel_height_range, 2, "lintel_height_range")
@@ -126,25 +140,25 @@ class WorldOptions:
         store("check_resolution", positive_float(self.check_resolution, "check_resolution"))
         max_attempts = integer(self.max_attempts, "max_attempts")
         if max_attempts < 1:
-            raise ValueError(f"max_attempts must be at least 1, got {max_attempts}")
+            raise ConfigurationError(f"max_attempts must be at least 1, got {max_attempts}")
         store("max_attempts", max_attempts)
 
         if not BASE_HEIGHT < lintel_low <= lintel_high < self.wall_height:
-            raise ValueError(
+            raise ConfigurationError(
                 "lintel_height_range must satisfy base_height < low <= high < wall_height, got "
                 f"{(lintel_low, lintel_high)} with the robot's base_height={BASE_HEIGHT}, "
                 f"wall_height={self.wall_height}"
             )
         passage_radius = self.passage_radius
         if self.gate_min_width <= 2.0 * passage_radius:
-            raise ValueError(
+            raise ConfigurationError(
                 f"gate_min_width ({self.gate_min_width}) must exceed 2 * (base_radius + passage_clearance) "
                 f"= {2.0 * passage_radius} (the robot's base_radius is {BASE_RADIUS}), or no gate would "
                 "let the base through"
             )
         if self.generator_bytes > MEMORY_LIMIT_BYTES:
             ny, nx = grid_shape(self.bounds, self.check_resolution)
-            raise ValueError(
+            raise ConfigurationError(
                 f"a {self.width:g} x {self.length:g} m floor needs about {self.generator_bytes / 2**30:,.1f} GiB to "
                 f"generate (its gate check's grid of {self.check_resolution:g} m cells has {nx:,} x {ny:,} cells), "
                 f"more than the limit of {MEMORY_LIMIT_BYTES / 2**30:g} GiB: make the floor smaller or "
@@ -152,7 +166,7 @@ class WorldOptions:
             )
         if self.clearance < passage_radius + self.check_resolution:
             # The gate check starts its flood fill at the room points: they must be free cells.
-            raise ValueError(
+            raise ConfigurationError(
                 f"clearance ({self.clearance}) must be at least base_radius + passage_clearance + "
                 f"check_resolution = {passage_radius + self.check_resolution} (the robot's base_radius "
                 f"is {BASE_RADIUS})"
@@ -175,7 +189,9 @@ class WorldOptions:
         return BASE_RADIUS + self.passage_clearance
 
 
-def generate_world(seed: int, options: WorldOptions | None = None) -> World:
+def generate_world(seed: int, options: WorldOptions | None = None, *,
+                   should_stop: Callable[[], bool] | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> World:
     """Generate a random Voronoi world in which every room is reachable from every other.
 
     Parameters
@@ -184,6 +200,11 @@ def generate_world(seed: int, options: WorldOptions | None = None) -> World:
         Non-negative seed of the ``numpy.random.default_rng`` that draws everything.
     options : WorldOptions, optional
         Floor, rooms, walls and gates; ``WorldOptions()`` (6 rooms on 10 m x 6 m) if omitted.
+    should_stop : callable, optional
+        Asked between draws and every few hundred candidate points; once it answers True the
+        generator raises :class:`GenerationStopped` (a caller's Ctrl-C, a deadline).
+    progress : callable, optional
+        ``progress(attempt, max_attempts)`` after each draw that gave no valid world.
 
     Returns
     -------
@@ -191,17 +212,20 @@ def generate_world(seed: int, options: WorldOptions | None = None) -> World:
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         For a bad seed or options, or if no valid world was found in ``options.max_attempts``
         draws ("world too small for N rooms").
+    GenerationStopped
+        When ``should_stop`` asked for it.
     """
     seed = integer(seed, "seed")
-    if seed < 0:
-        raise ValueError(f"seed must be non-negative, got {seed}")
+    if not 0 <= seed <= MAX_SEED:
+        raise ConfigurationError(f"seed must be an integer in [0, {MAX_SEED}] (numpy's seeds are unsigned, "
+                                 f"the results database's integers 64-bit signed), got {seed}")
     if options is None:
         options = WorldOptions()
     elif not isinstance(options, WorldOptions):
-        raise ValueError(f"options must be a WorldOptions, got {type(options).__name__}")
+        raise ConfigurationError(f"options must be a WorldOptions, got {type(options).__name__}")
     # Plain locals: the draw below reads them many times per edge.
     rooms, width, length = options.rooms, options.width, options.length
     wall_height, wall_thickness, clearance = options.wall_height, options.wall_thickness, options.clearance
@@ -223,17 +247,29 @@ def generate_world(seed: int, options: WorldOptions | None = None) -> World:
         f"points {clearance} m clear of every wall"
     )
     if width <= 2.0 * border_gap or length <= 2.0 * border_gap:
-        raise ValueError(too_small)
+        raise ConfigurationError(too_small)
     # Discs of radius min_separation / 2 around the points are disjoint and lie in the floor
     # shrunk by border_gap and grown back by that radius; more discs than fit is hopeless.
     disc_radius = 0.5 * min_separation
     usable_area = (width - 2.0 * border_gap + 2.0 * disc_radius) * (length - 2.0 * border_gap + 2.0 * disc_radius)
-    if rooms * math.pi * disc_radius**2 > usable_area:
-        raise ValueError(too_small)
+    cover = rooms * math.pi * disc_radius**2 / usable_area
+    if cover > 1.0:
+        raise ConfigurationError(too_small)
+    if cover > RANDOM_PACKING_LIMIT:
+        raise ConfigurationError(
+            f"{too_small}: their {rooms} discs of radius {disc_radius:g} m would cover {cover:.0%} of the usable "
+            f"floor, and points placed at random jam before {RANDOM_PACKING_LIMIT:.1%}; use fewer rooms or a "
+            "larger floor")
+    stop = should_stop if should_stop is not None else (lambda: False)
 
     rng = np.random.default_rng(seed)
-    for _ in range(max_attempts):
-        points = _draw_room_points(rng, rooms, bounds, border_gap, min_separation, candidates_per_room=50)
+    for attempt in range(1, max_attempts + 1):
+        if stop():
+            raise GenerationStopped(f"world generation stopped at draw {attempt} of {max_attempts}")
+        if attempt > 1 and progress is not None:
+            progress(attempt - 1, max_attempts)
+        points = _draw_room_points(rng, rooms, bounds, border_gap, min_separation, candidates_per_room=50,
+                                   should_stop=stop)
         if points is None:
             continue
         edges = _interior_edges(points, bounds)
@@ -284,7 +320,7 @@ def generate_world(seed: int, options: WorldOptions | None = None) -> World:
             boxes=tuple(boxes),
             gates=tuple(gates),
         )
-    raise ValueError(f"{too_small} (no valid draw in {max_attempts} attempts)")
+    raise ConfigurationError(f"{too_small} (no valid draw in {max_attempts} attempts)")
 
 
 # ---- the draw's parts -------------------------------------------------------------------------
@@ -533,20 +569,28 @@ def _draw_room_points(
     border_gap: float,
     min_separation: float,
     candidates_per_room: int,
+    should_stop: Callable[[], bool] = lambda: False,
 ) -> np.ndarray | None:
     """Draw room points one by one, redrawing any too close to the border or another point.
 
     Returns the points (rooms, 2), or None if ``candidates_per_room * rooms`` draws did not
-    place them all.
+    place them all. Raises :class:`GenerationStopped` once ``should_stop`` answers True.
     """
     xmin, xmax, ymin, ymax = bounds
     low = np.array([xmin + border_gap, ymin + border_gap])
     high = np.array([xmax - border_gap, ymax - border_gap])
-    placed: list[np.ndarray] = []
-    for _ in range(candidates_per_room * rooms):
+    # The placed points in one array, so that a candidate is compared with all of them in one
+    # numpy call (the same hypot per pair as one call each, so the same worlds, much faster).
+    placed = np.empty((rooms, 2))
+    count = 0
+    for drawn in range(candidates_per_room * rooms):
+        if drawn % _POLL_EVERY == 0 and should_stop():
+            raise GenerationStopped("world generation stopped while placing room points")
         candidate = rng.uniform(low, high)
-        if all(np.hypot(*(candidate - other)) >= min_separation for other in placed):
-            placed.append(candidate)
-            if len(placed) == rooms:
-                return np.array(placed)
+        offsets = candidate - placed[:count]
+        if count == 0 or np.all(np.hypot(offsets[:, 0], offsets[:, 1]) >= min_separation):
+            placed[count] = candidate
+            count += 1
+            if count == rooms:
+                return placed
     return None
