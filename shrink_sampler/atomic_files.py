@@ -145,6 +145,14 @@ def _reason(error: OSError) -> str:
     return (error.strerror or str(error)).lower()
 
 
+def file_mode(path: str | os.PathLike) -> int:
+    """The mode a file written at ``path`` gets here: its own if it exists, else 0666 less the umask.
+
+    For writers that build a file under another name themselves (SQLite) and rename it.
+    """
+    return _mode_for(resolved_target(path))
+
+
 def _mode_for(path: Path) -> int:
     """The mode ``path`` has, or the one a new file gets: 0666 less the process umask."""
     try:

@@ -40,7 +40,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from shrink_sampler.atomic_files import atomic_write_text
+from shrink_sampler.atomic_files import atomic_write_text, file_mode
 from shrink_sampler.planning.runs import SAMPLERS, TREE_SAMPLERS, RunSpec
 
 #: ``ompl::base::PlannerStatus::asString`` for StatusType 0 .. TYPE_COUNT - 1, exactly as OMPL 1.7.0
@@ -482,6 +482,7 @@ def write_benchmark_database(path: str | os.PathLike, logs: Iterable[BenchmarkLo
             connection.commit()
         finally:
             connection.close()
+        os.chmod(temporary, file_mode(path))  # mkstemp's 0600 would make the database the one private output
         os.replace(temporary, path)
     except BaseException:
         if os.path.exists(temporary):

@@ -43,9 +43,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from shrink_sampler.atomic_files import atomic_write_text
+from shrink_sampler.atomic_files import atomic_write_text, check_writable, check_writable_folder
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.experiments.results_report import ReportOptions, write_report
-from shrink_sampler.experiments.run_files import load_run, run_document, run_path
+from shrink_sampler.experiments.run_files import load_run, load_suite_results, run_document, run_path
 from shrink_sampler.experiments.suite import BenchSuite, load_suite
 from shrink_sampler.planning.runs import RunSpec, execute_run
 
@@ -70,6 +71,9 @@ LOCAL_CLUSTER_CONFIG = {
 NAMED_KEYS = 5
 
 FAILED_RUNS_FILE = "failed_runs.json"
+
+#: The lock file a bench holds in its ``--out`` folder while it runs or reports.
+LOCK_FILE = ".bench.lock"
 
 
 def execute_run_document(spec_data: Mapping[str, Any]) -> dict[str, Any]:
@@ -101,7 +105,7 @@ class EngineOptions:
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         For ``workers`` that is not a positive integer, an empty ``scheduler``, or both.
     """
 
@@ -110,13 +114,14 @@ class EngineOptions:
 
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
-            raise ValueError(f"workers must be a positive integer, got {self.workers!r}")
+            raise ConfigurationError(f"workers must be a positive integer, got {self.workers!r}")
         if self.scheduler is not None:
             if not isinstance(self.scheduler, str) or not self.scheduler.strip():
-                raise ValueError(f"scheduler must be an address such as tcp://host:8786, got {self.scheduler!r}")
+                raise ConfigurationError(f"scheduler must be an address such as tcp://host:8786, got "
+                                         f"{self.scheduler!r}")
             if self.workers > 1:
-                raise ValueError(f"give either workers ({self.workers}) or a scheduler ({self.scheduler}), not both: "
-                                 "an existing cluster has its own workers")
+                raise ConfigurationError(f"give either workers ({self.workers}) or a scheduler ({self.scheduler}), "
+                                         "not both: an existing cluster has its own workers")
 
 
 @dataclass
@@ -270,7 +275,7 @@ def dask_client(options: EngineOptions, workers: int, say: Callable[[str], None]
         try:
             client = Client(options.scheduler, timeout=20)
         except (OSError, TimeoutError) as error:
-            raise OSError(f"cannot reach the Dask scheduler at {options.scheduler}: {error}") from None
+            raise ConfigurationError(f"cannot reach the Dask scheduler at {options.scheduler}: {error}") from None
         try:
             count = len(client.scheduler_info()["workers"])
             say(f"bench: scheduler {options.scheduler} with {count} worker(s) now"
@@ -465,28 +470,87 @@ def command_bench(args: Any) -> int:
     """
     on_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _raise_interrupted) if on_main_thread else None
+    state: dict[str, Any] = {"phase": "setup"}
     try:
-        return _bench(args)
+        return _bench(args, state)
     except KeyboardInterrupt as interrupt:
         number = interrupt.signal_number if isinstance(interrupt, SweepInterrupted) else signal.SIGINT
         outcome = interrupt.outcome if isinstance(interrupt, SweepInterrupted) else None
-        kept = len(outcome.done) if outcome is not None else 0
+        name = signal.Signals(number).name
         # A plain print: the bar is closed by now, and tqdm may have been interrupted mid-write.
-        print(f"bench: stopped by {signal.Signals(number).name}; {kept} run(s) finished in this sweep are kept, "
-              "the same command resumes the suite", file=sys.stderr, flush=True)
+        if state["phase"] == "report":
+            line = (f"bench: stopped by {name} while writing the report; every finished run is kept in "
+                    f"{Path(args.out) / 'runs'}, and the same command writes the report again")
+        else:
+            kept = len(outcome.done) if outcome is not None else 0
+            line = (f"bench: stopped by {name}; {kept} run(s) finished in this sweep are kept, the same command "
+                    "resumes the suite")
+        print(line, file=sys.stderr, flush=True)
         return 128 + number
     finally:
         if on_main_thread:
             signal.signal(signal.SIGTERM, previous)
 
 
-def _bench(args: Any) -> int:
+def _check_bench_outputs(args: Any, suite: BenchSuite) -> None:
+    """Refuse, before the first run, what the bench could not write at its end (naming the option)."""
+    out = Path(args.out)
+    if args.report_only and args.docs is not None and not load_suite_results(suite, out):
+        raise ConfigurationError(f"--report-only: {out} holds no finished run of suite {suite.name}, so --docs "
+                                 f"{args.docs} is left as it is (run the suite first, or drop --docs)")
+    check_writable_folder(out, "--out folder")
+    for folder in ("runs", "report", "report/images", "logs"):
+        check_writable_folder(out / folder, "--out folder")
+    for name in ("suite.json", "bench_command.txt", FAILED_RUNS_FILE, "report/results.md", "logs/results.db"):
+        check_writable(out / name, "--out file")
+    if args.docs is not None:
+        docs = Path(args.docs)
+        check_writable_folder(docs, "--docs folder")
+        check_writable_folder(docs / "images", "--docs folder")
+        check_writable(docs / "results.md", "--docs file")
+
+
+@contextmanager
+def out_folder_lock(out: Path) -> Iterator[None]:
+    """Hold ``<out>/.bench.lock`` (an exclusive ``flock``) so that a second bench on ``out`` refuses.
+
+    The lock goes with the process: a bench that is killed leaves the file, never the lock.
+    """
+    import fcntl
+
+    path = out / LOCK_FILE
+    with open(path, "a+", encoding="utf-8") as handle:
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise ConfigurationError(f"--out {out} is in use by another bench ({holder}; lock file {path}): wait "
+                                     "for it to end, or give another --out") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()}\n")
+        handle.flush()
+        try:
+            yield
+        finally:
+            handle.seek(0)
+            handle.truncate()
+
+
+def _bench(args: Any, state: dict[str, Any]) -> int:
     from tqdm import tqdm
 
     suite = load_suite(args.suite)
     if getattr(args, "carve", None):
         suite = suite.with_carve(args.carve)
     options = EngineOptions(workers=args.workers, scheduler=args.scheduler)
+    _check_bench_outputs(args, suite)
+    with out_folder_lock(Path(args.out)):
+        return _locked_bench(args, state, suite, options, tqdm)
+
+
+def _locked_bench(args: Any, state: dict[str, Any], suite: BenchSuite, options: EngineOptions, tqdm: Any) -> int:
     # Errors only from distributed in this process, also once a local cluster is closed (its
     # workers' exits are reported then): the bench reports every run itself.
     import distributed  # noqa: F401 - importing it configures its loggers; the levels go after that
@@ -501,6 +565,7 @@ def _bench(args: Any) -> int:
 
     outcome = SuiteOutcome()
     if not args.report_only:
+        state["phase"] = "runs"
         outcome = run_suite(suite, args.out, options, progress=progress, bar=True)
         progress(f"bench: {len(outcome.done)} runs done in {_duration(outcome.wall_time_s)}, "
                  f"{len(outcome.skipped)} skipped, {len(outcome.failed)} failed"
@@ -513,6 +578,7 @@ def _bench(args: Any) -> int:
     elif record.exists():
         # The report names the command that ran the suite, not the one that only re-read it.
         shown = f"`{record.read_text(encoding='utf-8').strip()}` (report rebuilt with `{command}`)"
+    state["phase"] = "report"
     written = write_report(suite, args.out, ReportOptions(docs=args.docs, command=shown))
     for path in written:
         print(f"wrote {path}")

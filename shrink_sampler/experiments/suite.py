@@ -25,9 +25,11 @@ from typing import Any
 import numpy as np
 
 from shrink_sampler.carving.base_carving import CARVE_MODES
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.planning.planner_options import MOTION_CHECKS, PlannerOptions
 from shrink_sampler.planning.runs import ID_PATTERN, SAMPLERS, TIME_BUDGET_SAMPLERS, RunSpec, TaskSpec
+from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
 #: The pair every suite compares: the baseline and the sampler under study.
 PAIR = ("uniform", "shrink")
@@ -131,54 +133,57 @@ class BenchSuite:
     def with_carve(self, carve: str) -> "BenchSuite":
         """The same suite with one carve rule for every run (``bench --carve``)."""
         if carve not in CARVE_MODES:
-            raise ValueError(f"carve must be one of {CARVE_MODES}, got {carve!r}")
+            raise ConfigurationError(f"carve must be one of {CARVE_MODES}, got {carve!r}")
         return replace(self, carves=(carve,))
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
-def _int_field(value: Any, where: str, minimum: int) -> int:
+def _int_field(value: Any, where: str, minimum: int, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{where} must be an integer, got {value!r}")
+        raise ConfigurationError(f"{where} must be an integer, got {value!r}")
     if value < minimum:
-        raise ValueError(f"{where} must be at least {minimum}, got {value}")
+        raise ConfigurationError(f"{where} must be at least {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise ConfigurationError(f"{where} must be at most {maximum} (2**63 - 1: what numpy's seeds and the results "
+                                 f"database's 64-bit integers both take), got {value}")
     return int(value)
 
 
 def _positive_number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{where} must be a positive finite number, got {value!r}")
+        raise ConfigurationError(f"{where} must be a positive finite number, got {value!r}")
     return float(value)
 
 
 def _check_keys(data: Mapping[str, Any], allowed: set[str], required: set[str], where: str) -> None:
     if not isinstance(data, Mapping):
-        raise ValueError(f"{where} must be a JSON object, got {type(data).__name__}")
+        raise ConfigurationError(f"{where} must be a JSON object, got {type(data).__name__}")
     unknown = sorted(set(data) - allowed)
     if unknown:
-        raise ValueError(f"{where} has unknown field(s) {unknown}; allowed: {sorted(allowed)}")
+        raise ConfigurationError(f"{where} has unknown field(s) {unknown}; allowed: {sorted(allowed)}")
     missing = sorted(required - set(data))
     if missing:
-        raise ValueError(f"{where} lacks required field(s) {missing}")
+        raise ConfigurationError(f"{where} lacks required field(s) {missing}")
 
 
 def _distinct_list(data: Mapping[str, Any], key: str, default: list[Any], where: str) -> list[Any]:
     """``data[key]`` (or ``default``): a non-empty list without repeats."""
     values = data.get(key, default)
     if not isinstance(values, list) or (not values and default):
-        raise ValueError(f"{where}.{key} must be a non-empty list, got {values!r}")
+        raise ConfigurationError(f"{where}.{key} must be a non-empty list, got {values!r}")
     if len({json.dumps(v) for v in values}) != len(values):
-        raise ValueError(f"{where}.{key} repeat: {values!r}")
+        raise ConfigurationError(f"{where}.{key} repeat: {values!r}")
     return values
 
 
 def _seed_list(values: Any, where: str) -> tuple[int, ...]:
     if not isinstance(values, list) or not values:
-        raise ValueError(f"{where} must be a non-empty list of integers, got {values!r}")
-    seeds = tuple(_int_field(s, f"{where}[{i}]", 0) for i, s in enumerate(values))
+        raise ConfigurationError(f"{where} must be a non-empty list of integers, got {values!r}")
+    seeds = tuple(_int_field(s, f"{where}[{i}]", 0, MAX_SEED) for i, s in enumerate(values))
     if len(set(seeds)) != len(seeds):
-        raise ValueError(f"{where} repeat: {list(seeds)}")
+        raise ConfigurationError(f"{where} repeat: {list(seeds)}")
     return seeds
 
 
@@ -210,7 +215,7 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
 
     Raises
     ------
-    ValueError
+    ConfigurationError
         Naming the offending field, e.g. ``suite.tasks[3].rooms``.
     """
     _check_keys(data, _SUITE_KEYS, {"tasks", "seeds"}, where)
@@ -221,83 +226,84 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
 
     tasks_data = data["tasks"]
     if not isinstance(tasks_data, list) or not tasks_data:
-        raise ValueError(f"{where}.tasks must be a non-empty list, got {tasks_data!r}")
+        raise ConfigurationError(f"{where}.tasks must be a non-empty list, got {tasks_data!r}")
     tasks = []
     for i, entry in enumerate(tasks_data):
         at = f"{where}.tasks[{i}]"
         _check_keys(entry, _TASK_KEYS, _TASK_KEYS, at)
+        _int_field(entry["world_seed"], f"{at}.world_seed", 0, MAX_SEED)
         try:
             tasks.append(TaskSpec(entry["id"], entry["rooms"], entry["goals"], entry["world_seed"], width, length))
         except ValueError as error:
-            raise ValueError(f"{at}.{error}") from None
+            raise ConfigurationError(f"{at}.{error}") from None
     ids = [t.id for t in tasks]
     repeated = sorted({i for i in ids if ids.count(i) > 1})
     if repeated:
-        raise ValueError(f"{where}.tasks ids repeat: {repeated}")
+        raise ConfigurationError(f"{where}.tasks ids repeat: {repeated}")
 
     seeds = _seed_list(data["seeds"], f"{where}.seeds")
 
     samplers_data = _distinct_list(data, "samplers", list(PAIR), where)
     if any(s not in SAMPLERS for s in samplers_data) or not set(PAIR) <= set(samplers_data):
-        raise ValueError(f"{where}.samplers must be names from {SAMPLERS} including {list(PAIR)} (the pair), "
+        raise ConfigurationError(f"{where}.samplers must be names from {SAMPLERS} including {list(PAIR)} (the pair), "
                          f"got {samplers_data!r}")
     samplers = tuple(s for s in SAMPLERS if s in samplers_data)
 
     sampler_seeds: dict[str, tuple[int, ...]] = {}
     raw = data.get("sampler_seeds", {})
     if not isinstance(raw, Mapping):
-        raise ValueError(f"{where}.sampler_seeds must be an object {{sampler: [seeds]}}, got {raw!r}")
+        raise ConfigurationError(f"{where}.sampler_seeds must be an object {{sampler: [seeds]}}, got {raw!r}")
     for sampler, values in raw.items():
         at = f"{where}.sampler_seeds.{sampler}"
         if sampler not in samplers or sampler == "uniform":
-            raise ValueError(f"{at}: only samplers of {where}.samplers other than uniform (the baseline of "
+            raise ConfigurationError(f"{at}: only samplers of {where}.samplers other than uniform (the baseline of "
                              f"every comparison, on every seed) take a seed subset, got {sampler!r}")
         subset = _seed_list(values, at)
         stray = [s for s in subset if s not in seeds]
         if stray:
-            raise ValueError(f"{at} {stray} are not in {where}.seeds {list(seeds)}")
+            raise ConfigurationError(f"{at} {stray} are not in {where}.seeds {list(seeds)}")
         sampler_seeds[sampler] = subset
 
     carves = tuple(_distinct_list(data, "carves", [ShrinkingSamplingOptions.carve], where))
     bad = [c for c in carves if c not in CARVE_MODES]
     if bad:
-        raise ValueError(f"{where}.carves must be rules from {CARVE_MODES}, got {bad!r}")
+        raise ConfigurationError(f"{where}.carves must be rules from {CARVE_MODES}, got {bad!r}")
 
     ranges: list[float | None] = []
     for i, value in enumerate(_distinct_list(data, "ranges", [DEFAULT_RANGE], where)):
         at = f"{where}.ranges[{i}]"
         ranges.append(None if value == DEFAULT_RANGE else _positive_number(value, at + f" (or {DEFAULT_RANGE!r})"))
     if len(set(ranges)) != len(ranges):
-        raise ValueError(f"{where}.ranges repeat: {ranges}")
+        raise ConfigurationError(f"{where}.ranges repeat: {ranges}")
 
     time_budgets = tuple(_positive_number(v, f"{where}.time_budgets_s[{i}]")
                          for i, v in enumerate(_distinct_list(data, "time_budgets_s", [], where)))
     if len(set(time_budgets)) != len(time_budgets):
-        raise ValueError(f"{where}.time_budgets_s repeat: {list(time_budgets)}")
+        raise ConfigurationError(f"{where}.time_budgets_s repeat: {list(time_budgets)}")
 
     motion_checks = tuple(_distinct_list(data, "motion_checks", [PlannerOptions.motion_check], where))
     bad = [m for m in motion_checks if m not in MOTION_CHECKS]
     if bad:
-        raise ValueError(f"{where}.motion_checks must be names from {MOTION_CHECKS}, got {bad!r}")
+        raise ConfigurationError(f"{where}.motion_checks must be names from {MOTION_CHECKS}, got {bad!r}")
 
     iterations = data.get("iterations", PlannerOptions.iterations)
     if iterations is not None:
         iterations = _int_field(iterations, f"{where}.iterations", 1)
     else:
         if not time_budgets:
-            raise ValueError(f"{where}.iterations is null (no iteration-budget runs), so "
+            raise ConfigurationError(f"{where}.iterations is null (no iteration-budget runs), so "
                              f"{where}.time_budgets_s must list at least one budget")
         untimed = [s for s in samplers if s not in TIME_BUDGET_SAMPLERS]
         if untimed:
-            raise ValueError(f"{where}.samplers {untimed} run on iteration budgets only, but {where}.iterations "
+            raise ConfigurationError(f"{where}.samplers {untimed} run on iteration budgets only, but {where}.iterations "
                              f"is null")
 
     name = data.get("name", "suite")
     if not isinstance(name, str) or not ID_PATTERN.match(name):
-        raise ValueError(f"{where}.name must be 1-64 letters, digits, '_' or '-', got {name!r}")
+        raise ConfigurationError(f"{where}.name must be 1-64 letters, digits, '_' or '-', got {name!r}")
     description = data.get("description", "")
     if not isinstance(description, str):
-        raise ValueError(f"{where}.description must be a string, got {description!r}")
+        raise ConfigurationError(f"{where}.description must be a string, got {description!r}")
     suite = BenchSuite(
         name=name, tasks=tuple(tasks), seeds=seeds, iterations=iterations,
         time_limit_s=_positive_number(data.get("time_limit_s", PlannerOptions.time_limit_s), f"{where}.time_limit_s"),
@@ -313,12 +319,15 @@ def load_suite(path: str | os.PathLike) -> BenchSuite:
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as error:
-        raise ValueError(f"cannot read suite {path}: {error.strerror or error}") from None
+        raise ConfigurationError(f"cannot read suite {path}: {error.strerror or error}") from None
+    except UnicodeDecodeError as error:
+        raise FileFormatError(f"suite {path} is not a suite file (not UTF-8 text: {error.reason} at byte "
+                              f"{error.start})") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:
-        raise ValueError(f"suite {path} is not valid JSON: {error}") from None
+        raise FileFormatError(f"suite {path} is not valid JSON: {error}") from None
     try:
         return suite_from_dict(data)
     except ValueError as error:
-        raise ValueError(f"{path}: {error}") from None
+        raise ConfigurationError(f"{path}: {error}") from None
