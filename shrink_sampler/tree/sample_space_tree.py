@@ -33,7 +33,7 @@ from typing import Sequence
 
 import numpy as np
 
-from shrink_sampler.tree import morton, persistence, sampling
+from shrink_sampler.tree import memory_budget, morton, persistence, sampling
 from shrink_sampler.tree.buffered_sampler import BufferedSampler
 from shrink_sampler.tree.fill import enclosed_component
 from shrink_sampler.tree.invariants import check_invariants
@@ -87,6 +87,7 @@ class SampleSpaceTree:
         periodic: Sequence[bool] | np.ndarray | None = None,
     ) -> None:
         grid = VoxelGrid(low, high, depth, periodic)
+        memory_budget.check_depth(grid.d, grid.depth)  # before any node array: refuses depths no carve could take
         self._attach(grid, NodePool(grid.d, grid.depth), signature="")
 
     def _attach(self, grid: VoxelGrid, pool: NodePool, signature: str) -> None:
@@ -267,6 +268,7 @@ class SampleSpaceTree:
 
     def _apply_box(self, lo: np.ndarray, hi: np.ndarray, carve: bool) -> int:
         lo, hi = self._grid.check_box(lo, hi)
+        memory_budget.check_carve(self._grid, lo, hi)  # refused with its estimate before it allocates
         before_count = self.mutation_count
         changed = 0
         for b_lo, b_hi in self._grid.wrapped_boxes(lo, hi, clip=False):

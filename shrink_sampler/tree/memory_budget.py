@@ -1,0 +1,90 @@
+"""How much memory carving a box takes, estimated before any array is allocated.
+
+Carving descends the tree along the box's boundary: the nodes cut by a face are split down to
+the last level, so a carve's peak memory grows with the number of last-level cells its faces
+cross, ``(2**depth)**(d - 1)`` per face that spans the tree, whatever the box's volume. On a
+fine tree of few axes (``d = 2``, ``depth = 31``: 2**31 cells along a face) one carve would
+need hundreds of GiB. The tree refuses such a depth when it is built, and any single carve
+whose estimate is over the budget, with the estimate, rather than being killed for lack of
+memory halfway.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from shrink_sampler.errors import ConfigurationError
+
+if TYPE_CHECKING:
+    from shrink_sampler.tree.voxel_grid import VoxelGrid
+
+__all__ = ["CARVE_MEMORY_BUDGET_BYTES", "BYTES_PER_BOUNDARY_CELL", "PROBE_BOX_FRACTION", "carve_bytes",
+           "check_depth", "check_carve"]
+
+#: The most memory one carve may take: 2 GiB.
+CARVE_MEMORY_BUDGET_BYTES = 2 * 2**30
+#: Peak bytes per last-level cell a box's faces cross (326-450 measured with tracemalloc for
+#: d = 2..6 on boxes that span the tree; a test checks the bound).
+BYTES_PER_BOUNDARY_CELL = 512
+#: The box a depth must be able to carve: this fraction of the tree along every axis (an
+#: obstacle's size on a robot's bounds); larger boxes are checked carve by carve.
+PROBE_BOX_FRACTION = 0.1
+
+
+def _gib(size: float) -> str:
+    return f"{size / 2**30:,.1f} GiB"
+
+
+def probe_bytes(d: int, depth: int) -> float:
+    """Estimated peak of carving a box of ``PROBE_BOX_FRACTION`` of the tree along each of ``d`` axes."""
+    side = PROBE_BOX_FRACTION * 2.0**depth + 1.0
+    return 2 * d * side ** (d - 1) * BYTES_PER_BOUNDARY_CELL
+
+
+def check_depth(d: int, depth: int) -> None:
+    """Refuse a ``depth`` at which carving an obstacle-sized box could exceed the budget.
+
+    Raises
+    ------
+    ConfigurationError
+        With the estimate and the deepest depth that fits.
+    """
+    estimate = probe_bytes(d, depth)
+    if estimate <= CARVE_MEMORY_BUDGET_BYTES:
+        return
+    fitting = max((k for k in range(1, depth) if probe_bytes(d, k) <= CARVE_MEMORY_BUDGET_BYTES), default=0)
+    raise ConfigurationError(
+        f"depth {depth} on {d} axes is too fine: carving a box a tenth of the tree wide along each axis would take "
+        f"about {_gib(estimate)} (its faces cross {estimate / BYTES_PER_BOUNDARY_CELL:,.0f} last-level cells), more "
+        f"than the {_gib(CARVE_MEMORY_BUDGET_BYTES)} limit; use depth {fitting} or less")
+
+
+def carve_bytes(boxes: list[tuple[np.ndarray, np.ndarray]], low: np.ndarray, high: np.ndarray,
+                voxel_size: np.ndarray) -> float:
+    """Estimated peak of carving ``boxes`` (non-wrapping, unclipped) in the tree ``[low, high]``.
+
+    Only faces inside the tree count: a face on or beyond the tree's bound cuts no node.
+    """
+    total = 0.0
+    for lo, hi in boxes:
+        lo_c, hi_c = np.maximum(lo, low), np.minimum(hi, high)
+        if np.any(hi_c < lo_c):
+            continue
+        cells = (hi_c - lo_c) / voxel_size + 1.0  # last-level cells the box touches per axis
+        for axis in range(len(low)):
+            cut_faces = int(lo[axis] > low[axis]) + int(hi[axis] < high[axis])
+            if cut_faces:
+                total += cut_faces * float(np.prod(np.delete(cells, axis))) * BYTES_PER_BOUNDARY_CELL
+    return total
+
+
+def check_carve(grid: "VoxelGrid", lo: np.ndarray, hi: np.ndarray) -> None:
+    """Refuse one carve (or restore) of ``[lo, hi]`` whose estimate exceeds the budget, before it allocates."""
+    estimate = carve_bytes(grid.wrapped_boxes(lo, hi, clip=False), grid.low, grid.high, grid.voxel_size)
+    if estimate > CARVE_MEMORY_BUDGET_BYTES:
+        raise ConfigurationError(
+            f"carving this box at depth {grid.depth} would take about {_gib(estimate)} (its faces cross "
+            f"{estimate / BYTES_PER_BOUNDARY_CELL:,.0f} last-level cells), more than the "
+            f"{_gib(CARVE_MEMORY_BUDGET_BYTES)} limit: carve smaller boxes, or build the tree shallower")
