@@ -42,7 +42,27 @@ def test_ompl_imported_first_then_shrink_sampler_plans_and_exits_cleanly():
     assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
     assert "planned True" in result.stdout
     assert "OmplImportOrderWarning" in result.stderr and "loaded twice" in result.stderr
-    assert "from shrink_sampler.ompl_adapter import ob, og, ou" in result.stderr  # what to do
+    assert "Import shrink_sampler.ompl_adapter before ompl" in result.stderr  # what to do
+    warning = result.stderr[result.stderr.index("OmplImportOrderWarning"):]
+    assert len(warning.splitlines()[0]) + len(warning.splitlines()[1]) < 300  # two short lines, the rest in the docs
+
+
+def test_importing_the_package_leaves_ompls_log_level_as_the_user_set_it():
+    result = run_python("""
+        from shrink_sampler.ompl_adapter import ou
+        default = ou.getLogLevel()
+        ou.setLogLevel(ou.LogLevel.LOG_INFO)
+        import shrink_sampler.ompl_adapter.bindings as bindings
+        from shrink_sampler import ShrinkingSampler
+        import shrink_sampler.planning.mission_planner
+        assert ou.getLogLevel() == ou.LogLevel.LOG_INFO
+        with bindings.quiet_ompl_logs():
+            assert ou.getLogLevel() == ou.LogLevel.LOG_WARN
+        assert ou.getLogLevel() == ou.LogLevel.LOG_INFO
+        print("default", default)
+    """)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "LOG_DEBUG" in result.stdout  # the wheel's own default, untouched by the import
 
 
 def test_shrink_sampler_first_then_ompl_needs_no_guard():

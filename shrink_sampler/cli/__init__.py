@@ -16,6 +16,7 @@ A signal outside planning, or a second one, ends the command at once.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -472,7 +473,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "bench":  # the runner installs its own handlers: it closes its cluster first
             return COMMANDS[args.command](args)
-        with SignalStop(), removed_if_left_empty(_out_folder(args)):
+        with SignalStop(), removed_if_left_empty(_out_folder(args)), _quiet_planner(args.command):
             return COMMANDS[args.command](args)
     except Interruption as interruption:
         print(interrupted_line(args.command, str(interruption), "", interruption.kept), file=sys.stderr)
@@ -484,6 +485,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_BUG
         print(f"shrink-sampler {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+
+
+def _quiet_planner(command: str) -> contextlib.AbstractContextManager:
+    """OMPL's Info lines off while a planning command runs (``world`` does not load OMPL at all)."""
+    if command == "world":
+        return contextlib.nullcontext()
+    from shrink_sampler.ompl_adapter.bindings import quiet_ompl_logs
+
+    return quiet_ompl_logs()
 
 
 def _out_folder(args: argparse.Namespace) -> Path | None:

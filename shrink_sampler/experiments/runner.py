@@ -79,9 +79,13 @@ LOCK_FILE = ".bench.lock"
 def execute_run_document(spec_data: Mapping[str, Any]) -> dict[str, Any]:
     """The run of a spec (``RunSpec.to_dict()``) as its run document: what a worker executes.
 
-    Pure: it writes no file and depends on the spec only (timings and host aside).
+    Pure: it writes no file and depends on the spec only (timings and host aside). OMPL's Info
+    lines are off while it plans, and the process's log level is restored after.
     """
-    return run_document(execute_run(RunSpec.from_dict(spec_data)))
+    from shrink_sampler.ompl_adapter.bindings import quiet_ompl_logs
+
+    with quiet_ompl_logs():
+        return run_document(execute_run(RunSpec.from_dict(spec_data)))
 
 
 def summarize_run(document: Mapping[str, Any]) -> dict[str, Any]:

@@ -22,10 +22,12 @@ process right after Python's own shutdown, before the copies' destructors run, a
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata
 import os
 import sys
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from shrink_sampler.ompl_adapter import exit_guard
@@ -59,8 +61,25 @@ from ompl import base as ob  # noqa: E402
 from ompl import geometric as og  # noqa: E402
 from ompl import util as ou  # noqa: E402
 
-if hasattr(ou, "setLogLevel"):
+
+
+@contextlib.contextmanager
+def quiet_ompl_logs() -> Iterator[None]:
+    """OMPL's global log level at WARN inside the block, the level found before restored after.
+
+    The package's own commands and bench runs plan inside this block (OMPL's Info lines, one per
+    planner call, would bury their progress lines); importing the package changes nothing, so
+    a program that uses OMPL keeps the log level it set, or the wheel's default.
+    """
+    if not hasattr(ou, "setLogLevel"):
+        yield
+        return
+    previous = ou.getLogLevel()
     ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    try:
+        yield
+    finally:
+        ou.setLogLevel(previous)
 
 
 @dataclass(frozen=True)
@@ -117,25 +136,21 @@ def _inspect_ompl() -> OmplInstall:
 #: The OMPL in use, inspected once at import.
 OMPL_INSTALL = _inspect_ompl()
 
-_IMPORT_FIRST = ("import shrink_sampler's door before any `import ompl` / `from ompl import ...`: "
-                 "`from shrink_sampler.ompl_adapter import ob, og, ou` (or `from shrink_sampler import "
-                 "ShrinkingSampler`) first, then import OMPL as you like")
+#: Where the import order is explained at length (the warning itself stays two lines).
+_SEE_DOCS = "import shrink_sampler.ompl_adapter before ompl to avoid it (docs/usage.md, 'Import order')"
 
 
 def _import_order_message() -> str | None:
     files = OMPL_INSTALL.libompl_files
     if len(files) > 1:
-        twice = (f"OMPL was imported before shrink_sampler, so libompl is loaded twice ({', '.join(files)}), which "
-                 "crashes the OMPL 1.7.0 wheel at exit (code 134 or 139). ")
         if OMPL_INSTALL.exit_guard:
-            return twice + ("shrink_sampler installed an exit guard: the process now ends with _exit(status) right "
-                            "after Python's own shutdown, skipping C/C++ static destructors. To need no guard, "
-                            + _IMPORT_FIRST)
-        return twice + ("This C library has no on_exit, so no exit guard could be installed and the process will "
-                        "crash at exit. To avoid it, " + _IMPORT_FIRST)
+            return ("OMPL was imported before shrink_sampler, so libompl is loaded twice; an exit guard ends the "
+                    "process after Python's shutdown instead of a crash at exit.\n  " + _SEE_DOCS.capitalize())
+        return ("OMPL was imported before shrink_sampler, so libompl is loaded twice and no exit guard could be "
+                "installed (no on_exit): the process will crash at exit.\n  " + _SEE_DOCS.capitalize())
     if OMPL_INSTALL.loaded_before_us and not files:  # no /proc/self/maps to tell whether it was loaded twice
-        return ("OMPL was imported before shrink_sampler; with the OMPL 1.7.0 wheel libompl is then loaded twice "
-                "and the process may crash at exit. To avoid it, " + _IMPORT_FIRST)
+        return ("OMPL was imported before shrink_sampler; with the OMPL 1.7.0 wheel the process may crash at exit."
+                "\n  " + _SEE_DOCS.capitalize())
     return None
 
 
@@ -178,4 +193,4 @@ def require_sampler_allocator() -> None:
 
 
 __all__ = ["ob", "og", "ou", "ompl", "OMPL_INSTALL", "OmplImportOrderWarning", "OmplVersionWarning",
-           "PINNED_OMPL", "require_sampler_allocator"]
+           "PINNED_OMPL", "quiet_ompl_logs", "require_sampler_allocator"]

@@ -65,19 +65,33 @@ def carve_bytes(boxes: list[tuple[np.ndarray, np.ndarray]], low: np.ndarray, hig
                 voxel_size: np.ndarray) -> float:
     """Estimated peak of carving ``boxes`` (non-wrapping, unclipped) in the tree ``[low, high]``.
 
-    Only faces inside the tree count: a face on or beyond the tree's bound cuts no node.
+    A face cuts the nodes of the levels above the coarsest one whose node boundaries it lies on:
+    none for a face on or beyond the tree's bound, the last-level cells it crosses for a face
+    between voxel boundaries. The count of those nodes, times ``BYTES_PER_BOUNDARY_CELL``.
     """
+    depth = int(round(float(np.log2((high[0] - low[0]) / voxel_size[0]))))
     total = 0.0
     for lo, hi in boxes:
         lo_c, hi_c = np.maximum(lo, low), np.minimum(hi, high)
         if np.any(hi_c < lo_c):
             continue
-        cells = (hi_c - lo_c) / voxel_size + 1.0  # last-level cells the box touches per axis
+        extent = (hi_c - lo_c) / voxel_size  # in voxels, per axis
         for axis in range(len(low)):
-            cut_faces = int(lo[axis] > low[axis]) + int(hi[axis] < high[axis])
-            if cut_faces:
-                total += cut_faces * float(np.prod(np.delete(cells, axis))) * BYTES_PER_BOUNDARY_CELL
+            for face, inside in ((lo[axis], lo[axis] > low[axis]), (hi[axis], hi[axis] < high[axis])):
+                if not inside:
+                    continue
+                size = _cut_node_voxels((face - low[axis]) / voxel_size[axis], depth)
+                total += float(np.prod(np.delete(extent, axis) / size + 1.0)) * BYTES_PER_BOUNDARY_CELL
     return total
+
+
+def _cut_node_voxels(offset: float, depth: int) -> float:
+    """Voxels along an axis of the finest nodes a face at ``offset`` voxels from ``low`` cuts."""
+    for level in range(1, depth + 1):
+        size = 2.0 ** (depth - level)  # voxels per node of this level
+        if offset / size == np.floor(offset / size):
+            return 2.0 * size  # on this level's boundaries: only the coarser nodes are cut
+    return 1.0
 
 
 def check_carve(grid: "VoxelGrid", lo: np.ndarray, hi: np.ndarray) -> None:
