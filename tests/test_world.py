@@ -457,8 +457,12 @@ def test_generate_world_refuses_options_that_are_not_world_options():
 
 
 def test_crowded_floor_gives_up_after_bounded_attempts():
-    # Passes the quick area bound but twelve points 0.9 m apart do not fit in a 2.1 m square.
-    with pytest.raises(ValueError, match="too small for 12 rooms.*3 attempts"):
+    # Passes the area and random-packing bounds (42 % cover), but forty points 0.9 m apart are
+    # not placed at random on 10 x 6 m.
+    with pytest.raises(ValueError, match="too small for 40 rooms.*3 attempts"):
+        generate_world(0, WorldOptions(rooms=40, width=10.0, length=6.0, max_attempts=3))
+    # Twelve such points in a 3 m square would cover 85 %: refused before any draw.
+    with pytest.raises(ValueError, match="too small for 12 rooms.*jam before 54.7%"):
         generate_world(0, WorldOptions(rooms=12, width=3.0, length=3.0, max_attempts=3))
 
 
