@@ -20,6 +20,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from shrink_sampler.atomic_files import atomic_write_text
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.robot.model import BASE_HEIGHT
 from shrink_sampler.world.fields import finite_float, float_tuple, integer, positive_float
 from shrink_sampler.world.floor_geometry import rectangle_signed_distance
@@ -79,10 +80,10 @@ class Box:
         size = float_tuple(self.size, 3, "size")
         for axis, extent in zip("xyz", size):
             if extent <= 0.0:
-                raise ValueError(f"size.{axis} must be positive, got {extent!r}")
+                raise ConfigurationError(f"size.{axis} must be positive, got {extent!r}")
         yaw = finite_float(self.yaw, "yaw")
         if self.kind not in BOX_KINDS:
-            raise ValueError(f"kind must be one of {BOX_KINDS}, got {self.kind!r}")
+            raise ConfigurationError(f"kind must be one of {BOX_KINDS}, got {self.kind!r}")
         object.__setattr__(self, "center", center)
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "yaw", yaw)
@@ -158,18 +159,18 @@ class Gate:
 
     def __post_init__(self) -> None:
         if isinstance(self.rooms, (str, bytes, Mapping)):
-            raise ValueError(f"rooms must be a pair of room indices, got {self.rooms!r}")
+            raise ConfigurationError(f"rooms must be a pair of room indices, got {self.rooms!r}")
         try:
             pair = list(self.rooms)
         except TypeError:
-            raise ValueError(f"rooms must be a pair of room indices, got {self.rooms!r}") from None
+            raise ConfigurationError(f"rooms must be a pair of room indices, got {self.rooms!r}") from None
         if len(pair) != 2:
-            raise ValueError(f"rooms must be a pair of room indices, got {self.rooms!r}")
+            raise ConfigurationError(f"rooms must be a pair of room indices, got {self.rooms!r}")
         first, second = (integer(room, f"rooms[{k}]") for k, room in enumerate(pair))
         if first == second:
-            raise ValueError(f"rooms must name two different rooms, got {self.rooms!r}")
+            raise ConfigurationError(f"rooms must name two different rooms, got {self.rooms!r}")
         if min(first, second) < 0:
-            raise ValueError(f"rooms must be non-negative room indices, got {self.rooms!r}")
+            raise ConfigurationError(f"rooms must be non-negative room indices, got {self.rooms!r}")
         object.__setattr__(self, "rooms", (min(first, second), max(first, second)))
         object.__setattr__(self, "center", float_tuple(self.center, 2, "center"))
         object.__setattr__(self, "width", positive_float(self.width, "width"))
@@ -249,10 +250,10 @@ class World:
             float_tuple(point, 2, f"room_points[{k}]") for k, point in enumerate(raw_points)
         )
         if len(points) < 1:
-            raise ValueError("room_points must hold at least one room point")
+            raise ConfigurationError("room_points must hold at least one room point")
         for k, (x, y) in enumerate(points):
             if not (-0.5 * width <= x <= 0.5 * width and -0.5 * length <= y <= 0.5 * length):
-                raise ValueError(f"room_points[{k}] = {(x, y)} lies outside the floor")
+                raise ConfigurationError(f"room_points[{k}] = {(x, y)} lies outside the floor")
         object.__setattr__(self, "room_points", points)
 
         # Perimeter walls are centred on the border: they reach half a wall thickness beyond it.
@@ -260,23 +261,23 @@ class World:
         boxes = tuple(self.boxes)
         for k, box in enumerate(boxes):
             if not isinstance(box, Box):
-                raise ValueError(f"boxes[{k}] must be a Box, got {type(box).__name__}")
+                raise ConfigurationError(f"boxes[{k}] must be a Box, got {type(box).__name__}")
             corners = box.footprint_corners()
             if not _on_floor(corners, width, length, reach):
-                raise ValueError(f"boxes[{k}] ({box.kind} centred at {list(box.center[:2])}) reaches outside the "
+                raise ConfigurationError(f"boxes[{k}] ({box.kind} centred at {list(box.center[:2])}) reaches outside the "
                                  f"{width:g} x {length:g} m floor and its perimeter walls")
         object.__setattr__(self, "boxes", boxes)
 
         gates = tuple(self.gates)
         for k, gate in enumerate(gates):
             if not isinstance(gate, Gate):
-                raise ValueError(f"gates[{k}] must be a Gate, got {type(gate).__name__}")
+                raise ConfigurationError(f"gates[{k}] must be a Gate, got {type(gate).__name__}")
             if gate.rooms[1] >= len(points):
-                raise ValueError(
+                raise ConfigurationError(
                     f"gates[{k}].rooms = {gate.rooms} names a room beyond the {len(points)} rooms"
                 )
             if not _on_floor(gate.endpoints(), width, length, _FLOOR_TOLERANCE):
-                raise ValueError(f"gates[{k}] (centred at {list(gate.center)}, {gate.width:g} m wide) reaches "
+                raise ConfigurationError(f"gates[{k}] (centred at {list(gate.center)}, {gate.width:g} m wide) reaches "
                                  f"outside the {width:g} x {length:g} m floor")
         object.__setattr__(self, "gates", gates)
 
@@ -313,7 +314,7 @@ class World:
         """The boxes whose kind is one of ``kinds`` (all boxes if none given)."""
         for kind in kinds:
             if kind not in BOX_KINDS:
-                raise ValueError(f"kind must be one of {BOX_KINDS}, got {kind!r}")
+                raise ConfigurationError(f"kind must be one of {BOX_KINDS}, got {kind!r}")
         return tuple(box for box in self.boxes if not kinds or box.kind in kinds)
 
     def box_arrays(self, *kinds: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -381,12 +382,12 @@ class World:
         """
         _require_fields(data, _WORLD_KEYS, "world data")
         if data["format"] != WORLD_FORMAT:
-            raise ValueError(f"format must be {WORLD_FORMAT!r}, got {data['format']!r}")
+            raise FileFormatError(f"format must be {WORLD_FORMAT!r}, got {data['format']!r}")
         if data["version"] != WORLD_FORMAT_VERSION or isinstance(data["version"], bool):
-            raise ValueError(f"version must be {WORLD_FORMAT_VERSION}, got {data['version']!r}")
+            raise FileFormatError(f"version must be {WORLD_FORMAT_VERSION}, got {data['version']!r}")
         for key in ("room_points", "boxes", "gates"):
             if not isinstance(data[key], list):
-                raise ValueError(f"{key} must be a list, got {type(data[key]).__name__}")
+                raise FileFormatError(f"{key} must be a list, got {type(data[key]).__name__}")
 
         boxes = []
         for k, entry in enumerate(data["boxes"]):
@@ -418,7 +419,7 @@ class World:
         try:
             data = json.loads(text)
         except (json.JSONDecodeError, TypeError) as error:
-            raise ValueError(f"world JSON is malformed: {error}") from None
+            raise FileFormatError(f"world JSON is malformed: {error}") from None
         return cls.from_dict(data)
 
     def save(self, path: str | os.PathLike[str]) -> pathlib.Path:
@@ -448,9 +449,9 @@ class World:
         try:
             return cls.from_json(raw.decode("utf-8"))
         except UnicodeDecodeError as error:
-            raise ValueError(f"{path}: world file is not UTF-8 text: {error}") from None
-        except ValueError as error:
-            raise ValueError(f"{path}: {error}") from None
+            raise FileFormatError(f"{path}: world file is not UTF-8 text: {error}") from None
+        except ValueError as error:  # a bad field of the file: the file's fault, whatever raised it
+            raise FileFormatError(f"{path}: {error}") from None
 
     def signature(self) -> str:
         """SHA-256 hex digest of the canonical (compact, sorted-key) JSON.
@@ -464,13 +465,13 @@ class World:
 def _require_fields(entry: Any, fields: Sequence[str], where: str) -> None:
     """Raise ValueError unless ``entry`` is a mapping with exactly ``fields``."""
     if not isinstance(entry, Mapping):
-        raise ValueError(f"{where} must be a JSON object, got {type(entry).__name__}")
+        raise FileFormatError(f"{where} must be a JSON object, got {type(entry).__name__}")
     missing = [name for name in fields if name not in entry]
     if missing:
-        raise ValueError(f"{where} is missing field(s): {', '.join(missing)}")
+        raise FileFormatError(f"{where} is missing field(s): {', '.join(missing)}")
     unexpected = sorted(str(name) for name in entry if name not in fields)
     if unexpected:
-        raise ValueError(f"{where} has unexpected field(s): {', '.join(unexpected)}")
+        raise FileFormatError(f"{where} has unexpected field(s): {', '.join(unexpected)}")
 
 
 def _rebuild(kind: type, entry: Any, fields: Sequence[str], where: str) -> Any:
@@ -479,7 +480,7 @@ def _rebuild(kind: type, entry: Any, fields: Sequence[str], where: str) -> Any:
     try:
         return kind(**{name: entry[name] for name in fields})
     except ValueError as error:
-        raise ValueError(f"{where}.{error}") from None
+        raise FileFormatError(f"{where}.{error}") from None
 
 
 def base_obstacle_boxes(world: World, base_height: float = BASE_HEIGHT) -> tuple[Box, ...]:
