@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import sys
 import time
@@ -77,6 +78,21 @@ MOTION_CHECK_HELP = f"how motions are checked (default {PlannerOptions.motion_ch
 #: Run seed of ``plan`` and ``demo``: ``plan --seed S`` is the bench's run (world seed S, run seed 0).
 PLAN_RUN_SEED = 0
 
+DESCRIPTION = ("shrink-sampler: OMPL's RRT* on a sample space that shrinks as the planner learns from its "
+               "collisions. Commands: world, plan, demo, scenario, bench; 'shrink-sampler COMMAND --help' for each.")
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Shows each option's default after its help, unless the help already says what it is."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (not action.option_strings or "default" in text or action.default in (None, False, argparse.SUPPRESS)
+                or action.required):
+            return text
+        return text + " (default: %(default)s)"
+
+
 class UsageError(ConfigurationError):
     """A bad command-line value: reported with exit code 2."""
 
@@ -121,22 +137,23 @@ def _positive_float(text: str) -> float:
 
 def _add_world_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=_seed, required=True, help="seed of the world and the missions")
-    parser.add_argument("--rooms", type=_int, default=6, help="number of rooms (default 6)")
+    parser.add_argument("--rooms", type=_int, default=6, help="number of rooms")
     parser.add_argument("--width", type=_positive_float, default=10.0, help="floor size along x in m")
     parser.add_argument("--length", type=_positive_float, default=6.0, help="floor size along y in m")
 
 
 def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) -> None:
-    parser.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
+    parser.add_argument("--goals", type=_positive_int, default=3, help="successive goals")
     parser.add_argument("--iterations", type=_positive_int, default=None,
                         help=f"RRT* iterations per mission (default {PlannerOptions.iterations}; none when only "
                              "--time-budget is given)")
     parser.add_argument("--time-budget", type=_positive_float, default=None, dest="time_budget", metavar="S",
                         help="CPU seconds per mission (process time of the planner); with --iterations too, "
-                             "whichever ends first. Not with the oracle samplers: they run on iteration budgets only")
+                             "whichever ends first. Not with the oracle samplers: they run on iteration budgets only "
+                             "(default: none, the iterations end each mission)")
     parser.add_argument("--time-limit", type=_positive_float, default=120.0,
-                        help="wall-time cap per mission in s (default 120)")
-    parser.add_argument("--planner", choices=("RRTstar", "RRT"), default="RRTstar")
+                        help="wall-time cap per mission in s")
+    parser.add_argument("--planner", choices=("RRTstar", "RRT"), default="RRTstar", help="OMPL planner of every mission")
     parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
                         help=f"RRT* range in OMPL's metric (default OMPL's own: {OMPL_DEFAULT_RANGE_HELP})")
     parser.add_argument("--motion-check", choices=MOTION_CHECKS, default=PlannerOptions.motion_check,
@@ -150,60 +167,70 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                              "by obstacle, certified cells around arm collisions in arm trees. Not for the uniform "
                              "sampler")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
-                        help="folder for pictures (created)")
+                        help="folder (created) for the pictures, demo.json and the film" if demo else
+                        "folder (created) for the pictures and SAMPLER_missions.json, the plan document with every "
+                        "path (default: none, nothing written)")
     if not demo:
-        parser.add_argument("--sampler", choices=SAMPLERS, default="uniform")
-        parser.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+        parser.add_argument("--sampler", choices=SAMPLERS, default="uniform", help="how RRT* draws its samples")
+        parser.add_argument("--json", action="store_true",
+                            help="print one JSON document on stdout instead of the table (default: the table)")
         parser.add_argument("--save-tree", type=Path,
-                            help=f"save the learned sample space here (--sampler {'|'.join(LEARNING_SAMPLERS)})")
+                            help=f"save the learned sample space here (--sampler {'|'.join(LEARNING_SAMPLERS)}; "
+                                 "default: not saved)")
         parser.add_argument("--load-tree", type=Path,
                             help=f"start from a sample space saved by --save-tree (--sampler "
-                                 f"{'|'.join(LEARNING_SAMPLERS)})")
+                                 f"{'|'.join(LEARNING_SAMPLERS)}; default: an empty one)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="shrink-sampler", description=__doc__.splitlines()[0])
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(prog="shrink-sampler", description=DESCRIPTION, formatter_class=HelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    command = functools.partial(commands.add_parser, formatter_class=HelpFormatter)
 
-    world = commands.add_parser("world", help="generate a world and draw it")
+    world = command("world", help="generate a world and draw it")
     _add_world_arguments(world)
     world.add_argument("--out", type=Path, required=True, help="top-down PNG to write")
-    world.add_argument("--json", type=Path, dest="json_path", help="also write the world as JSON")
-    world.add_argument("--render", type=Path, help="also write a pybullet render (PNG)")
+    world.add_argument("--json", type=Path, dest="json_path", help="also write the world as JSON (default: not written)")
+    world.add_argument("--render", type=Path, help="also write a pybullet render, PNG (default: not written)")
 
-    plan = commands.add_parser("plan", help="plan successive missions in one world")
+    plan = command("plan", help="plan successive missions in one world")
     _add_world_arguments(plan)
     _add_plan_arguments(plan)
 
-    demo = commands.add_parser("demo", help="compare uniform and shrinking samplers on one world")
-    demo.add_argument("--seed", type=_seed, default=41)
-    demo.add_argument("--rooms", type=_int, default=6)
-    demo.add_argument("--width", type=_positive_float, default=10.0)
-    demo.add_argument("--length", type=_positive_float, default=6.0)
+    demo = command("demo", help="compare uniform and shrinking samplers on one world")
+    demo.add_argument("--seed", type=_seed, default=41, help="seed of the world and the missions")
+    demo.add_argument("--rooms", type=_int, default=6, help="number of rooms")
+    demo.add_argument("--width", type=_positive_float, default=10.0, help="floor size along x in m")
+    demo.add_argument("--length", type=_positive_float, default=6.0, help="floor size along y in m")
     _add_plan_arguments(demo, demo=True)
 
-    scenario = commands.add_parser("scenario", help="run a ready-made problem of the drop-in API and print its numbers")
+    scenario = command("scenario", help="run a ready-made problem of the drop-in API and print its numbers")
     scenario.add_argument("name", choices=sorted(SCENARIOS), metavar="NAME",
                           help=f"one of {', '.join(sorted(SCENARIOS))} (see scenarios/*.md)")
-    scenario.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform")
-    scenario.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
+    scenario.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform",
+                          help="OMPL's uniform sampler or the shrinking one")
+    scenario.add_argument("--goals", type=_positive_int, default=3, help="successive goals")
     scenario.add_argument("--seed", type=_seed, help="seed of the scenario's world and missions (its own default)")
     scenario.add_argument("--motion-check", choices=MOTION_CHECKS, dest="motion_check",
                           help=f"how motions are checked: {MOTION_CHECKS_HELP} (default: the scenario's own, "
                                f"{PlannerOptions.motion_check} for rooms, discrete for arm-shelf, where it was "
                                "measured no faster, and point-2d, which has no pybullet scene)")
-    scenario.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    scenario.add_argument("--json", action="store_true",
+                          help="print one JSON document on stdout instead of the table (default: the table)")
 
-    bench = commands.add_parser("bench", help="run (or resume) a paired benchmark suite and report it")
+    bench = command("bench", help="run (or resume) a paired benchmark suite and report it")
     bench.add_argument("--suite", type=Path, default=Path("scenarios/bench_suite.json"), help="suite JSON")
-    bench.add_argument("--out", type=Path, default=Path("out/bench"), help="runs, tables, plots and logs")
+    bench.add_argument("--out", type=Path, default=Path("out/bench"),
+                       help="folder of the runs, tables, plots and logs (one bench at a time: it holds a lock file)")
     bench.add_argument("--workers", type=_positive_int, default=1,
-                       help="1: runs in this process (default); N: a local Dask cluster of N worker processes")
+                       help="1: runs in this process; N: a local Dask cluster of N worker processes")
     bench.add_argument("--scheduler", metavar="ADDRESS",
-                       help="run on the workers of a running Dask scheduler, e.g. tcp://host:8786")
-    bench.add_argument("--carve", choices=CARVE_MODES, help="override the suite's carve rule")
-    bench.add_argument("--docs", type=Path, help="also write results.md and images into this folder")
-    bench.add_argument("--report-only", action="store_true", help="build the report from finished runs only")
+                       help="run on the workers of a running Dask scheduler, e.g. tcp://host:8786 (default: none)")
+    bench.add_argument("--carve", choices=CARVE_MODES, help="override the suite's carve rule (default: the suite's)")
+    bench.add_argument("--docs", type=Path, help="also write results.md and images into this folder (default: not "
+                                                 "written; refused with --report-only when no run is finished)")
+    bench.add_argument("--report-only", action="store_true",
+                       help="build the report from finished runs only (default: run what is missing first)")
     return parser
 
 

@@ -33,6 +33,7 @@ never depends on earlier queries. Two broad phases (``RobotCheckerOptions.broad_
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -60,6 +61,14 @@ BROAD_PHASES = ("aabb", "contacts")
 #: Shape types that bullet always handles as one convex shape (a plane is a half-space).
 _CONVEX_TYPES = frozenset({pybullet.GEOM_SPHERE, pybullet.GEOM_BOX, pybullet.GEOM_CYLINDER,
                            pybullet.GEOM_CAPSULE, pybullet.GEOM_PLANE})
+
+
+#: Configurations within the joint limits at which a pair must touch to be named by the warning.
+_TOUCH_PROBES = 8
+
+
+class TouchingLinksWarning(UserWarning):
+    """Links of the robot touch as it was loaded: they likely need ``allowed_pairs``."""
 
 
 @dataclass(frozen=True)
@@ -154,8 +163,35 @@ class RobotCollisionChecker:
         self.checks = 0
         self.collisions_found = 0
         self._listeners: list[CollisionListener] = []
+        self._warn_of_links_touching_as_loaded()
 
     # -- construction -------------------------------------------------------------------------
+
+    def _warn_of_links_touching_as_loaded(self) -> None:
+        """Warn, naming the ``allowed_pairs`` to pass, of robot links that touch wherever the joints are.
+
+        Links that touch at every one of a few configurations drawn within the joint limits (a
+        gripper's fingers, say) would make nearly every configuration collide, and no plan be
+        found. Drawn from a fixed seed: the same robot always gets the same answer.
+        """
+        if not self.options.self_collisions or self.options.planar_base or not self.joint_indices:
+            return
+        infos = [self._joint_info[name] for name in self.joint_names]
+        low = np.array([info[8] if info[8] <= info[9] else -np.pi for info in infos])
+        high = np.array([info[9] if info[8] <= info[9] else np.pi for info in infos])
+        rng = np.random.default_rng(0)
+        always: set[tuple[str, str]] | None = None
+        for _ in range(_TOUCH_PROBES):
+            touching = {tuple(sorted((report.robot_link, report.obstacle_link_name)))
+                        for report in self.collisions(rng.uniform(low, high)) if report.obstacle.startswith("self:")}
+            always = touching if always is None else always & touching
+            if not always:
+                return
+        pairs = sorted(always)
+        warnings.warn(TouchingLinksWarning(
+            f"robot links {', '.join(f'{a} and {b}' for a, b in pairs)} touch at every configuration tried, so "
+            f"nearly every configuration will collide; if they may touch, pass "
+            f"RobotCheckerOptions(allowed_pairs={tuple(pairs)!r})"), stacklevel=3)
 
     def _map_links(self) -> None:
         cid, robot = self.client_id, self.robot
