@@ -30,7 +30,7 @@ def _option_helps(sub: argparse.ArgumentParser) -> dict[str, str]:
 @pytest.mark.parametrize("command", ["world", "plan", "demo", "scenario", "bench"])
 def test_every_option_has_a_help_text_that_shows_its_default(command):
     sub = _subparsers(build_parser())[command]
-    required = {a.option_strings[-1] for a in sub._actions if a.required}
+    required = {a.option_strings[-1] for a in sub._actions if a.required and a.option_strings}
     for option, text in _option_helps(sub).items():
         assert text, f"{command} {option} has no help"
         assert option in required or "default" in text, f"{command} {option}: {text!r} does not show its default"

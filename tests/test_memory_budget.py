@@ -19,11 +19,12 @@ def test_depth_31_on_two_axes_is_refused_with_the_estimate_before_allocating():
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     message = str(refused.value)
-    assert "depth 31 on 2 axes" in message and "409.6 GiB" in message and "use depth 23 or less" in message
+    # Two faces of 2**31 + 1 cells each, at 512 bytes a cell: 2 TiB.
+    assert "depth 31 on 2 axes" in message and "2,048.0 GiB" in message and "use depth 20 or less" in message
     assert peak < 2**20  # nothing of the tree was allocated
 
 
-@pytest.mark.parametrize(("d", "depth"), [(2, 23), (3, 9), (4, 8), (6, 6)])
+@pytest.mark.parametrize(("d", "depth"), [(1, 62), (2, 20), (3, 9), (4, 8), (6, 8), (6, 10)])
 def test_the_depths_the_project_and_its_scenarios_use_are_accepted(d, depth):
     check_depth(d, depth)
 

@@ -208,10 +208,10 @@ def test_constructor_errors(kwargs, match):
 
 def test_largest_allowed_depths():
     assert SampleSpaceTree([0], [1], 62).total_voxels == 2**62
-    tree = SampleSpaceTree([0] * 6, [1] * 6, 6)  # deeper, an obstacle-sized carve would pass the memory budget
-    # Aligned with level-2 nodes: cheap even though the box holds 2**24 voxels.
-    assert tree.carve_box([0.25] * 6, [0.5] * 6) == 2**24
-    tree.carve_voxels(np.full((1, 6), 63))
+    tree = SampleSpaceTree([0] * 6, [1] * 6, 10)
+    # Aligned with level-2 nodes: cheap even though the box holds 2**48 voxels.
+    assert tree.carve_box([0.25] * 6, [0.5] * 6) == 2**48
+    tree.carve_voxels(np.full((1, 6), 1023))
     tree.check_invariants()
     assert not tree.is_free(np.array([[0.3] * 6, [1.0] * 6])).any()
     assert tree.is_free(np.array([[0.2] * 6]))[0]

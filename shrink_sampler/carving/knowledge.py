@@ -49,6 +49,7 @@ from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
 from shrink_sampler.carving.base_carving import ARM_CARVE_MODES, CARVE_MODES, BaseCarver, BaseCarvingOptions
 from shrink_sampler.carving.knowledge_files import NamedTree, is_knowledge_file, load_trees, save_trees
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
+from shrink_sampler.errors import FileFormatError
 from shrink_sampler.robot.model import (
     CONTINUOUS_JOINT_INDICES,
     JOINT_NAMES,
@@ -613,7 +614,7 @@ class ShrinkingSampling:
             saved, named, boxes = load_trees(path)
         mismatch = signature_mismatch(saved, self.signature())
         if mismatch is not None:
-            raise ValueError(f"the sample space in {path} was saved for {mismatch}")
+            raise FileFormatError(f"the sample space in {path} was saved for {mismatch}")
         known = None
         if self._arm_regions:
             expected = [(n.name, n.joints) for n in self._named_trees()]

@@ -118,6 +118,13 @@ def _int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
 
 
+def _rooms(text: str) -> int:
+    value = _int(text)
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 2 (a world has at least two rooms), got {value}")
+    return value
+
+
 def _seed(text: str) -> int:
     value = _int(text)
     if not 0 <= value <= MAX_SEED:
@@ -137,7 +144,7 @@ def _positive_float(text: str) -> float:
 
 def _add_world_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=_seed, required=True, help="seed of the world and the missions")
-    parser.add_argument("--rooms", type=_int, default=6, help="number of rooms")
+    parser.add_argument("--rooms", type=_rooms, default=6, help="number of rooms")
     parser.add_argument("--width", type=_positive_float, default=10.0, help="floor size along x in m")
     parser.add_argument("--length", type=_positive_float, default=6.0, help="floor size along y in m")
 
@@ -199,7 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = command("demo", help="compare uniform and shrinking samplers on one world")
     demo.add_argument("--seed", type=_seed, default=41, help="seed of the world and the missions")
-    demo.add_argument("--rooms", type=_int, default=6, help="number of rooms")
+    demo.add_argument("--rooms", type=_rooms, default=6, help="number of rooms")
     demo.add_argument("--width", type=_positive_float, default=10.0, help="floor size along x in m")
     demo.add_argument("--length", type=_positive_float, default=6.0, help="floor size along y in m")
     _add_plan_arguments(demo, demo=True)
@@ -294,12 +301,21 @@ def command_world(args) -> int:
 
 
 def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
-    """The run ``plan`` and ``demo`` make: the bench's run (world seed ``--seed``, run seed 0)."""
-    task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
+    """The run ``plan`` and ``demo`` make: the bench's run (world seed ``--seed``, run seed 0).
+
+    Raises
+    ------
+    UsageError
+        When the options make no valid run: the spec only validates them, so its refusal is the user's.
+    """
     carve = args.carve if args.carve is not None else ShrinkingSamplingOptions.carve
-    return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
-                   planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
-                   motion_check=args.motion_check)
+    try:
+        task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
+        return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
+                       planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
+                       motion_check=args.motion_check)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
 
 
 def plan_iterations(args: argparse.Namespace) -> int | None:

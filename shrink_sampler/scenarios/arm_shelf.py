@@ -58,6 +58,7 @@ from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 from shrink_sampler.planning.planner_options import MOTION_CHECKS
 from shrink_sampler.robot.kinematic_chain import KinematicChain
 from shrink_sampler.tree.regions import Region
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.validation import require_integer
 from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
@@ -272,11 +273,11 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0, iterations: int 
         validator's statistics as ``certified_*`` (queries, certified share).
     """
     if motion_check not in MOTION_CHECKS:
-        raise ValueError(f"motion_check must be one of {MOTION_CHECKS}, got {motion_check!r}")
+        raise ConfigurationError(f"motion_check must be one of {MOTION_CHECKS}, got {motion_check!r}")
     if sampler not in SAMPLERS:
-        raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+        raise ConfigurationError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
-        raise ValueError(f"iterations must be a positive integer, got {iterations!r}")
+        raise ConfigurationError(f"iterations must be a positive integer, got {iterations!r}")
     seed = require_integer("seed", seed, 0, MAX_SEED)
     options = options or ArmShelfOptions()
     with ArmShelfScene() as scene:

@@ -21,6 +21,7 @@ import numpy as np
 from shrink_sampler.ompl_adapter import ob, og
 from shrink_sampler.ompl_adapter.drop_in_sampler import ShrinkingSampler
 from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.validation import require_integer
 from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
@@ -140,11 +141,11 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0,
         (rejected nodes, solved and all missions, planning wall and CPU time).
     """
     if sampler not in SAMPLERS:
-        raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+        raise ConfigurationError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
     if isinstance(goals, bool) or not isinstance(goals, int) or goals < 1:
-        raise ValueError(f"goals must be a positive integer, got {goals!r}")
+        raise ConfigurationError(f"goals must be a positive integer, got {goals!r}")
     if motion_check != "discrete":
-        raise ValueError(f"point-2d checks motions discretely only (its validity function is plain Python, with no "
+        raise ConfigurationError(f"point-2d checks motions discretely only (its validity function is plain Python, with no "
                          f"clearance to ask), got motion_check {motion_check!r}")
     seed = require_integer("seed", seed, 0, MAX_SEED)
     options = options or Point2dOptions()

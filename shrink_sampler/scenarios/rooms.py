@@ -10,6 +10,7 @@ from typing import Any
 
 from shrink_sampler.planning.planner_options import PlannerOptions
 from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.validation import require_integer
 from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
@@ -35,7 +36,7 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 41, iterations: int
         ``missions`` (the fields of ``MISSION_FIELDS``) and ``totals``.
     """
     if sampler not in ("uniform", "shrink"):
-        raise ValueError(f"sampler must be 'uniform' or 'shrink', got {sampler!r}")
+        raise ConfigurationError(f"sampler must be 'uniform' or 'shrink', got {sampler!r}")
     seed = require_integer("seed", seed, 0, MAX_SEED)
     spec = RunSpec(TaskSpec(f"world{seed}", rooms, goals, seed), 0, sampler, iterations, motion_check=motion_check)
     result = execute_run(spec)

@@ -4,9 +4,9 @@ Carving descends the tree along the box's boundary: the nodes cut by a face are 
 the last level, so a carve's peak memory grows with the number of last-level cells its faces
 cross, ``(2**depth)**(d - 1)`` per face that spans the tree, whatever the box's volume. On a
 fine tree of few axes (``d = 2``, ``depth = 31``: 2**31 cells along a face) one carve would
-need hundreds of GiB. The tree refuses such a depth when it is built, and any single carve
-whose estimate is over the budget, with the estimate, rather than being killed for lack of
-memory halfway.
+need terabytes. The tree refuses, with the estimate, a depth at which even the thinnest box
+spanning one axis could not be carved, and any single carve whose estimate is over the
+budget, rather than being killed for lack of memory halfway.
 """
 
 from __future__ import annotations
@@ -20,31 +20,32 @@ from shrink_sampler.errors import ConfigurationError
 if TYPE_CHECKING:
     from shrink_sampler.tree.voxel_grid import VoxelGrid
 
-__all__ = ["CARVE_MEMORY_BUDGET_BYTES", "BYTES_PER_BOUNDARY_CELL", "PROBE_BOX_FRACTION", "carve_bytes",
-           "check_depth", "check_carve"]
+__all__ = ["CARVE_MEMORY_BUDGET_BYTES", "BYTES_PER_BOUNDARY_CELL", "probe_bytes", "carve_bytes", "check_depth",
+           "check_carve"]
 
 #: The most memory one carve may take: 2 GiB.
 CARVE_MEMORY_BUDGET_BYTES = 2 * 2**30
 #: Peak bytes per last-level cell a box's faces cross (326-450 measured with tracemalloc for
 #: d = 2..6 on boxes that span the tree; a test checks the bound).
 BYTES_PER_BOUNDARY_CELL = 512
-#: The box a depth must be able to carve: this fraction of the tree along every axis (an
-#: obstacle's size on a robot's bounds); larger boxes are checked carve by carve.
-PROBE_BOX_FRACTION = 0.1
-
-
 def _gib(size: float) -> str:
     return f"{size / 2**30:,.1f} GiB"
 
 
 def probe_bytes(d: int, depth: int) -> float:
-    """Estimated peak of carving a box of ``PROBE_BOX_FRACTION`` of the tree along each of ``d`` axes."""
-    side = PROBE_BOX_FRACTION * 2.0**depth + 1.0
-    return 2 * d * side ** (d - 1) * BYTES_PER_BOUNDARY_CELL
+    """Estimated peak of the cheapest carve that spans the tree along one axis.
+
+    A box one voxel thick on ``d - 1`` axes and spanning the first: each of its ``2 (d - 1)``
+    faces inside the tree crosses ``2**depth + 1`` cells along the spanning axis and 2 along
+    each other thin one. When even it is over the budget, the depth is of no use for carving.
+    """
+    if d < 2:
+        return 0.0
+    return 2 * (d - 1) * (2.0**depth + 1.0) * 2.0 ** (d - 2) * BYTES_PER_BOUNDARY_CELL
 
 
 def check_depth(d: int, depth: int) -> None:
-    """Refuse a ``depth`` at which carving an obstacle-sized box could exceed the budget.
+    """Refuse a ``depth`` at which even the cheapest carve spanning one axis would exceed the budget.
 
     Raises
     ------
@@ -56,9 +57,9 @@ def check_depth(d: int, depth: int) -> None:
         return
     fitting = max((k for k in range(1, depth) if probe_bytes(d, k) <= CARVE_MEMORY_BUDGET_BYTES), default=0)
     raise ConfigurationError(
-        f"depth {depth} on {d} axes is too fine: carving a box a tenth of the tree wide along each axis would take "
-        f"about {_gib(estimate)} (its faces cross {estimate / BYTES_PER_BOUNDARY_CELL:,.0f} last-level cells), more "
-        f"than the {_gib(CARVE_MEMORY_BUDGET_BYTES)} limit; use depth {fitting} or less")
+        f"depth {depth} on {d} axes is too fine: carving even a box one voxel thick that spans the tree along one "
+        f"axis would take about {_gib(estimate)} (its faces cross {estimate / BYTES_PER_BOUNDARY_CELL:,.0f} "
+        f"last-level cells), more than the {_gib(CARVE_MEMORY_BUDGET_BYTES)} limit; use depth {fitting} or less")
 
 
 def carve_bytes(boxes: list[tuple[np.ndarray, np.ndarray]], low: np.ndarray, high: np.ndarray,
