@@ -600,11 +600,11 @@ class ShrinkingSampling:
         knowledge_file = is_knowledge_file(path)
         carve = self.options.carve
         if self._arm_regions and not knowledge_file:
-            raise ValueError(f"{path} holds a base-only sample space (one tree over base x and y, saved with "
+            raise FileFormatError(f"{path} holds a base-only sample space (one tree over base x and y, saved with "
                              f"--carve contact or obstacle); --carve {carve} needs a knowledge file saved with "
                              f"--carve {carve}, which holds what it learnt of the arm too")
         if not self._arm_regions and knowledge_file:
-            raise ValueError(f"{path} is a knowledge file of an arm carve rule (it learnt the arm too); "
+            raise FileFormatError(f"{path} is a knowledge file of an arm carve rule (it learnt the arm too); "
                              f"--carve {carve} loads the base tree files that rule saves")
         boxes = None
         if not self._arm_regions:
@@ -619,21 +619,21 @@ class ShrinkingSampling:
         if self._arm_regions:
             expected = [(n.name, n.joints) for n in self._named_trees()]
             if [(n.name, n.joints) for n in named] != expected:
-                raise ValueError(f"{path} holds the trees {[(n.name, n.joints) for n in named]}, not {expected}")
+                raise FileFormatError(f"{path} holds the trees {[(n.name, n.joints) for n in named]}, not {expected}")
             trees = [n.tree for n in named]
             if (boxes is not None) != (self.arm_obstacles is not None):
-                raise ValueError(f"{path} {'holds' if boxes is not None else 'lacks'} the known boxes of the arm "
+                raise FileFormatError(f"{path} {'holds' if boxes is not None else 'lacks'} the known boxes of the arm "
                                  f"rule; --carve {carve} {'keeps none' if boxes is not None else 'needs them'}")
             if boxes is not None:
                 known = KnownArmObstacles.from_json(boxes, self.options.safety_margin, str(path))
         for tree, current in zip(trees, [self.tree] + self.arm_trees):
             if not (np.array_equal(tree.low, current.low) and np.array_equal(tree.high, current.high)
                     and tree.depth == current.depth):
-                raise ValueError(f"the sample space in {path} covers {tree.low.tolist()}..{tree.high.tolist()} at "
+                raise FileFormatError(f"the sample space in {path} covers {tree.low.tolist()}..{tree.high.tolist()} at "
                                  f"depth {tree.depth}, not {current.low.tolist()}..{current.high.tolist()} at depth "
                                  f"{current.depth}")
         if trees[0].free_volume <= 0:
-            raise ValueError(f"the sample space in {path} has no free space left")
+            raise FileFormatError(f"the sample space in {path} has no free space left")
         self.tree, self.arm_trees = trees[0], trees[1:]
         if known is not None:
             self.arm_obstacles = known
