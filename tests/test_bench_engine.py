@@ -158,11 +158,11 @@ def test_a_run_that_raises_is_recorded_and_the_sweep_goes_on(where, cluster, tmp
     outcome = run_suite(suite, tmp_path, options, progress=messages.append)
     bad = sorted(s.key for s in suite.runs() if s.task.id == "huge")
     assert sorted(outcome.failed) == bad and len(outcome.done) == 2
-    assert all(error.startswith("ValueError: world too small for 200 rooms") for error in outcome.failed.values())
+    assert all(error.startswith("ConfigurationError: world too small for 200 rooms") for error in outcome.failed.values())
     recorded = json.loads((tmp_path / FAILED_RUNS_FILE).read_text())
     assert sorted(recorded) == bad
     assert all("generate_world" in entry["traceback"] for entry in recorded.values())
-    assert [m for m in messages if m.startswith("run ") and "failed: ValueError" in m] != []
+    assert [m for m in messages if m.startswith("run ") and "failed: ConfigurationError" in m] != []
     # A resume keeps the finished runs and tries the failed ones again.
     again = run_suite(suite, tmp_path, options)
     assert sorted(again.skipped) == sorted(outcome.done) and sorted(again.failed) == bad
