@@ -10,7 +10,9 @@ asks the planner to stop: OMPL's termination condition, Python code run at every
 iteration, sees the request, so the current mission ends within an iteration; the missions
 finished before it are printed (with ``--json``, as the plan document with an
 ``"interrupted"`` field) and the tree learned so far is saved when ``--save-tree`` was given.
-A signal outside planning, or a second one, ends the command at once.
+A signal outside planning, or a second one, ends the command at once (``world`` and
+``scenario`` too). Anything that is neither the user's mistake nor a signal is a bug: a line
+saying so, the traceback, exit code 1 (:mod:`shrink_sampler.cli.errors`).
 """
 
 from __future__ import annotations
