@@ -321,7 +321,7 @@ def test_readme_bench_command_writes_to_out_and_says_how_long_it_takes():
 
 
 @pytest.mark.parametrize(("args", "after"), [
-    # 40 rooms on the default floor: about 14 s of draws that all fail (measured), all before planning.
+    # 40 rooms on the default floor: 100 draws that all fail, 3.3 CPU s (measured), all before planning.
     (["plan", "--seed", "41", "--rooms", "40", "--goals", "1"], "plan: world seed 41"),
     # A million goals: placing them takes minutes before the first mission.
     (["plan", "--seed", "41", "--goals", "1000000", "--iterations", "1"], "plan: world seed 41"),
