@@ -377,7 +377,8 @@ def command_plan(args) -> int:
     if args.out is not None:
         _check_output_folder(args.out, [*pictures, document_file])
     _check_output_files([(args.save_tree, "--save-tree")])
-    _progress(f"plan: world seed {args.seed}, {args.rooms} rooms, {args.goals} goals, sampler {args.sampler}")
+    _progress(f"plan: world seed {args.seed}, {args.rooms} rooms, {args.goals} goal{'s' * (args.goals != 1)}, "
+              f"sampler {args.sampler}")
     with SignalStop() as stop:
         with stop.deferred():
             result = execute_run(spec, tree=args.load_tree, progress=_progress, stop_requested=stop)
