@@ -34,7 +34,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from shrink_sampler.tree import morton, persistence, sampling
+from shrink_sampler.tree import memory_budget, morton, persistence, sampling
 from shrink_sampler.tree.buffered_sampler import BufferedSampler, ChangeLog
 from shrink_sampler.tree.fill import enclosed_component
 from shrink_sampler.tree.invariants import check_invariants
@@ -92,6 +92,7 @@ class SampleSpaceTree:
         periodic: Sequence[bool] | np.ndarray | None = None,
     ) -> None:
         grid = VoxelGrid(low, high, depth, periodic)
+        memory_budget.check_depth(grid.d, grid.depth)  # before any node array: refuses depths no carve could take
         self._attach(grid, NodePool(grid.d, grid.depth), signature="")
 
     def _attach(self, grid: VoxelGrid, pool: NodePool, signature: str) -> None:
@@ -339,9 +340,11 @@ class SampleSpaceTree:
                     carve_key_box(self._pool, *keys)
                     changed += self._finish_mutation(before, carve)
                 elif key_box_has_free(self._pool, *keys) is not False:
+                    memory_budget.check_carve(grid, np.array(b_lo), np.array(b_hi))  # before it allocates
                     changed += self._apply_region(self._key_box_region(b_lo, b_hi, keys), carve)
                 _remember(self._carved_keys, keys)
             else:
+                memory_budget.check_carve(grid, np.array(b_lo), np.array(b_hi))  # before it allocates
                 changed += self._apply_region(self._key_box_region(b_lo, b_hi, keys), carve)
         self.mutation_count = before_count + (1 if changed else 0)
         if carve and whole_voxels:

@@ -530,7 +530,7 @@ class World:
             return cls.from_json(raw.decode("utf-8"))
         except UnicodeDecodeError as error:
             raise FileFormatError(f"{path}: world file is not UTF-8 text: {error}") from None
-        except ValueError as error:
+        except ValueError as error:  # a bad field of the file: the file's fault, whatever raised it
             raise FileFormatError(f"{path}: {error}") from None
 
     def signature(self) -> str:

@@ -10,27 +10,52 @@ asks the planner to stop: OMPL's termination condition, Python code run at every
 iteration, sees the request, so the current mission ends within an iteration; the missions
 finished before it are printed (with ``--json``, as the plan document with an
 ``"interrupted"`` field) and the tree learned so far is saved when ``--save-tree`` was given.
-A signal outside planning, or a second one, ends the command at once.
+A signal outside planning, or a second one, ends the command at once (``world`` and
+``scenario`` too). Anything that is neither the user's mistake nor a signal is a bug: a line
+saying so, the traceback, exit code 1 (:mod:`shrink_sampler.cli.errors`).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
-import signal
 import sys
 import time
-from collections.abc import Iterator, Sequence
+import traceback
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from shrink_sampler.atomic_files import atomic_write_text, check_writable, check_writable_folder
+from shrink_sampler.atomic_files import (
+    atomic_write_text,
+    check_writable,
+    check_writable_folder,
+    is_special_file,
+)
 from shrink_sampler.carving.base_carving import CARVE_MODES
 from shrink_sampler.carving.carve_rules import carve_rule_names
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
+from shrink_sampler.cli.errors import (
+    BUG_HEADER,
+    EXIT_BUG,
+    EXIT_USAGE,
+    is_users_error,
+    removed_if_left_empty,
+)
+from shrink_sampler.cli.output import (
+    demo_summary,
+    film_mission,
+    mission_route,
+    mission_table,
+    picture_files,
+    write_pictures,
+)
+from shrink_sampler.cli.signals import Interruption, SignalStop, interrupted_line
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.planning.missions import mission_number
 from shrink_sampler.planning.planner_options import MOTION_CHECKS, PLANNERS, PlannerOptions
 from shrink_sampler.planning.runs import (
@@ -44,8 +69,7 @@ from shrink_sampler.planning.runs import (
     make_world,
 )
 from shrink_sampler.scenarios import SCENARIOS
-
-EXIT_USAGE = 2
+from shrink_sampler.world.voronoi_rooms import MAX_SEED, GenerationStopped
 
 #: What OMPL's default range is, for ``--help`` (a test checks the number against OMPL).
 OMPL_DEFAULT_RANGE_HELP = "0.2 x the state space's maximum extent, 4.36 on the default 10 x 6 m floor"
@@ -57,98 +81,23 @@ MOTION_CHECK_HELP = f"how motions are checked (default {PlannerOptions.motion_ch
 #: Run seed of ``plan`` and ``demo``: ``plan --seed S`` is the bench's run (world seed S, run seed 0).
 PLAN_RUN_SEED = 0
 
-TABLE_COLUMNS = (
-    ("mission", "mission", None),
-    ("sampler", "sampler", "{}"),
-    ("solved", "solved", "{}"),
-    ("first", "first_solution_iteration", "{}"),
-    ("rejected", "rejected_nodes", "{}"),
-    ("length", "path_length", "{:.3f}"),
-    ("iters", "iterations", "{:d}"),
-    ("rewires", "rewires", "{:d}"),
-    ("checks", "collision_checks", "{:d}"),
-    ("base/arm hits", None, None),
-    ("carved", "carved_fraction", "{:.3f}"),
-    ("time s", "planning_time_s", "{:.2f}"),
-)
+DESCRIPTION = ("shrink-sampler: OMPL's RRT* on a sample space that shrinks as the planner learns from its "
+               "collisions. Commands: world, plan, demo, scenario, bench; 'shrink-sampler COMMAND --help' for each.")
 
 
-class UsageError(ValueError):
+class HelpFormatter(argparse.HelpFormatter):
+    """Shows each option's default after its help, unless the help already says what it is."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (not action.option_strings or "default" in text or action.default in (None, False, argparse.SUPPRESS)
+                or action.required):
+            return text
+        return text + " (default: %(default)s)"
+
+
+class UsageError(ConfigurationError):
     """A bad command-line value: reported with exit code 2."""
-
-
-class Interruption(BaseException):
-    """SIGINT or SIGTERM that ends a command at once (a BaseException, like KeyboardInterrupt,
-    so that no ``except Exception`` swallows it)."""
-
-    def __init__(self, signal_number: int, kept: Sequence[str]) -> None:
-        super().__init__(signal.Signals(signal_number).name)
-        self.signal_number = signal_number
-        self.kept = list(kept)
-
-
-class SignalStop:
-    """SIGINT and SIGTERM while a command runs: a request to stop planning, or an interruption.
-
-    Within :meth:`deferred` (planning, then saving and printing what it made) the first signal
-    is only recorded; the planner asks ``stop()`` at every RRT* iteration and ends its mission,
-    and the command then keeps what it can and reports it. Elsewhere, or for a second signal,
-    the signal raises :class:`Interruption` at once. ``kept`` lists, for the report, what the
-    command has kept so far. Used as a context manager, which installs the handlers (in the
-    main thread only; elsewhere signals keep their handlers and ``stop()`` stays False).
-    """
-
-    def __init__(self) -> None:
-        self.signal_number: int | None = None
-        self.kept: list[str] = []
-        self._deferring = False
-        self._previous: dict[int, Any] = {}
-
-    def __call__(self) -> bool:
-        return self.signal_number is not None
-
-    @property
-    def exit_code(self) -> int:
-        """128 + the signal's number, as shells report a process a signal ended."""
-        return 128 + (self.signal_number or 0)
-
-    @property
-    def signal_name(self) -> str:
-        return signal.Signals(self.signal_number).name if self.signal_number else ""
-
-    def _on_signal(self, signal_number: int, _frame: Any) -> None:
-        first = self.signal_number is None
-        if first:
-            self.signal_number = signal_number
-        if not (first and self._deferring):
-            raise Interruption(signal_number, self.kept)
-
-    @contextlib.contextmanager
-    def deferred(self) -> Iterator[None]:
-        """A block in which the first signal is recorded, not raised."""
-        self._deferring = True
-        try:
-            yield
-        finally:
-            self._deferring = False
-
-    def __enter__(self) -> "SignalStop":
-        try:
-            for number in (signal.SIGINT, signal.SIGTERM):
-                self._previous[number] = signal.signal(number, self._on_signal)
-        except ValueError:  # not the main thread: signals cannot be caught here
-            pass
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        for number, handler in self._previous.items():
-            signal.signal(number, handler)
-        self._previous.clear()
-
-
-def _interrupted_line(command: str, signal_name: str, where: str, kept: Sequence[str]) -> str:
-    kept_text = ", ".join(kept) if kept else "nothing"
-    return f"shrink-sampler {command}: interrupted by {signal_name}{where}; kept: {kept_text}"
 
 
 def _progress(message: str) -> None:
@@ -172,6 +121,20 @@ def _int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
 
 
+def _rooms(text: str) -> int:
+    value = _int(text)
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 2 (a world has at least two rooms), got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    value = _int(text)
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected a whole number in [0, 2**63 - 1], got {value}")
+    return value
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -182,51 +145,27 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def mission_table(rows: Sequence[dict[str, Any]]) -> str:
-    """Fixed-width text table of mission dicts (as produced by ``MissionResult.to_dict``).
-
-    Missions are numbered from 1 (``mission_number``), as in the pictures and progress lines.
-    """
-    header = [name for name, _, _ in TABLE_COLUMNS]
-    lines = []
-    for row in rows:
-        cells = []
-        for name, key, fmt in TABLE_COLUMNS:
-            if key is None:
-                cells.append(f"{row['base_collisions']}/{row['arm_collisions']}")
-                continue
-            if key == "mission":
-                cells.append(str(mission_number(row["mission"])))
-                continue
-            value = row.get(key)
-            cells.append("-" if value is None else fmt.format(value))
-        lines.append(cells)
-    widths = [max(len(h), *(len(r[i]) for r in lines)) if lines else len(h) for i, h in enumerate(header)]
-    out = ["  ".join(h.rjust(w) for h, w in zip(header, widths))]
-    out += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in lines]
-    return "\n".join(out)
-
-
 def _add_world_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seed", type=_int, required=True, help="seed of the world and the missions")
-    parser.add_argument("--rooms", type=_int, default=6, help="number of rooms (default 6)")
+    parser.add_argument("--seed", type=_seed, required=True, help="seed of the world and the missions")
+    parser.add_argument("--rooms", type=_rooms, default=6, help="number of rooms")
     parser.add_argument("--width", type=_positive_float, default=10.0, help="floor size along x in m")
     parser.add_argument("--length", type=_positive_float, default=6.0, help="floor size along y in m")
 
 
 def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) -> None:
-    parser.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
+    parser.add_argument("--goals", type=_positive_int, default=3, help="successive goals")
     parser.add_argument("--iterations", type=_positive_int, default=None,
                         help=f"RRT* iterations per mission (default {PlannerOptions.iterations}; none when only "
                              "--time-budget is given)")
     parser.add_argument("--time-budget", type=_positive_float, default=None, dest="time_budget", metavar="S",
                         help="CPU seconds per mission (process time of the planner); with --iterations too, "
-                             "whichever ends first. Not with the oracle samplers: they run on iteration budgets only")
+                             "whichever ends first. Not with the oracle samplers: they run on iteration budgets only "
+                             "(default: none, the iterations end each mission)")
     parser.add_argument("--time-limit", type=_positive_float, default=120.0,
-                        help="wall-time cap per mission in s (default 120)")
+                        help="wall-time cap per mission in s")
     parser.add_argument("--planner", choices=PLANNERS, default=PlannerOptions.planner,
-                        help="OMPL planner (default RRTstar); LazyPRMstar and PRMstar keep their roadmap across the "
-                             "missions; InformedRRTstar and BITstar run with the uniform sampler only")
+                        help="OMPL planner of every mission; LazyPRMstar and PRMstar keep their roadmap across the "
+                             "missions; InformedRRTstar and BITstar sample their informed sets by rejection from the sampler")
     parser.add_argument("--first-solution", action="store_true", dest="first_solution",
                         help="end every mission at its first solution (the budgets still cap it)")
     parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
@@ -242,60 +181,70 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                              "that certainly puts an arm link into a box a collision revealed. Not for the uniform "
                              "sampler")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
-                        help="folder for pictures (created)")
+                        help="folder (created) for the pictures, demo.json and the film" if demo else
+                        "folder (created) for the pictures and SAMPLER_missions.json, the plan document with every "
+                        "path (default: none, nothing written)")
     if not demo:
-        parser.add_argument("--sampler", choices=SAMPLERS, default="uniform")
-        parser.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+        parser.add_argument("--sampler", choices=SAMPLERS, default="uniform", help="how RRT* draws its samples")
+        parser.add_argument("--json", action="store_true",
+                            help="print one JSON document on stdout instead of the table (default: the table)")
         parser.add_argument("--save-tree", type=Path,
-                            help=f"save the learned sample space here (--sampler {'|'.join(LEARNING_SAMPLERS)})")
+                            help=f"save the learned sample space here (--sampler {'|'.join(LEARNING_SAMPLERS)}; "
+                                 "default: not saved)")
         parser.add_argument("--load-tree", type=Path,
                             help=f"start from a sample space saved by --save-tree (--sampler "
-                                 f"{'|'.join(LEARNING_SAMPLERS)})")
+                                 f"{'|'.join(LEARNING_SAMPLERS)}; default: an empty one)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="shrink-sampler", description=__doc__.splitlines()[0])
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(prog="shrink-sampler", description=DESCRIPTION, formatter_class=HelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    command = functools.partial(commands.add_parser, formatter_class=HelpFormatter)
 
-    world = commands.add_parser("world", help="generate a world and draw it")
+    world = command("world", help="generate a world and draw it")
     _add_world_arguments(world)
     world.add_argument("--out", type=Path, required=True, help="top-down PNG to write")
-    world.add_argument("--json", type=Path, dest="json_path", help="also write the world as JSON")
-    world.add_argument("--render", type=Path, help="also write a pybullet render (PNG)")
+    world.add_argument("--json", type=Path, dest="json_path", help="also write the world as JSON (default: not written)")
+    world.add_argument("--render", type=Path, help="also write a pybullet render, PNG (default: not written)")
 
-    plan = commands.add_parser("plan", help="plan successive missions in one world")
+    plan = command("plan", help="plan successive missions in one world")
     _add_world_arguments(plan)
     _add_plan_arguments(plan)
 
-    demo = commands.add_parser("demo", help="compare uniform and shrinking samplers on one world")
-    demo.add_argument("--seed", type=_int, default=41)
-    demo.add_argument("--rooms", type=_int, default=6)
-    demo.add_argument("--width", type=_positive_float, default=10.0)
-    demo.add_argument("--length", type=_positive_float, default=6.0)
+    demo = command("demo", help="compare uniform and shrinking samplers on one world")
+    demo.add_argument("--seed", type=_seed, default=41, help="seed of the world and the missions")
+    demo.add_argument("--rooms", type=_rooms, default=6, help="number of rooms")
+    demo.add_argument("--width", type=_positive_float, default=10.0, help="floor size along x in m")
+    demo.add_argument("--length", type=_positive_float, default=6.0, help="floor size along y in m")
     _add_plan_arguments(demo, demo=True)
 
-    scenario = commands.add_parser("scenario", help="run a ready-made problem of the drop-in API and print its numbers")
+    scenario = command("scenario", help="run a ready-made problem of the drop-in API and print its numbers")
     scenario.add_argument("name", choices=sorted(SCENARIOS), metavar="NAME",
                           help=f"one of {', '.join(sorted(SCENARIOS))} (see scenarios/*.md)")
-    scenario.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform")
-    scenario.add_argument("--goals", type=_positive_int, default=3, help="successive goals (default 3)")
-    scenario.add_argument("--seed", type=_int, help="seed of the scenario's world and missions (its own default)")
+    scenario.add_argument("--sampler", choices=("uniform", "shrink"), default="uniform",
+                          help="OMPL's uniform sampler or the shrinking one")
+    scenario.add_argument("--goals", type=_positive_int, default=3, help="successive goals")
+    scenario.add_argument("--seed", type=_seed, help="seed of the scenario's world and missions (its own default)")
     scenario.add_argument("--motion-check", choices=MOTION_CHECKS, dest="motion_check",
                           help=f"how motions are checked: {MOTION_CHECKS_HELP} (default: the scenario's own, "
                                f"{PlannerOptions.motion_check} for rooms, discrete for arm-shelf, where it was "
                                "measured no faster, and point-2d, which has no pybullet scene)")
-    scenario.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    scenario.add_argument("--json", action="store_true",
+                          help="print one JSON document on stdout instead of the table (default: the table)")
 
-    bench = commands.add_parser("bench", help="run (or resume) a paired benchmark suite and report it")
+    bench = command("bench", help="run (or resume) a paired benchmark suite and report it")
     bench.add_argument("--suite", type=Path, default=Path("scenarios/bench_suite.json"), help="suite JSON")
-    bench.add_argument("--out", type=Path, default=Path("out/bench"), help="runs, tables, plots and logs")
+    bench.add_argument("--out", type=Path, default=Path("out/bench"),
+                       help="folder of the runs, tables, plots and logs (one bench at a time: it holds a lock file)")
     bench.add_argument("--workers", type=_positive_int, default=1,
-                       help="1: runs in this process (default); N: a local Dask cluster of N worker processes")
+                       help="1: runs in this process; N: a local Dask cluster of N worker processes")
     bench.add_argument("--scheduler", metavar="ADDRESS",
-                       help="run on the workers of a running Dask scheduler, e.g. tcp://host:8786")
-    bench.add_argument("--carve", choices=CARVE_MODES, help="override the suite's carve rule")
-    bench.add_argument("--docs", type=Path, help="also write results.md and images into this folder")
-    bench.add_argument("--report-only", action="store_true", help="build the report from finished runs only")
+                       help="run on the workers of a running Dask scheduler, e.g. tcp://host:8786 (default: none)")
+    bench.add_argument("--carve", choices=CARVE_MODES, help="override the suite's carve rule (default: the suite's)")
+    bench.add_argument("--docs", type=Path, help="also write results.md and images into this folder (default: not "
+                                                 "written; refused with --report-only when no run is finished)")
+    bench.add_argument("--report-only", action="store_true",
+                       help="build the report from finished runs only (default: run what is missing first)")
     return parser
 
 
@@ -315,12 +264,31 @@ def _check_output_folder(folder: Path, files: Sequence[Path]) -> None:
     _check_output_files([(path, "--out") for path in files])
 
 
+def _check_png_name(path: Path | None, option: str) -> None:
+    """Refuse a picture path whose extension says another format (a device or FIFO takes any name)."""
+    if path is not None and path.suffix.lower() != ".png" and not is_special_file(path):
+        raise UsageError(f"{option} {path}: the picture is PNG data, so the file name must end in .png")
+
+
+def _world_progress(attempt: int, max_attempts: int) -> None:
+    if attempt % 10 == 0:
+        _progress(f"world: {attempt} of at most {max_attempts} draws gave no valid world; drawing again")
+
+
 def command_world(args) -> int:
     from shrink_sampler.drawing.world_drawing import save_world_figure
 
+    _check_png_name(args.out, "--out")
+    _check_png_name(args.render, "--render")
     _check_output_files([(args.out, "--out"), (args.json_path, "--json"), (args.render, "--render")])
-    with SignalStop() as stop:
-        world = make_world(args.seed, args.rooms, args.width, args.length)
+    with SignalStop() as stop, stop.deferred():
+        try:
+            world = make_world(args.seed, args.rooms, args.width, args.length, should_stop=stop,
+                               progress=_world_progress)
+        except GenerationStopped:
+            print(interrupted_line("world", stop.signal_name, " while generating the world", []), file=sys.stderr)
+            return stop.exit_code
+        stop.expect_poll()  # writing the pictures does not poll: a signal ends it at once
         save_world_figure(world, args.out, title=f"world seed {args.seed}, {args.rooms} rooms")
         print(f"wrote {args.out}")
         stop.kept.append(str(args.out))
@@ -340,12 +308,21 @@ def command_world(args) -> int:
 
 
 def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
-    """The run ``plan`` and ``demo`` make: the bench's run (world seed ``--seed``, run seed 0)."""
-    task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
+    """The run ``plan`` and ``demo`` make: the bench's run (world seed ``--seed``, run seed 0).
+
+    Raises
+    ------
+    UsageError
+        When the options make no valid run: the spec only validates them, so its refusal is the user's.
+    """
     carve = args.carve if args.carve is not None else ShrinkingSamplingOptions.carve
-    return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
-                   planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
-                   motion_check=args.motion_check, stop_at_first_solution=args.first_solution)
+    try:
+        task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
+        return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
+                       planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
+                       motion_check=args.motion_check, stop_at_first_solution=args.first_solution)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
 
 
 def plan_iterations(args: argparse.Namespace) -> int | None:
@@ -384,49 +361,6 @@ def plan_document(result: RunResult) -> dict[str, Any]:
     }
 
 
-def carved_overlay(strategy, resolution: int = 400) -> dict[str, Any]:
-    """The carved base region as ``draw_world_top_down(carved=...)`` wants it.
-
-    ``resolution`` cells along the floor's longer side, so that the mask stays small on any floor.
-    """
-    xmin, xmax, ymin, ymax = strategy.world.bounds
-    along_x = max(1, int(resolution * min(1.0, (xmax - xmin) / (ymax - ymin))))
-    return {"mask": strategy.carved_base_mask(along_x),
-            "label": f"carved base region ({strategy.options.carve})"}
-
-
-def _picture_files(out: Path, stem: str) -> list[Path]:
-    """What :func:`_write_pictures` writes for one run: top-down drawing and pybullet render."""
-    return [out / f"{stem}_top.png", out / f"{stem}_render.png"]
-
-
-def _mission_route(index: int) -> str:
-    """Where mission ``index`` (0-based) goes, in the goals' names of the pictures."""
-    number = mission_number(index)
-    return f"{'start' if number == 1 else f'G{number - 1}'} to G{number}"
-
-
-def _write_pictures(world, document: dict[str, Any], out: Path, stem: str, strategy=None) -> list[Path]:
-    from shrink_sampler.drawing.scene_render import save_run_render
-    from shrink_sampler.drawing.world_drawing import save_world_figure
-
-    top, render = _picture_files(out, stem)
-    configurations = np.asarray(document["configurations"])
-    missions = document["missions"]
-    paths = [np.asarray(m["path"], float).reshape(-1, 7) if m["solved"] else None for m in missions]
-    labels = [f"mission {mission_number(m['mission'])}: {_mission_route(m['mission'])}" for m in missions]
-    solved = sum(m["solved"] for m in missions)
-    summary = f"world seed {document['seed']}, {len(missions)} missions, {solved} solved"
-    save_world_figure(world, top, base_traces=paths, trace_labels=labels, start=configurations[0, :2],
-                      goals=configurations[1:, :2], title=f"{stem} sampler: {summary}",
-                      carved=carved_overlay(strategy) if strategy is not None else None)
-    captions = ["start"] + [f"G{mission_number(m['mission'])}: end of mission {mission_number(m['mission'])} "
-                            f"({'solved' if m['solved'] else 'not solved'})" for m in missions]
-    save_run_render(world, render, configurations, paths, labels=captions,
-                    title=f"{stem} sampler: {summary}; planned base paths with arm poses along them")
-    return [top, render]
-
-
 def _print_missions(document: dict[str, Any], as_json: bool) -> None:
     if as_json:
         json.dump(document, sys.stdout)
@@ -443,11 +377,13 @@ def _missions_kept(finished: int, of: int) -> str:
 def command_plan(args) -> int:
     spec = plan_run_spec(args, args.sampler)
     _refuse_options_that_do_not_apply(args)
-    pictures = _picture_files(args.out, args.sampler) if args.out is not None else []
+    pictures = picture_files(args.out, args.sampler) if args.out is not None else []
     document_file = args.out / f"{args.sampler}_missions.json" if args.out is not None else None
     if args.out is not None:
         _check_output_folder(args.out, [*pictures, document_file])
     _check_output_files([(args.save_tree, "--save-tree")])
+    _progress(f"plan: world seed {args.seed}, {args.rooms} rooms, {args.goals} goal{'s' * (args.goals != 1)}, "
+              f"sampler {args.sampler}")
     with SignalStop() as stop:
         with stop.deferred():
             result = execute_run(spec, tree=args.load_tree, progress=_progress, stop_requested=stop)
@@ -464,10 +400,10 @@ def command_plan(args) -> int:
                 if len(result.missions) < spec.task.goals else ""
             if args.out is not None:
                 stop.kept.append("no pictures written")
-            print(_interrupted_line("plan", stop.signal_name, where, stop.kept), file=sys.stderr)
+            print(interrupted_line("plan", stop.signal_name, where, stop.kept), file=sys.stderr)
             return stop.exit_code
         if args.out is not None:
-            _write_pictures(result.world, document, args.out, args.sampler,
+            write_pictures(result.world, document, args.out, args.sampler,
                             result.strategy if spec.sampler in TREE_SAMPLERS else None)
             atomic_write_text(document_file, json.dumps(document, indent=1))
             if not args.json:
@@ -478,17 +414,8 @@ def command_plan(args) -> int:
 
 def _demo_files(out: Path) -> list[Path]:
     """Everything ``demo`` writes into ``--out``."""
-    return [*_picture_files(out, "uniform"), *_picture_files(out, "shrink"), out / "demo.json",
+    return [*picture_files(out, "uniform"), *picture_files(out, "shrink"), out / "demo.json",
             out / "demo_path.gif"]
-
-
-def _film_mission(runs: Sequence[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, Any], dict[str, Any]] | None:
-    """The mission the demo films: the first solved one of the shrinking sampler, else of uniform."""
-    for stem, document in reversed(runs):
-        for mission in document["missions"]:
-            if mission["solved"] and len(mission["path"]) >= 2:
-                return stem, document, mission
-    return None
 
 
 def command_demo(args) -> int:
@@ -496,8 +423,8 @@ def command_demo(args) -> int:
 
     began = time.perf_counter()
     files = _demo_files(args.out)
+    carve = plan_run_spec(args, "shrink").carve  # refuses bad options before the folder is made
     _check_output_folder(args.out, files)
-    carve = plan_run_spec(args, "shrink").carve
     _progress(f"demo: world seed {args.seed} (run seed {PLAN_RUN_SEED}), {args.rooms} rooms, {args.goals} goals, "
               f"{_budget_text(plan_iterations(args), args.time_budget)} per mission, samplers uniform and shrink "
               f"({carve})")
@@ -508,6 +435,7 @@ def command_demo(args) -> int:
             for sampler in ("uniform", "shrink"):
                 if stop():
                     break
+                stop.expect_poll()  # until this run plans, a signal ends the demo at once
                 runs.append(execute_run(plan_run_spec(args, sampler), progress=_progress, stop_requested=stop))
             documents = [plan_document(run) for run in runs]
             rows = [row for document in documents for row in document["missions"]]
@@ -519,18 +447,18 @@ def command_demo(args) -> int:
             where = f" during the {sampler} run, mission {mission_number(finished)} of {args.goals}" \
                 if finished < args.goals else ""
             kept = [f"{run.spec.sampler} {_missions_kept(len(run.missions), args.goals)}" for run in runs]
-            print(_interrupted_line("demo", stop.signal_name, where, kept + ["no pictures written"]),
+            print(interrupted_line("demo", stop.signal_name, where, kept + ["no pictures written"]),
                   file=sys.stderr)
             return stop.exit_code
         uniform, shrink = documents
-        print(_demo_summary(uniform["missions"], shrink["missions"]), flush=True)
+        print(demo_summary(uniform["missions"], shrink["missions"]), flush=True)
         stop.kept.append("the table (printed)")
         out: Path = args.out
-        pictures = (_write_pictures(runs[0].world, uniform, out, "uniform")
-                    + _write_pictures(runs[1].world, shrink, out, "shrink", runs[1].strategy))
+        pictures = (write_pictures(runs[0].world, uniform, out, "uniform")
+                    + write_pictures(runs[1].world, shrink, out, "shrink", runs[1].strategy))
         stop.kept.append(f"the pictures in {out}")
         atomic_write_text(out / "demo.json", json.dumps({"uniform": uniform, "shrink": shrink}, indent=1))
-        filmed = _film_mission([("uniform", uniform), ("shrink", shrink)])
+        filmed = film_mission([("uniform", uniform), ("shrink", shrink)])
         if filmed is not None:
             from shrink_sampler.drawing.scene_render import save_path_animation
 
@@ -539,7 +467,7 @@ def command_demo(args) -> int:
             film = files[-1]
             _progress(f"demo: filming the {stem} sampler's mission {mission_number(index)} ({film.name})")
             save_path_animation(runs[0].world, film, mission["path"], colour=mission_colour(index),
-                                title=f"{stem} sampler, mission {mission_number(index)}: {_mission_route(index)} "
+                                title=f"{stem} sampler, mission {mission_number(index)}: {mission_route(index)} "
                                       f"(world seed {document['seed']})")
             pictures.append(film)
         else:
@@ -555,24 +483,14 @@ def _budget_text(iterations: int | None, time_budget_s: float | None) -> str:
     return " or ".join(budgets)
 
 
-def _demo_summary(uniform: list[dict], shrink: list[dict]) -> str:
-    def total(rows, key):
-        return sum(r[key] for r in rows if r[key] is not None)
-
-    ru, rs = total(uniform, "rejected_nodes"), total(shrink, "rejected_nodes")
-    tu, ts = total(uniform, "planning_time_s"), total(shrink, "planning_time_s")
-    change = f"{100.0 * (rs - ru) / ru:+.1f} %" if ru else "n/a"
-    return (f"rejected nodes: uniform {ru}, shrink {rs} ({change}); "
-            f"planning time: uniform {tu:.1f} s, shrink {ts:.1f} s ({ts / tu if tu else float('nan'):.2f}x)")
-
-
 def command_scenario(args) -> int:
     from shrink_sampler.scenarios import scenario_runner
 
     run = scenario_runner(args.name)
     seed = {} if args.seed is None else {"seed": args.seed}
     check = {} if args.motion_check is None else {"motion_check": args.motion_check}
-    document = run(sampler=args.sampler, goals=args.goals, **check, **seed)
+    with SignalStop():  # a signal ends the scenario at once (exit 130 or 143), like plan outside planning
+        document = run(sampler=args.sampler, goals=args.goals, **check, **seed)
     if args.json:
         json.dump(document, sys.stdout)
         sys.stdout.write("\n")
@@ -600,18 +518,35 @@ COMMANDS = {"world": command_world, "plan": command_plan, "demo": command_demo, 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; exit status 0, 1 (failed runs of a bench, or a bug), 2 (refused) or 128 + signal."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
-    except (ValueError, OSError) as error:
-        # OSError: a file named on the command line that cannot be read or written.
+        if args.command == "bench":  # the runner installs its own handlers: it closes its cluster first
+            return COMMANDS[args.command](args)
+        with SignalStop(), removed_if_left_empty(_out_folder(args)), _quiet_planner(args.command):
+            return COMMANDS[args.command](args)
+    except Interruption as interruption:
+        print(interrupted_line(args.command, str(interruption), "", interruption.kept), file=sys.stderr)
+        return 128 + interruption.signal_number
+    except Exception as error:  # noqa: BLE001 - sorted here into the user's mistakes and the package's bugs
+        if not is_users_error(error, args):
+            print(BUG_HEADER.format(command=args.command), file=sys.stderr)
+            traceback.print_exc()
+            return EXIT_BUG
         print(f"shrink-sampler {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
-    except Interruption as interruption:
-        print(_interrupted_line(args.command, str(interruption), "", interruption.kept), file=sys.stderr)
-        return 128 + interruption.signal_number
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def _quiet_planner(command: str) -> contextlib.AbstractContextManager:
+    """OMPL's Info lines off while a planning command runs (``world`` does not load OMPL at all)."""
+    if command == "world":
+        return contextlib.nullcontext()
+    from shrink_sampler.ompl_adapter.bindings import quiet_ompl_logs
+
+    return quiet_ompl_logs()
+
+
+def _out_folder(args: argparse.Namespace) -> Path | None:
+    """The folder ``--out`` of plan and demo (a picture file for world)."""
+    return getattr(args, "out", None) if args.command in ("plan", "demo") else None
