@@ -14,7 +14,6 @@ import pytest
 
 from shrink_sampler.cli import main
 from shrink_sampler.experiments import runner
-from shrink_sampler.experiments.benchmark_log import write_benchmark_database
 from shrink_sampler.experiments.runner import SweepInterrupted, out_folder_lock
 
 ROOT = Path(__file__).resolve().parents[1]

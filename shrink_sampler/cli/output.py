@@ -35,7 +35,7 @@ def mission_table(rows: Sequence[dict[str, Any]]) -> str:
     lines = []
     for row in rows:
         cells = []
-        for name, key, fmt in TABLE_COLUMNS:
+        for _, key, fmt in TABLE_COLUMNS:
             if key is None:
                 cells.append(f"{row['base_collisions']}/{row['arm_collisions']}")
                 continue

@@ -80,7 +80,7 @@ class SignalStop:
         finally:
             self._deferring = self._polled = False
 
-    def __enter__(self) -> "SignalStop":
+    def __enter__(self) -> SignalStop:
         try:
             for number in (signal.SIGINT, signal.SIGTERM):
                 self._previous[number] = signal.signal(number, self._on_signal)

@@ -25,9 +25,8 @@ from typing import Any
 import numpy as np
 
 from shrink_sampler.carving.base_carving import CARVE_MODES
-from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
-from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.planning.planner_options import MOTION_CHECKS, PLANNERS, PlannerOptions
 from shrink_sampler.planning.runs import ID_PATTERN, SAMPLERS, TIME_BUDGET_SAMPLERS, RunSpec, TaskSpec
 from shrink_sampler.world.voronoi_rooms import MAX_SEED
@@ -141,7 +140,7 @@ class BenchSuite:
             runs += [spec for sampler in ceilings for spec in specs((sampler,), self.iterations, None)]
         return runs
 
-    def with_carve(self, carve: str) -> "BenchSuite":
+    def with_carve(self, carve: str) -> BenchSuite:
         """The same suite with one carve rule for every run (``bench --carve``)."""
         if carve not in CARVE_MODES:
             raise ConfigurationError(f"carve must be one of {CARVE_MODES}, got {carve!r}")

@@ -62,7 +62,6 @@ from ompl import geometric as og  # noqa: E402
 from ompl import util as ou  # noqa: E402
 
 
-
 @contextlib.contextmanager
 def quiet_ompl_logs() -> Iterator[None]:
     """OMPL's global log level at WARN inside the block, the level found before restored after.

@@ -47,6 +47,7 @@ from shrink_sampler.collision.scene_building import (
     load_robot,
     pybullet_data_path,
 )
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter.bindings import ob, og
 from shrink_sampler.ompl_adapter.certified_motion_validator import (
     CertifiedMotionValidator,
@@ -58,7 +59,6 @@ from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 from shrink_sampler.planning.planner_options import MOTION_CHECKS
 from shrink_sampler.robot.kinematic_chain import KinematicChain
 from shrink_sampler.tree.voxel_blocks import VoxelBlock, voxel_aligned_box
-from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.validation import require_integer
 from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
@@ -182,7 +182,7 @@ class ArmShelfScene:
             self.client.disconnect()
             self.client = None
 
-    def __enter__(self) -> "ArmShelfScene":
+    def __enter__(self) -> ArmShelfScene:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter import ob, og
 from shrink_sampler.ompl_adapter.drop_in_sampler import ShrinkingSampler
 from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
-from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.validation import require_integer
 from shrink_sampler.world.voronoi_rooms import MAX_SEED
 

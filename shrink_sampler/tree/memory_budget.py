@@ -95,7 +95,7 @@ def _cut_node_voxels(offset: float, depth: int) -> float:
     return 1.0
 
 
-def check_carve(grid: "VoxelGrid", lo: np.ndarray, hi: np.ndarray) -> None:
+def check_carve(grid: VoxelGrid, lo: np.ndarray, hi: np.ndarray) -> None:
     """Refuse one carve (or restore) of ``[lo, hi]`` whose estimate exceeds the budget, before it allocates."""
     estimate = carve_bytes(grid.wrapped_boxes(lo, hi, clip=False), grid.low, grid.high, grid.voxel_size)
     if estimate > CARVE_MEMORY_BUDGET_BYTES:

@@ -237,7 +237,7 @@ class World:
     gates: tuple[Gate, ...]
     box_ids: tuple[str, ...] | None = None
     gate_ids: tuple[str, ...] | None = None
-    edited_from: "EditOrigin | None" = None
+    edited_from: EditOrigin | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "seed", integer(self.seed, "seed"))
@@ -322,7 +322,7 @@ class World:
             raise KeyError(f"no gate has the id {gate_id!r}")
         return self.gates[self.gate_ids.index(gate_id)]
 
-    def with_edits(self, edits: "Sequence[Edit] | Edit") -> "World":
+    def with_edits(self, edits: Sequence[Edit] | Edit) -> World:
         """This world after ``edits`` (see :mod:`shrink_sampler.world.edits`); itself for none.
 
         Raises
