@@ -316,5 +316,5 @@ def test_certified_clearances_near_an_added_box_are_forgotten_and_the_rest_still
         forgotten = validator.forget_near(crate.center[:2], radius)
         assert 0 < forgotten < cached and len(validator._cache) == cached - forgotten
         for key, (cap, links, _) in validator._cache.items():
-            q = np.frombuffer(key, dtype=float)
+            q = np.array(key, dtype=float)
             assert np.array_equal(np.minimum(fresh.link_clearances(q, cap), cap), np.minimum(links, cap))
