@@ -228,3 +228,18 @@ def test_solved_missions_paths_are_remembered_and_drawn_near():
     d[..., PERIODIC] = _wrapped(d[..., PERIODIC])
     assert np.abs(d).max(axis=2).min(axis=0).max() < 1e-9  # every state of the last path is remembered
     assert result.strategy.core.experience.experience_draws > 0
+
+
+def test_plan_takes_the_share_and_refuses_it_where_it_does_not_apply(capsys):
+    import json
+
+    from shrink_sampler.cli import main
+
+    assert main(["plan", "--seed", "41", "--goals", "2", "--iterations", "60", "--sampler", "shrink",
+                 "--experience-share", "0.25", "--json"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    assert document["spec"]["experience_share"] == 0.25
+    assert main(["plan", "--seed", "41", "--goals", "1", "--sampler", "uniform", "--experience-share", "0.25"]) == 2
+    assert "--experience-share applies to --sampler shrink" in capsys.readouterr().err
+    assert main(["plan", "--seed", "41", "--goals", "1", "--sampler", "shrink", "--experience-share", "1"]) == 2
+    assert "experience_share must lie in [0, 1)" in capsys.readouterr().err

@@ -180,6 +180,10 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                              "paper's) or obstacle for the base; arm: the base by obstacle, and every configuration "
                              "that certainly puts an arm link into a box a collision revealed. Not for the uniform "
                              "sampler")
+    parser.add_argument("--experience-share", type=float, default=ShrinkingSamplingOptions.experience_share,
+                        dest="experience_share", metavar="S",
+                        help="share in [0, 1) of the draws made near the states of earlier missions' solutions, the "
+                             "rest uniform over what is left (default 0: off). For the samplers that carve")
     parser.add_argument("--out", type=Path, default=Path("out/demo") if demo else None,
                         help="folder (created) for the pictures, demo.json and the film" if demo else
                         "folder (created) for the pictures and SAMPLER_missions.json, the plan document with every "
@@ -320,7 +324,8 @@ def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
         task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
         return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
                        planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
-                       motion_check=args.motion_check, stop_at_first_solution=args.first_solution)
+                       motion_check=args.motion_check, stop_at_first_solution=args.first_solution,
+                       experience_share=args.experience_share)
     except ValueError as error:
         raise UsageError(str(error)) from None
 
@@ -338,6 +343,9 @@ def _refuse_options_that_do_not_apply(args: argparse.Namespace) -> None:
     if args.carve is not None and args.sampler == "uniform":
         carving = [name for name in SAMPLERS if name != "uniform"]
         raise UsageError(f"--carve applies to --sampler {'|'.join(carving)}: the uniform sampler carves nothing")
+    if args.experience_share != ShrinkingSamplingOptions.experience_share and args.sampler not in LEARNING_SAMPLERS:
+        raise UsageError(f"--experience-share applies to --sampler {'|'.join(LEARNING_SAMPLERS)}: the "
+                         f"{args.sampler} sampler draws nothing from experience")
     for option, path in (("--save-tree", args.save_tree), ("--load-tree", args.load_tree)):
         if path is not None and args.sampler not in LEARNING_SAMPLERS:
             raise UsageError(f"{option} needs --sampler {'|'.join(LEARNING_SAMPLERS)}: the {args.sampler} sampler "
