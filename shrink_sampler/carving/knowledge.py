@@ -48,10 +48,10 @@ from shrink_sampler.carving.knowledge_store import (
 from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, NEAR_BATCH, NEAR_TRIES, SamplerCore
 from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
 from shrink_sampler.errors import ConfigurationError
-from shrink_sampler.validation import require_number
 from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, JOINT_NAMES, STATE_DIMENSION, configuration_bounds
 from shrink_sampler.tree.buffered_sampler import EMPTY_BATCHES
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
+from shrink_sampler.validation import require_number
 from shrink_sampler.world import World, base_obstacle_boxes
 
 __all__ = ["ShrinkingSampling", "ShrinkingSamplingOptions", "SavedKnowledge", "load_knowledge", "robot_signature",
