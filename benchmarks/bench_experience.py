@@ -4,9 +4,9 @@ Usage::
 
     python benchmarks/bench_experience.py [--worlds 300:6 301:8 302:6] [--seeds 0 1 2]
                                           [--shares 0 0.1 0.25] [--goals 5] [--iterations 4000]
-                                          [--json out.json]
+                                          [--carve obstacle|arm] [--json out.json]
 
-Runs RRT* with the shrinking sampler (``obstacle`` rule) on worlds no suite uses, successive
+Runs RRT* with the shrinking sampler (``--carve``, default ``obstacle``) on worlds no suite uses, successive
 missions in one world, every mission stopped at its first solution (``stop_at_first_solution``),
 once per experience share (:attr:`ShrinkingSamplingOptions.experience_share`) with the same seeds,
 one process (``--workers 1`` in spirit: runs one after another). Prints per mission index and
@@ -33,14 +33,14 @@ def _world(text: str) -> tuple[int, int]:
     return int(seed), int(rooms)
 
 
-def measure(worlds, seeds, shares, goals: int, iterations: int) -> list[dict]:
+def measure(worlds, seeds, shares, goals: int, iterations: int, carve: str = "obstacle") -> list[dict]:
     rows = []
     for world_seed, rooms in worlds:
         task = TaskSpec(f"exp{world_seed}", rooms, goals, world_seed)
         for seed in seeds:
             for share in shares:
-                spec = RunSpec(task, seed, "shrink", iterations=iterations, stop_at_first_solution=True,
-                               experience_share=share)
+                spec = RunSpec(task, seed, "shrink", iterations=iterations, carve=carve,
+                               stop_at_first_solution=True, experience_share=share)
                 result = execute_run(spec)
                 for m in result.missions:
                     rows.append({"world": world_seed, "rooms": rooms, "seed": seed, "share": share,
@@ -89,9 +89,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--shares", nargs="+", type=float, default=[0.0, 0.1, 0.25])
     parser.add_argument("--goals", type=int, default=5, help="missions per run")
     parser.add_argument("--iterations", type=int, default=4000, help="iteration budget per mission")
+    parser.add_argument("--carve", default="obstacle", help="carve rule (default obstacle)")
     parser.add_argument("--json", help="write the rows here")
     args = parser.parse_args(argv)
-    rows = measure(args.worlds, args.seeds, args.shares, args.goals, args.iterations)
+    rows = measure(args.worlds, args.seeds, args.shares, args.goals, args.iterations, args.carve)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)
