@@ -352,7 +352,8 @@ def test_a_report_of_no_finished_run_leaves_the_docs_alone(tmp_path, capsys):
     suite_file.write_text((SCENARIOS / "bench_quick.json").read_text())
     argv = ["bench", "--suite", str(suite_file), "--out", str(empty), "--report-only", "--docs", str(docs)]
     assert main(argv) == 2
-    assert "holds no finished run of suite 'bench_quick'" in capsys.readouterr().err
+    error = capsys.readouterr().err
+    assert f"--report-only: {empty} holds" in error and "is left as it is" in error
     assert (docs / "results.md").read_text() == committed
 
 

@@ -167,7 +167,7 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                         help="OMPL planner of every mission; LazyPRMstar and PRMstar keep their roadmap across the "
                              "missions; InformedRRTstar and BITstar sample their informed sets by rejection from the sampler")
     parser.add_argument("--first-solution", action="store_true", dest="first_solution",
-                        help="end every mission at its first solution (the budgets still cap it)")
+                        help="end every mission at its first solution (the budgets still cap it; default: off)")
     parser.add_argument("--range", type=_positive_float, default=PlannerOptions.max_distance, dest="max_distance",
                         help=f"RRT* range in OMPL's metric (default OMPL's own: {OMPL_DEFAULT_RANGE_HELP})")
     parser.add_argument("--motion-check", choices=MOTION_CHECKS, default=PlannerOptions.motion_check,
