@@ -8,8 +8,8 @@ mixes draws near them into the sampler core's uniform draws.
 
 The mixture. With probability ``share`` a draw picks a remembered state uniformly and draws
 uniformly in the box of half-widths :data:`HALF_WIDTHS` around it (0.3 m in base x and y,
-0.3 rad in every joint; clipped to the bounds, angles wrapped); a proposal in carved space is
-redrawn (up to :data:`TRIES` times) and then the draw falls back to the uniform one. Otherwise
+0.3 rad in every joint; clipped to the bounds, angles wrapped): the first of :data:`TRIES`
+proposals that lies outside carved space, or, when none does, the uniform draw. Otherwise
 (probability ``1 - share``) it is the core's unchanged draw, uniform over what is left.
 
 Why probabilistic completeness and asymptotic optimality hold. Every draw is uniform over what
@@ -139,8 +139,8 @@ class ExperienceDraws:
         # Angles wrap: their box is never clipped, only wrapped back into [-pi, pi).
         low[angles] = center[angles] - np.minimum(self.half_widths[angles], math.pi)
         high[angles] = center[angles] + np.minimum(self.half_widths[angles], math.pi)
-        for _ in range(TRIES):
-            q = core.into_bounds(rng.uniform(low, high)[None, :])
-            if not core.is_carved(q)[0]:
-                return q[0]
-        return None
+        # All proposals at once: one vectorised membership test (a rule's test costs far more per
+        # call than per row); the first free one is the draw, as if they were tried in turn.
+        q = core.into_bounds(rng.uniform(low, high, size=(TRIES, core.dimension)))
+        free = np.flatnonzero(~core.is_carved(q))
+        return q[free[0]] if free.size else None
