@@ -107,11 +107,12 @@ def record_reports(provenance: CarveProvenance, reports: Sequence[CollisionRepor
 class BaseProvenanceCarver:
     """A collision listener carving the base rules' regions with provenance, following world edits.
 
-    What :class:`~shrink_sampler.carving.base_carving.BaseCarver` does for a world that may
-    change: every region is justified by the box the report names (its id in the current
-    world), the ``obstacle`` rule carves each box once and the ``contact`` rule skips a
-    contact whose cell that box already carved (both per box, so that a removed box's skips
-    go with it), and :meth:`follow_world` restores what removed or moved boxes justified.
+    What :class:`~shrink_sampler.carving.base_carving.BaseCarver` does, carve for carve (the
+    same regions, the same skips, so the same tree), for a world that may change: every region
+    is justified by the box the report names (its id in the current world); the ``obstacle``
+    rule carves each box once, the ``contact`` rule skips a contact whose cell some box carved
+    already, and each skip is remembered with the box it came from, so that a removed box's
+    skips go with it; :meth:`follow_world` restores what removed or moved boxes justified.
 
     Parameters
     ----------
@@ -131,7 +132,8 @@ class BaseProvenanceCarver:
         #: The same running totals as :class:`BaseCarver`'s.
         self.statistics = CarvingStatistics()
         self._skip_cell = np.maximum(np.asarray(tree.voxel_size, dtype=float)[list(self.axes)], 0.01)
-        self._carved: dict[str, set] = {}  # box id -> skip keys (cells, or "whole" for obstacle)
+        self._carved: dict[str, set] = {}  # box id -> its skip keys (contact cells; "whole" for obstacle)
+        self._cell_owner: dict[tuple, str] = {}  # contact cell -> the box whose contact carved it
 
     def on_collision(self, reports: Sequence[CollisionReport]) -> int:
         """Carve what the reports of one configuration prove; returns voxels newly removed."""
@@ -148,15 +150,21 @@ class BaseProvenanceCarver:
             if box_id is None:
                 continue
             seen = self._carved.setdefault(box_id, set())
-            if self.options.mode == "obstacle" and seen:
-                stats.skipped += 1
-                continue  # one footprint per box (before building regions: the common case)
+            if self.options.mode == "obstacle":
+                if ("whole",) in seen:
+                    stats.skipped += 1
+                    continue  # one footprint per box (before building regions: the common case)
+                seen.add(("whole",))  # also for a box out of the base's band: it never carves
+                for region in base_regions(report, self.options, self.axes):
+                    removed += self.provenance.carve(region, any_of=(box_id,))[1]
+                    stats.carves += 1
+                continue
             for region in base_regions(report, self.options, self.axes):
-                key = ("whole",) if self.options.mode == "obstacle" else tuple(
-                    np.floor(np.asarray(region.center) / self._skip_cell).astype(np.int64).tolist())
-                if key in seen:
+                key = tuple(np.floor(np.asarray(region.center) / self._skip_cell).astype(np.int64).tolist())
+                if key in self._cell_owner:
                     stats.skipped += 1
                     continue
+                self._cell_owner[key] = box_id
                 seen.add(key)
                 removed += self.provenance.carve(region, any_of=(box_id,))[1]
                 stats.carves += 1
@@ -166,7 +174,10 @@ class BaseProvenanceCarver:
     carve = on_collision  # BaseCarver's name for it
 
     def carve_footprint(self, footprint: ObstacleFootprint, box_id: str) -> int:
-        """Carve a box's grown footprint justified by ``box_id`` (what the oracle carves up front)."""
+        """Carve a box's grown footprint justified by ``box_id`` (what the oracle carves up front).
+
+        As :meth:`BaseCarver.carve_footprint`, this is no collision: the box's first collision
+        still carves (removing nothing new), so the statistics are :class:`BaseCarver`'s."""
         options = BaseCarvingOptions(mode="obstacle", safety_margin=self.options.safety_margin,
                                      base_radius=self.options.base_radius, base_height=self.options.base_height)
         report = CollisionReport(configuration=np.zeros(7), robot_link="base_link", obstacle="box:0",
@@ -176,7 +187,6 @@ class BaseProvenanceCarver:
         for region in base_regions(report, options, self.axes):
             removed += self.provenance.carve(region, any_of=(box_id,))[1]
             self.statistics.carves += 1
-            self._carved.setdefault(box_id, set()).add(("whole",))
         self.statistics.voxels_removed += removed
         return removed
 
@@ -193,7 +203,9 @@ class BaseProvenanceCarver:
         freed = 0
         for box_id in difference.removed_boxes:
             freed += self.provenance.forget_box(box_id)
-            self._carved.pop(box_id, None)
+            for key in self._carved.pop(box_id, ()):
+                if self._cell_owner.get(key) == box_id:
+                    del self._cell_owner[key]
         self.world = world
         return freed
 

@@ -65,7 +65,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from shrink_sampler.carving.arm_obstacles import KnownArmObstacles
-from shrink_sampler.carving.base_carving import BASE_CARVE_MODES, BaseCarver, BaseCarvingOptions
+from shrink_sampler.carving.base_carving import BASE_CARVE_MODES, BaseCarvingOptions
+from shrink_sampler.carving.base_provenance import BaseProvenanceCarver
 from shrink_sampler.collision.reports import CollisionReport
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
@@ -124,7 +125,9 @@ class CarveRule(Protocol):
 
 
 class BaseRule:
-    """``contact`` or ``obstacle``: base collisions carved into the tree (:mod:`base_carving`).
+    """``contact`` or ``obstacle``: base collisions carved into the tree (:mod:`base_carving`),
+    each region recorded with the box that justifies it (:class:`BaseProvenanceCarver`, so that
+    the knowledge can follow world edits).
 
     Subclass it to keep the base carving and add a region of your own (module docstring).
     """
@@ -133,8 +136,8 @@ class BaseRule:
 
     def __init__(self, context: RuleContext, mode: str) -> None:
         self.context = context
-        self.carver = BaseCarver(context.tree, context.base_axes,
-                                 BaseCarvingOptions(mode=mode, safety_margin=context.safety_margin))
+        self.carver = BaseProvenanceCarver(context.tree, context.base_axes, context.world,
+                                           BaseCarvingOptions(mode=mode, safety_margin=context.safety_margin))
         self.mutation_count = 0
         self.grow_count = 0
 
@@ -174,6 +177,15 @@ class ArmRule(BaseRule):
         pass  # the known boxes count their own changes
 
     @property
+    def grow_count(self) -> int:  # type: ignore[override]
+        """Grows when a world edit made the known boxes forget some (buffered draws start afresh)."""
+        return self.arm_obstacles.grow_count
+
+    @grow_count.setter
+    def grow_count(self, value: int) -> None:
+        pass
+
+    @property
     def change_log(self):
         """Where new known boxes can remove configurations (base positions within reach)."""
         return self.arm_obstacles.change_log
@@ -196,6 +208,7 @@ class ArmRule(BaseRule):
         known = KnownArmObstacles.from_json(boxes, self.context.safety_margin, where)
         # Carry the count on, so that buffered draws see the change.
         known.mutation_count += self.arm_obstacles.mutation_count + 1
+        known.grow_count += self.arm_obstacles.grow_count + 1
         self.arm_obstacles = known
 
     def metrics(self) -> dict[str, Any]:

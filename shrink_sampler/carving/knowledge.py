@@ -19,6 +19,7 @@ The pieces: learning dispatch (the rule), the draws (the core), metrics and trac
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass
@@ -50,7 +51,7 @@ from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, JOINT_NAMES, STATE_DIMENSION, configuration_bounds
 from shrink_sampler.tree.buffered_sampler import EMPTY_BATCHES
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
-from shrink_sampler.world import World, base_obstacle_boxes
+from shrink_sampler.world import World
 
 __all__ = ["ShrinkingSampling", "ShrinkingSamplingOptions", "SavedKnowledge", "load_knowledge", "robot_signature",
            "signature_fields", "signature_mismatch", "BASE_TREE_NAME", "GAUSSIAN_TRIES", "NEAR_TRIES",
@@ -196,15 +197,66 @@ class ShrinkingSampling:
         """
         knowledge = cls(world, options, rng=rng, name="oracle")
         knowledge.carve_known_obstacles()
+        knowledge.knows_world = True
         return knowledge
 
-    def carve_known_obstacles(self) -> int:
-        """Carve the footprint of every base obstacle of the world; returns voxels removed."""
+    #: Whether the whole base obstacle region is carved from the world's geometry (the oracle):
+    #: :meth:`follow_world` then carves the boxes an edit adds at once.
+    knows_world = False
+
+    def carve_known_obstacles(self, box_ids: tuple[str, ...] | None = None) -> int:
+        """Carve the footprint of every base obstacle of the world (or of those ``box_ids``), each
+        justified by its box; returns voxels removed."""
         removed = 0
-        for box in base_obstacle_boxes(self.world, self.carver.options.base_height):
-            removed += self.carver.carve_footprint(ObstacleFootprint.of_box(box))
+        height = self.carver.options.base_height
+        wanted = None if box_ids is None else set(box_ids)
+        for box_id, box in zip(self.world.box_ids, self.world.boxes):
+            # The boxes reaching below the base's top (base_obstacle_boxes), in the world's order.
+            if box.z_min < height and (wanted is None or box_id in wanted):
+                removed += self.carver.carve_footprint(ObstacleFootprint.of_box(box), box_id)
         self.begin_mission()
         return removed
+
+    # -- world edits ---------------------------------------------------------------------------
+
+    def follow_world(self, world: World) -> int:
+        """Make the knowledge fit ``world``, an edited stage of :attr:`world` (boxes matched by id).
+
+        What a removed or moved box alone justified is free again (the base tree's restore);
+        every other carved region stays; the arm rule forgets the boxes that are gone or moved
+        and renames the rest to their indices in ``world``. Buffered draws are drawn afresh
+        when anything was freed (the tree's and the known boxes' ``grow_count``), so freed
+        space is drawn again from the next draw on. New and moved boxes are learnt from their
+        collisions, as in a static world (the oracle carves them at once). Returns the base
+        voxels freed.
+
+        Raises
+        ------
+        ConfigurationError
+            For a world with other bounds (another floor).
+        """
+        from shrink_sampler.carving.base_provenance import report_name_mapping
+        from shrink_sampler.world.edits import world_difference
+
+        if not isinstance(world, World):
+            raise ConfigurationError(f"world must be a World, got {type(world).__name__}")
+        if tuple(world.bounds) != tuple(self.world.bounds):
+            raise ConfigurationError(f"an edited world keeps its floor: bounds {tuple(self.world.bounds)}, "
+                                     f"got {tuple(world.bounds)}")
+        difference = world_difference(self.world, world)
+        before_ids = self.world.box_ids
+        freed = self.carver.follow_world(world)
+        if self.arm_obstacles is not None:
+            self.arm_obstacles.follow_renames(report_name_mapping(before_ids, world.box_ids,
+                                                                  difference.removed_boxes))
+        self.world = world
+        if hasattr(self.rule, "context"):
+            self.rule.context = dataclasses.replace(self.rule.context, world=world)
+        self._metrics.forget_estimate()
+        if self.knows_world and difference.added_boxes:
+            self.carve_known_obstacles(difference.added_boxes)
+        self.begin_mission()
+        return freed
 
     # -- learning ------------------------------------------------------------------------------
 

@@ -86,6 +86,7 @@ from shrink_sampler.ompl_adapter.state_space import (
     state_to_array,
 )
 from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
+from shrink_sampler.planning import world_changes
 from shrink_sampler.planning.cpu_split import TimeSplit
 from shrink_sampler.planning.missions import mission_number
 from shrink_sampler.planning.ompl_planners import make_objective, make_planner
@@ -97,6 +98,7 @@ from shrink_sampler.planning.planner_options import (
 )
 from shrink_sampler.robot.model import STATE_DIMENSION
 from shrink_sampler.world import World
+from shrink_sampler.world.changes import Changes
 
 
 class SamplingStrategy(SamplingKnowledge, Protocol):
@@ -471,7 +473,8 @@ class MissionPlanner:
 
     def plan_sequence(self, configurations: np.ndarray, seed: int,
                       progress: Callable[[str], None] | None = None,
-                      stop_requested: Callable[[], bool] | None = None) -> list[MissionResult]:
+                      stop_requested: Callable[[], bool] | None = None,
+                      changes: Changes | None = None, on_change: str = "follow") -> list[MissionResult]:
         """Plan mission k from ``configurations[k]`` to ``configurations[k + 1]`` for every k.
 
         With ``stop_requested``, asked before each mission and at every iteration (see
@@ -485,6 +488,11 @@ class MissionPlanner:
         seed : int
             Mission k seeds OMPL with ``mission_seed(seed, k)``, so a mission's randomness does
             not depend on how the earlier ones went.
+        changes : Changes, optional
+            World edits applied before missions (:mod:`shrink_sampler.planning.world_changes`,
+            with ``on_change`` saying whether the knowledge follows them or is thrown away);
+            every mission then reports ``world_signature`` and ``edits_applied``, and one whose
+            start or goal collides in its world is reported unsolvable instead of planned.
         """
         configurations = np.asarray(configurations, dtype=float)
         if configurations.ndim != 2 or configurations.shape[0] < 2 or configurations.shape[1] != STATE_DIMENSION:
@@ -494,11 +502,22 @@ class MissionPlanner:
         for k in range(len(configurations) - 1):
             if stop_requested is not None and stop_requested():
                 break
+            if changes is not None:
+                edits = changes.edits_before(k)
+                difference = world_changes.follow_world(self, self.world.with_edits(edits), on_change) if edits else None
+                blocked = world_changes.blocked_endpoint(self, configurations[k], configurations[k + 1])
+                if blocked is not None:
+                    results.append(world_changes.unsolvable_result(self, configurations[k], configurations[k + 1],
+                                                                   blocked))
+                    results[-1].extra.update(world_changes.world_fields(self.world, difference))
+                    continue
             try:
                 result = self.plan(configurations[k], configurations[k + 1], mission_seed(seed, k), progress,
                                    stop_requested)
             except MissionInterrupted:
                 break
+            if changes is not None:
+                result.extra.update(world_changes.world_fields(self.world, difference))
             results.append(result)
             if progress is not None:
                 progress(f"{self.sampler_name}: mission {mission_number(k)}/{len(configurations) - 1} "
