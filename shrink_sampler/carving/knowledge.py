@@ -52,6 +52,7 @@ from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, JOINT_NAMES, ST
 from shrink_sampler.tree.buffered_sampler import EMPTY_BATCHES
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 from shrink_sampler.world import World
+from shrink_sampler.world.changes import Changes
 
 __all__ = ["ShrinkingSampling", "ShrinkingSamplingOptions", "SavedKnowledge", "load_knowledge", "robot_signature",
            "signature_fields", "signature_mismatch", "BASE_TREE_NAME", "GAUSSIAN_TRIES", "NEAR_TRIES",
@@ -258,6 +259,25 @@ class ShrinkingSampling:
         self.begin_mission()
         return freed
 
+    def forget_all(self, world: World) -> None:
+        """Throw every learnt region away and start afresh in ``world`` (the baseline to
+        :meth:`follow_world`; the oracle carves the new world's obstacles again)."""
+        if not isinstance(world, World):
+            raise ConfigurationError(f"world must be a World, got {type(world).__name__}")
+        if tuple(world.bounds) != tuple(self.world.bounds):
+            raise ConfigurationError(f"an edited world keeps its floor: bounds {tuple(self.world.bounds)}, "
+                                     f"got {tuple(world.bounds)}")
+        self.world = world
+        old = self.tree
+        tree = SampleSpaceTree(old.low, old.high, self.options.depth, periodic=list(old.periodic))
+        rule, core = self._make_rule(tree)
+        core.samples_drawn = self.core.samples_drawn
+        self.rule, self.core = rule, core
+        self._metrics.forget_estimate()
+        if self.knows_world:
+            self.carve_known_obstacles()
+        self.begin_mission()
+
     # -- learning ------------------------------------------------------------------------------
 
     def on_collision(self, reports: list[CollisionReport]) -> None:
@@ -377,9 +397,16 @@ class ShrinkingSampling:
         boxes) in one knowledge file (:mod:`shrink_sampler.carving.knowledge_files`) otherwise."""
         save_knowledge(self, path)
 
-    def load_tree(self, path: str | os.PathLike) -> None:
+    def load_tree(self, path: str | os.PathLike, changes: Changes | None = None) -> None:
         """Replace the tree (and the rule's state) by those saved for this very world, robot,
-        resolution and rule.
+        resolution and rule, or, given ``changes`` (relative to the current world), for the
+        world of one of its stages (:meth:`Changes.stage_of`).
+
+        The carved regions' justifications are rebuilt from the file's world
+        (:func:`~shrink_sampler.carving.base_provenance.infer_footprint_provenance`, base rules
+        ``obstacle`` and ``arm``), and knowledge saved in another stage then follows the edits
+        from that stage's world to the current one (:meth:`follow_world`), so what only a box
+        absent here justified is free.
 
         Raises
         ------
@@ -387,10 +414,34 @@ class ShrinkingSampling:
             When the file is damaged or was saved for something else (the message says what,
             e.g. "saved for world seed 41 (6 rooms), this is world seed 42 (6 rooms)", or a base
             rule's file for an arm rule); the current knowledge is then left untouched.
+        ConfigurationError
+            For ``changes`` under the ``contact`` rule, whose regions (discs around contact
+            points) cannot be told apart by box from the tree alone.
         """
-        tree, state = load_into(self, path)
-        rule, core = self._make_rule(tree, state, str(path))
+        from shrink_sampler.carving.base_provenance import infer_footprint_provenance
+
+        stages: dict[str, World] = {}
+        if changes is not None:
+            if self.options.base_carve == "contact":
+                raise ConfigurationError("knowledge of the contact rule cannot follow world changes: which box "
+                                         "justified each carved disc is not in the file (use --carve obstacle)")
+            for mission in (0, *changes.missions):
+                stage = changes.world_before(self.world, mission)
+                stages.setdefault(stage.signature(), stage)
+        tree, state, saved_world = load_into(self, path, tuple(stages))
+        world = stages.get(saved_world, self.world) if saved_world != self.world.signature() else self.world
+        current = self.world
+        self.world = world  # the rule (and its box names) belong to the file's world first
+        try:
+            rule, core = self._make_rule(tree, state, str(path))
+        finally:
+            self.world = current
+        if self.options.base_carve == "obstacle":
+            rule.carver.provenance = infer_footprint_provenance(tree, world, rule.carver.axes, rule.carver.options)
         core.samples_drawn = self.core.samples_drawn
         self.rule, self.core = rule, core
         self._metrics.forget_estimate()
+        if world is not current:
+            self.world = world
+            self.follow_world(current)
         self.begin_mission()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Collection
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -109,8 +110,13 @@ def save_knowledge(knowledge: ShrinkingSampling, path: str | os.PathLike) -> Non
     save_trees(path, knowledge.signature(), named, state)
 
 
-def load_into(knowledge: ShrinkingSampling, path: str | os.PathLike) -> tuple[SampleSpaceTree, dict | None]:
-    """The tree (and rule state) in ``path`` if it was saved for this very knowledge.
+def load_into(knowledge: ShrinkingSampling, path: str | os.PathLike,
+              worlds: Collection[str] = ()) -> tuple[SampleSpaceTree, dict | None, str]:
+    """The tree (and rule state) in ``path`` if it was saved for this very knowledge, and the
+    world signature it was saved for.
+
+    ``worlds``: signatures of other worlds (stages of a changing world) whose knowledge is
+    accepted too, when everything else of the signature matches.
 
     Raises
     ------
@@ -139,7 +145,12 @@ def load_into(knowledge: ShrinkingSampling, path: str | os.PathLike) -> tuple[Sa
     else:
         saved, named, state = load_trees(path)
     refuse_retired(saved, path)
-    mismatch = signature_mismatch(saved, knowledge.signature())
+    expected = knowledge.signature()
+    saved_world = signature_fields(saved).get("world", "")
+    ours = signature_fields(expected)["world"]
+    if saved_world != ours and saved_world in set(worlds):
+        expected = expected.replace(f"world={ours};", f"world={saved_world};", 1)
+    mismatch = signature_mismatch(saved, expected)
     if mismatch is not None:
         raise FileFormatError(f"the sample space in {path} was saved for {mismatch}")
     if keeps_state:
@@ -157,7 +168,7 @@ def load_into(knowledge: ShrinkingSampling, path: str | os.PathLike) -> tuple[Sa
                               f"{current.depth}")
     if tree.free_volume <= 0:
         raise FileFormatError(f"the sample space in {path} has no free space left")
-    return tree, state
+    return tree, state, signature_fields(saved).get("world", ours)
 
 
 class SavedKnowledge:

@@ -19,6 +19,8 @@ read without them.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import re
 import time
@@ -31,8 +33,11 @@ import numpy as np
 
 from shrink_sampler.carving.carve_rules import carve_rule_names
 from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.planning.planner_options import PlannerOptions
+from shrink_sampler.planning.world_changes import ON_CHANGE_MODES
 from shrink_sampler.world import World, WorldOptions, generate_world
+from shrink_sampler.world.changes import Changes
 
 if TYPE_CHECKING:
     from shrink_sampler.carving.knowledge import ShrinkingSampling
@@ -98,7 +103,7 @@ LEARNING_SAMPLERS = samplers_where(learns=True)
 
 #: Run-spec fields a spec may lack, with the value every run had before the field existed (so
 #: that resumed benches still find their runs): missions ran to their budgets.
-IMPLIED_FIELDS = {"stop_at_first_solution": False}
+IMPLIED_FIELDS = {"stop_at_first_solution": False, "changes": None, "on_change": "follow"}
 
 #: Task ids and suite names: they name files.
 ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
@@ -209,6 +214,12 @@ class RunSpec:
         One of ``MOTION_CHECKS``.
     stop_at_first_solution : bool
         End every mission at its first solution (``PlannerOptions.stop_at_first_solution``).
+    changes : Changes or None
+        World edits applied before missions (None: the world stays); uniform and
+        ``TREE_SAMPLERS`` only. Left out of the key and of :meth:`to_dict` when None.
+    on_change : str
+        One of ``ON_CHANGE_MODES``: the knowledge ``follow``\ s the edits, or ``forget``\ s
+        everything learnt at each change (the baseline); ``forget`` needs ``changes``.
 
     Raises
     ------
@@ -229,6 +240,8 @@ class RunSpec:
     time_budget_s: float | None = PlannerOptions.time_budget_s
     motion_check: str = PlannerOptions.motion_check
     stop_at_first_solution: bool = PlannerOptions.stop_at_first_solution
+    changes: Changes | None = None
+    on_change: str = "follow"
 
     def __post_init__(self) -> None:
         if not isinstance(self.task, TaskSpec):
@@ -241,6 +254,16 @@ class RunSpec:
         if self.time_budget_s is not None and self.sampler not in TIME_BUDGET_SAMPLERS:
             raise ValueError(f"time_budget_s: the {self.sampler} sampler runs on iteration budgets only "
                              f"(time budgets are for {TIME_BUDGET_SAMPLERS}), got {self.time_budget_s}")
+        if self.changes is not None and not isinstance(self.changes, Changes):
+            raise ConfigurationError(f"changes must be Changes or None, got {type(self.changes).__name__}")
+        if self.changes is not None and self.sampler != "uniform" and self.sampler not in TREE_SAMPLERS:
+            raise ConfigurationError(f"changes: the {self.sampler} sampler cannot follow a world that changes (its "
+                                     f"checks are made in scenes of its own); worlds change for uniform and "
+                                     f"{TREE_SAMPLERS}")
+        if self.on_change not in ON_CHANGE_MODES:
+            raise ConfigurationError(f"on_change must be one of {ON_CHANGE_MODES}, got {self.on_change!r}")
+        if self.on_change != "follow" and self.changes is None:
+            raise ConfigurationError(f"on_change={self.on_change!r} needs changes")
         self.planner_options()
 
     def planner_options(self) -> PlannerOptions:
@@ -275,6 +298,11 @@ class RunSpec:
             parts.append(self.motion_check)
         if self.stop_at_first_solution:
             parts.append("first")
+        if self.changes is not None:
+            digest = hashlib.sha256(json.dumps(self.changes.to_dict(), sort_keys=True).encode()).hexdigest()
+            parts.append(f"changes{digest[:8]}")
+        if self.on_change != "follow":
+            parts.append(self.on_change)
         return "-".join(parts)
 
     @property
@@ -302,7 +330,17 @@ class RunSpec:
         return theirs == self
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Plain JSON-ready dict; ``changes`` (as its file's document) and ``on_change`` only
+        when set, so that runs of a static world keep the dict (and files) they always had."""
+        data = {f.name: getattr(self, f.name) for f in fields(self)}
+        data["task"] = asdict(self.task)
+        if self.changes is None:
+            del data["changes"]
+        else:
+            data["changes"] = self.changes.to_dict()
+        if self.on_change == "follow":
+            del data["on_change"]
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "RunSpec":
@@ -333,7 +371,10 @@ class RunSpec:
         task_names = {f.name for f in fields(TaskSpec)}
         if set(task) != task_names:
             raise ValueError(f"task must have the fields {sorted(task_names)}, got {sorted(task)}")
-        return cls(**{**data, "task": TaskSpec(**task)})
+        changes = data["changes"]
+        if changes is not None and not isinstance(changes, Changes):
+            changes = Changes.from_dict(changes)
+        return cls(**{**data, "task": TaskSpec(**task), "changes": changes})
 
     @property
     def ompl_seed(self) -> int:
@@ -416,16 +457,19 @@ def execute_run(spec: RunSpec, *, tree: str | PathLike | None = None,
 
     began = time.perf_counter()
     world = spec.task.build_world()
+    if spec.changes is not None:
+        spec.changes.validate_for(world)
     strategy = sampling_strategy(spec, world)
     if tree is not None:
         if spec.sampler not in TREE_SAMPLERS:
             raise ValueError(f"the {spec.sampler} sampler has no sample space to load a tree into")
-        strategy.load_tree(tree)
+        strategy.load_tree(tree, changes=spec.changes)
     planner = MissionPlanner(world, spec.planner_options(), strategy)
     try:
         configurations = mission_configurations(world, spec.task.goals, spec.task.mission_rng(),
                                                 lambda q: not planner.scene.in_collision(q))
-        missions = planner.plan_sequence(configurations, spec.ompl_seed, progress, stop_requested)
+        missions = planner.plan_sequence(configurations, spec.ompl_seed, progress, stop_requested,
+                                         changes=spec.changes, on_change=spec.on_change)
     finally:
         planner.close()
     return RunResult(spec, world, configurations, missions, strategy, time.perf_counter() - began)
