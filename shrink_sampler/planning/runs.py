@@ -218,8 +218,8 @@ class RunSpec:
         World edits applied before missions (None: the world stays); uniform and
         ``TREE_SAMPLERS`` only. Left out of the key and of :meth:`to_dict` when None.
     on_change : str
-        One of ``ON_CHANGE_MODES``: the knowledge ``follow``\ s the edits, or ``forget``\ s
-        everything learnt at each change (the baseline); ``forget`` needs ``changes``.
+        One of ``ON_CHANGE_MODES``: ``follow`` (the knowledge follows the edits) or ``forget``
+        (everything learnt is thrown away at each change: the baseline); ``forget`` needs ``changes``.
 
     Raises
     ------

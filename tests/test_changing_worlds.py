@@ -1,0 +1,211 @@
+"""Worlds that change between missions: knowledge follows the edits, end to end.
+
+The world of seed 41 (6 rooms); mission 1 learns with the ``obstacle`` rule, then wall-5 is
+removed before mission 2. References are independent of the code under test: a fresh tree
+carved with the remaining known boxes' footprints (the dense reference of what must stay
+carved), a separate pybullet scene built from the edited world (every probe in what stays
+carved must collide there), and the free-volume share of the freed voxels (what uniform draws
+must hit).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from shrink_sampler.carving.base_provenance import base_regions, infer_footprint_provenance
+from shrink_sampler.carving.knowledge import ShrinkingSampling, ShrinkingSamplingOptions
+from shrink_sampler.collision.reports import CollisionReport, ObstacleFootprint
+from shrink_sampler.errors import ConfigurationError, FileFormatError
+from shrink_sampler.planning.runs import RunSpec, TaskSpec, execute_run
+from shrink_sampler.robot.model import configuration_bounds
+from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
+from shrink_sampler.world.changes import Changes
+
+REMOVED = "wall-5"
+ITERATIONS = 300
+
+
+def _changes(edits: list[dict], mission: int = 1) -> Changes:
+    return Changes.from_dict({"format": "shrink-sampler-changes", "version": 1,
+                              "changes": [{"mission": mission, "edits": edits}]})
+
+
+REMOVE = _changes([{"action": "remove", "id": REMOVED}])
+
+
+def _footprint_regions(world, box_ids, knowledge):
+    """The obstacle rule's regions of ``box_ids`` in ``world`` (the reference carves them)."""
+    regions = []
+    for box_id in box_ids:
+        report = CollisionReport(configuration=np.zeros(7), robot_link="base_link", obstacle="box:0",
+                                 points_on_obstacle=np.zeros((0, 3)), points_on_robot=np.zeros((0, 3)),
+                                 distances=np.zeros(0), footprint=ObstacleFootprint.of_box(world.box_by_id(box_id)))
+        regions += base_regions(report, knowledge.carver.options, knowledge.carver.axes)
+    return regions
+
+
+def _voxel_centres(tree: SampleSpaceTree) -> np.ndarray:
+    n = 2 ** tree.depth
+    axes = [tree.low[a] + (np.arange(n) + 0.5) * (tree.high[a] - tree.low[a]) / n for a in range(tree.d)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, tree.d)
+
+
+@pytest.fixture(scope="module")
+def learnt():
+    """Mission 1 of the run (the same in every run of these changes), and its knowledge."""
+    run = execute_run(RunSpec(TaskSpec("world41", 6, 1, 41), 0, "shrink", ITERATIONS))
+    knowledge = run.strategy
+    assert REMOVED in knowledge.carver.provenance.boxes  # mission 1 ran into wall-5
+    return run, knowledge
+
+
+@pytest.fixture(scope="module")
+def changed(learnt):
+    """The knowledge after wall-5 is removed: (before tree, knowledge, edited world, freed voxels)."""
+    run, knowledge = learnt
+    before = SampleSpaceTree.from_bytes(knowledge.tree.to_bytes())
+    known = sorted(knowledge.carver.provenance.boxes)
+    edited = run.world.with_edits(REMOVE.edits_before(1))
+    freed = knowledge.follow_world(edited)
+    return before, knowledge, edited, freed, known
+
+
+def test_removal_frees_exactly_the_exclusive_share(learnt, changed):
+    run, _ = learnt
+    before, knowledge, edited, freed, known = changed
+    reference = SampleSpaceTree(before.low, before.high, before.depth, periodic=list(before.periodic))
+    for region in _footprint_regions(edited, [b for b in known if b != REMOVED], knowledge):
+        reference.carve_region(region)
+    centres = _voxel_centres(before)
+    assert freed > 0
+    assert freed == before.removed_voxels - knowledge.tree.removed_voxels
+    assert np.array_equal(knowledge.tree.is_free(centres), reference.is_free(centres))
+    # The carved fraction falls by the freed voxels' share of the volume.
+    assert knowledge.carved_fraction == pytest.approx(
+        1.0 - before.free_fraction - freed / before.total_voxels, abs=1e-12)
+    # The record rebuilt from the tree alone frees the same voxels.
+    copy = SampleSpaceTree.from_bytes(before.to_bytes())
+    inferred = infer_footprint_provenance(copy, run.world, knowledge.carver.axes, knowledge.carver.options)
+    assert inferred.forget_box(REMOVED) == freed
+
+
+def _carved_probes(knowledge, rng, n):
+    low, high = configuration_bounds(knowledge.world.bounds)
+    found = []
+    while sum(len(f) for f in found) < n:
+        q = rng.uniform(low, high, (50_000, 7))
+        found.append(q[knowledge.is_carved(q)])
+    return np.concatenate(found)[:n]
+
+
+def _all_collide(world, probes):
+    from shrink_sampler.collision.bullet_scene import BulletScene
+
+    with BulletScene(world) as scene:  # built from the edited world, not followed
+        return sum(not scene.in_collision(q) for q in probes)
+
+
+def test_what_stays_carved_collides_in_the_changed_world(changed):
+    _, knowledge, edited, _, _ = changed
+    probes = _carved_probes(knowledge, np.random.default_rng(5), 20_000)
+    assert _all_collide(edited, probes) == 0
+
+
+@pytest.mark.slow
+def test_what_stays_carved_collides_in_the_changed_world_100k(changed):
+    _, knowledge, edited, _, _ = changed
+    probes = _carved_probes(knowledge, np.random.default_rng(6), 100_000)
+    assert _all_collide(edited, probes) == 0
+
+
+def test_draws_reach_the_freed_space(changed):
+    before, knowledge, _, freed, _ = changed
+    draws = np.array([knowledge.draw() for _ in range(6000)])
+    xy = draws[:, list(knowledge.tracked_dimensions)]
+    assert knowledge.tree.is_free(xy).all()
+    in_freed = ~before.is_free(xy)
+    share = freed / knowledge.tree.free_voxels  # uniform over free voxels of equal volume
+    n = len(draws)
+    sigma = np.sqrt(share * (1 - share) / n)
+    assert in_freed.sum() > 0
+    assert abs(in_freed.mean() - share) < 4.5 * sigma, (in_freed.mean(), share)
+
+
+def _run(changes, on_change="follow", goals=2, sampler="shrink"):
+    return execute_run(RunSpec(TaskSpec("world41", 6, goals, 41), 0, sampler, ITERATIONS, changes=changes,
+                               on_change=on_change))
+
+
+@pytest.fixture(scope="module")
+def followed_and_forgotten():
+    return _run(REMOVE, "follow"), _run(REMOVE, "forget")
+
+
+def test_missions_report_their_world(followed_and_forgotten):
+    followed, _ = followed_and_forgotten
+    first, second = (m.to_dict() for m in followed.missions)
+    assert first["edits_applied"] == [] and second["edits_applied"] == [REMOVED]
+    assert first["world_signature"] == followed.world.signature()
+    assert second["world_signature"] == followed.world.with_edits(REMOVE.edits_before(1)).signature()
+
+
+def test_updated_knowledge_rejects_no_more_than_knowledge_thrown_away(followed_and_forgotten):
+    followed, forgotten = followed_and_forgotten
+    # Mission 1 is the same run in both; mission 2 differs only in what the sampler knows.
+    assert followed.missions[0].rejected_nodes == forgotten.missions[0].rejected_nodes
+    kept, fresh = followed.missions[1], forgotten.missions[1]
+    assert kept.extra["carved_fraction"] > fresh.extra["carved_fraction"]
+    assert kept.rejected_nodes <= fresh.rejected_nodes, (kept.rejected_nodes, fresh.rejected_nodes)
+
+
+def test_goal_in_an_added_box_makes_the_mission_unsolvable():
+    world = TaskSpec("world41", 6, 2, 41).build_world()
+    spec = RunSpec(TaskSpec("world41", 6, 2, 41), 0, "shrink", 50)
+    from shrink_sampler.planning.missions import mission_configurations
+    from shrink_sampler.collision.bullet_scene import BulletScene
+
+    with BulletScene(world) as scene:
+        goals = mission_configurations(world, 2, spec.task.mission_rng(), lambda q: not scene.in_collision(q))
+    x, y = goals[2][:2]
+    crate = _changes([{"action": "add", "id": "crate", "box": {"center": [float(x), float(y), 0.4],
+                                                               "size": [0.3, 0.3, 0.8], "yaw": 0.0,
+                                                               "kind": "wall"}}])
+    run = execute_run(RunSpec(spec.task, 0, "shrink", 50, changes=crate))
+    second = run.missions[1].to_dict()
+    assert not second["solved"] and "goal configuration collides" in second["unsolvable"]
+    assert second["edits_applied"] == ["crate"]
+
+
+def test_run_spec_with_and_without_changes():
+    task = TaskSpec("world41", 6, 2, 41)
+    plain = RunSpec(task, 0, "shrink")
+    assert plain.key == "world41_seed0_shrink" and "changes" not in plain.to_dict()
+    with_changes = RunSpec(task, 0, "shrink", changes=REMOVE, on_change="forget")
+    assert with_changes.key.startswith("world41_seed0_shrink-changes") and with_changes.key.endswith("-forget")
+    assert RunSpec.from_dict(json.loads(json.dumps(with_changes.to_dict()))) == with_changes
+    assert RunSpec.from_dict(plain.to_dict()) == plain
+    with pytest.raises(ConfigurationError, match="cannot follow"):
+        RunSpec(task, 0, "valid-oracle", changes=REMOVE)
+    with pytest.raises(ConfigurationError, match="needs changes"):
+        RunSpec(task, 0, "shrink", on_change="forget")
+
+
+def test_knowledge_saved_in_a_stage_loads_with_the_changes(changed, tmp_path):
+    _, knowledge, edited, _, _ = changed
+    path = tmp_path / "stage1.tree"
+    knowledge.save_tree(path)  # saved in the world after the removal
+    world = TaskSpec("world41", 6, 2, 41).build_world()
+    fresh = ShrinkingSampling(world, rng=np.random.default_rng(0))
+    with pytest.raises(FileFormatError, match="saved for"):
+        fresh.load_tree(path)
+    fresh.load_tree(path, changes=REMOVE)
+    # Loaded into the original world: wall-5 stands again (it is learnt anew), nothing else moved.
+    assert fresh.tree.removed_voxels == knowledge.tree.removed_voxels
+    fresh.follow_world(edited)
+    assert fresh.tree.removed_voxels == knowledge.tree.removed_voxels
+    contact = ShrinkingSampling(world, ShrinkingSamplingOptions(carve="contact"), rng=np.random.default_rng(0))
+    with pytest.raises(ConfigurationError, match="contact"):
+        contact.load_tree(path, changes=REMOVE)
