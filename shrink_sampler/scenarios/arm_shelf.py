@@ -47,8 +47,11 @@ from shrink_sampler.collision.scene_building import (
     load_robot,
     pybullet_data_path,
 )
+from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter.bindings import ob, og
-from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
+from shrink_sampler.ompl_adapter.certified_motion_validator import (
+    CertifiedMotionValidator,
+)
 from shrink_sampler.ompl_adapter.drop_in_sampler import ShrinkingSampler
 from shrink_sampler.ompl_adapter.motion_clearances import RobotClearances
 from shrink_sampler.ompl_adapter.robot_validity_checker import RobotValidityChecker
@@ -56,6 +59,8 @@ from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 from shrink_sampler.planning.planner_options import MOTION_CHECKS
 from shrink_sampler.robot.kinematic_chain import KinematicChain
 from shrink_sampler.tree.voxel_blocks import VoxelBlock, voxel_aligned_box
+from shrink_sampler.validation import require_integer
+from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
 __all__ = ["ROBOT_URDF", "JOINT_NAMES", "SAMPLERS", "HOME", "ArmShelfOptions", "ArmShelfScene", "shelf_boxes",
            "goal_regions", "goal_configurations", "voxel_aligned_box", "VoxelBlock", "run"]
@@ -177,7 +182,7 @@ class ArmShelfScene:
             self.client.disconnect()
             self.client = None
 
-    def __enter__(self) -> "ArmShelfScene":
+    def __enter__(self) -> ArmShelfScene:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -268,13 +273,12 @@ def run(sampler: str = "shrink", goals: int = 3, seed: int = 0, iterations: int 
         validator's statistics as ``certified_*`` (queries, certified share).
     """
     if motion_check not in MOTION_CHECKS:
-        raise ValueError(f"motion_check must be one of {MOTION_CHECKS}, got {motion_check!r}")
+        raise ConfigurationError(f"motion_check must be one of {MOTION_CHECKS}, got {motion_check!r}")
     if sampler not in SAMPLERS:
-        raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+        raise ConfigurationError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
-        raise ValueError(f"iterations must be a positive integer, got {iterations!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise ValueError(f"seed must be an integer, got {seed!r}")
+        raise ConfigurationError(f"iterations must be a positive integer, got {iterations!r}")
+    seed = require_integer("seed", seed, 0, MAX_SEED)
     options = options or ArmShelfOptions()
     with ArmShelfScene() as scene:
         configurations = goal_configurations(scene, goals, np.random.default_rng([seed, 1]))

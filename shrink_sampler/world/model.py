@@ -237,7 +237,7 @@ class World:
     gates: tuple[Gate, ...]
     box_ids: tuple[str, ...] | None = None
     gate_ids: tuple[str, ...] | None = None
-    edited_from: "EditOrigin | None" = None
+    edited_from: EditOrigin | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "seed", integer(self.seed, "seed"))
@@ -322,7 +322,7 @@ class World:
             raise KeyError(f"no gate has the id {gate_id!r}")
         return self.gates[self.gate_ids.index(gate_id)]
 
-    def with_edits(self, edits: "Sequence[Edit] | Edit") -> "World":
+    def with_edits(self, edits: Sequence[Edit] | Edit) -> World:
         """This world after ``edits`` (see :mod:`shrink_sampler.world.edits`); itself for none.
 
         Raises
@@ -530,7 +530,7 @@ class World:
             return cls.from_json(raw.decode("utf-8"))
         except UnicodeDecodeError as error:
             raise FileFormatError(f"{path}: world file is not UTF-8 text: {error}") from None
-        except ValueError as error:
+        except ValueError as error:  # a bad field of the file: the file's fault, whatever raised it
             raise FileFormatError(f"{path}: {error}") from None
 
     def signature(self) -> str:
