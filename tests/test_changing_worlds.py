@@ -209,3 +209,31 @@ def test_knowledge_saved_in_a_stage_loads_with_the_changes(changed, tmp_path):
     contact = ShrinkingSampling(world, ShrinkingSamplingOptions(carve="contact"), rng=np.random.default_rng(0))
     with pytest.raises(ConfigurationError, match="contact"):
         contact.load_tree(path, changes=REMOVE)
+
+
+def test_cli_plan_with_changes(tmp_path, capsys, changed, followed_and_forgotten):
+    from shrink_sampler.cli import main
+
+    _, _, edited, _, _ = changed
+    followed, forgotten = followed_and_forgotten
+    path = tmp_path / "changes.json"
+    REMOVE.save(path)
+    assert main(["plan", "--seed", "41", "--goals", "2", "--iterations", str(ITERATIONS), "--sampler", "shrink",
+                 "--changes", str(path), "--json"]) == 0
+    first, second = json.loads(capsys.readouterr().out)["missions"]
+    assert first["edits_applied"] == [] and second["edits_applied"] == [REMOVED]
+    assert second["world_signature"] == edited.signature()
+    # The CLI's run is the API's run with the knowledge following the edit, not the one forgetting.
+    assert second["carved_fraction"] == followed.missions[1].extra["carved_fraction"]
+    assert second["carved_fraction"] != forgotten.missions[1].extra["carved_fraction"]
+
+
+def test_cli_refuses_a_bad_changes_file(tmp_path, capsys):
+    from shrink_sampler.cli import main
+
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps({"format": "shrink-sampler-changes", "version": 1,
+                                "changes": [{"mission": 1, "edits": [{"action": "remove", "id": "wall-99"}]}]}))
+    assert main(["plan", "--seed", "41", "--goals", "2", "--sampler", "shrink", "--changes", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "changes[0]" in err and "wall-99" in err

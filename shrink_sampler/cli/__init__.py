@@ -68,7 +68,9 @@ from shrink_sampler.planning.runs import (
     execute_run,
     make_world,
 )
+from shrink_sampler.planning.world_changes import ON_CHANGE_MODES
 from shrink_sampler.scenarios import SCENARIOS
+from shrink_sampler.world.changes import load_changes
 from shrink_sampler.world.voronoi_rooms import MAX_SEED, GenerationStopped
 
 #: What OMPL's default range is, for ``--help`` (a test checks the number against OMPL).
@@ -194,6 +196,12 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
         parser.add_argument("--load-tree", type=Path,
                             help=f"start from a sample space saved by --save-tree (--sampler "
                                  f"{'|'.join(LEARNING_SAMPLERS)}; default: an empty one)")
+        parser.add_argument("--changes", type=Path,
+                            help="a changes file (docs/worlds.md): the world edits applied before missions; "
+                                 "--load-tree then also takes a tree saved in one of its stages (default: the "
+                                 "world stays)")
+        parser.add_argument("--on-change", choices=ON_CHANGE_MODES, default="follow",
+                            help="at a change the knowledge follows the edits, or forgets everything learnt")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -318,9 +326,15 @@ def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
     carve = args.carve if args.carve is not None else ShrinkingSamplingOptions.carve
     try:
         task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
+        changes = None
+        if getattr(args, "changes", None) is not None:  # plan only; checked against the world up front
+            changes = load_changes(args.changes, task.build_world())
         return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
                        planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
-                       motion_check=args.motion_check, stop_at_first_solution=args.first_solution)
+                       motion_check=args.motion_check, stop_at_first_solution=args.first_solution,
+                       changes=changes, on_change=getattr(args, "on_change", "follow") if changes else "follow")
+    except OSError as error:
+        raise UsageError(f"--changes {args.changes}: {error.strerror or error}") from None
     except ValueError as error:
         raise UsageError(str(error)) from None
 
