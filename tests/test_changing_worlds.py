@@ -237,3 +237,40 @@ def test_cli_refuses_a_bad_changes_file(tmp_path, capsys):
     assert main(["plan", "--seed", "41", "--goals", "2", "--sampler", "shrink", "--changes", str(path)]) == 2
     err = capsys.readouterr().err
     assert "changes[0]" in err and "wall-99" in err
+
+
+def test_arm_rule_forgets_removed_boxes_and_stays_sound():
+    run = execute_run(RunSpec(TaskSpec("world41", 6, 1, 41), 0, "shrink", ITERATIONS, carve="arm"))
+    knowledge, world = run.strategy, run.world
+    known = {world.box_ids[int(name[4:])] for name in knowledge.arm_obstacles.footprints}
+    removed = sorted(known - {"perimeter-0", "perimeter-1", "perimeter-2", "perimeter-3"})[0]
+    grow = knowledge.rule.grow_count
+    edited = world.with_edits(_changes([{"action": "remove", "id": removed}]).edits_before(1))
+    knowledge.follow_world(edited)
+    names = {edited.box_ids[int(name[4:])] for name in knowledge.arm_obstacles.footprints}
+    assert names == known - {removed}  # the rest renamed to their indices in the edited world
+    assert knowledge.rule.grow_count > grow  # buffered draws start afresh
+    probes = _carved_probes(knowledge, np.random.default_rng(7), 5000)
+    assert _all_collide(edited, probes) == 0
+    draws = np.array([knowledge.draw() for _ in range(500)])
+    assert not knowledge.is_carved(draws).any()
+
+
+def test_a_rule_that_cannot_follow_is_refused():
+    from shrink_sampler.carving.carve_rules import CARVE_RULES, BaseRule, register_carve_rule
+
+    class Own(BaseRule):
+        rejects = True
+
+        def __init__(self, context):
+            super().__init__(context, "obstacle")
+
+    register_carve_rule("own-region-test", Own)
+    try:
+        world = TaskSpec("world41", 6, 2, 41).build_world()
+        knowledge = ShrinkingSampling(world, ShrinkingSamplingOptions(carve="own-region-test"),
+                                      rng=np.random.default_rng(0))
+        with pytest.raises(ConfigurationError, match="follow_world"):
+            knowledge.follow_world(world.with_edits(REMOVE.edits_before(1)))
+    finally:
+        del CARVE_RULES["own-region-test"]

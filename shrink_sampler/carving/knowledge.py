@@ -228,13 +228,15 @@ class ShrinkingSampling:
         and renames the rest to their indices in ``world``. Buffered draws are drawn afresh
         when anything was freed (the tree's and the known boxes' ``grow_count``), so freed
         space is drawn again from the next draw on. New and moved boxes are learnt from their
-        collisions, as in a static world (the oracle carves them at once). Returns the base
-        voxels freed.
+        collisions, as in a static world (the oracle carves them at once). A registered rule
+        with a region of its own follows through its ``follow_world(world)``, called before the
+        knowledge moves on. Returns the base voxels freed.
 
         Raises
         ------
         ConfigurationError
-            For a world with other bounds (another floor).
+            For a world with other bounds (another floor), or a rule with a region of its own
+            and no ``follow_world``.
         """
         from shrink_sampler.carving.base_provenance import report_name_mapping
         from shrink_sampler.world.edits import world_difference
@@ -244,12 +246,17 @@ class ShrinkingSampling:
         if tuple(world.bounds) != tuple(self.world.bounds):
             raise ConfigurationError(f"an edited world keeps its floor: bounds {tuple(self.world.bounds)}, "
                                      f"got {tuple(world.bounds)}")
+        if self.rule.rejects and self.arm_obstacles is None and not hasattr(self.rule, "follow_world"):
+            raise ConfigurationError(f"the {self.options.carve} rule keeps a region of its own and has no "
+                                     f"follow_world(world): its knowledge cannot follow a world edit")
         difference = world_difference(self.world, world)
         before_ids = self.world.box_ids
         freed = self.carver.follow_world(world)
         if self.arm_obstacles is not None:
             self.arm_obstacles.follow_renames(report_name_mapping(before_ids, world.box_ids,
                                                                   difference.removed_boxes))
+        if hasattr(self.rule, "follow_world"):
+            self.rule.follow_world(world)
         self.world = world
         if hasattr(self.rule, "context"):
             self.rule.context = dataclasses.replace(self.rule.context, world=world)
