@@ -274,3 +274,22 @@ def test_a_rule_that_cannot_follow_is_refused():
             knowledge.follow_world(world.with_edits(REMOVE.edits_before(1)))
     finally:
         del CARVE_RULES["own-region-test"]
+
+
+def test_changing_rooms_scenario(capsys):
+    from shrink_sampler.cli import main
+    from shrink_sampler.scenarios.rooms import changing_rooms, run
+
+    world = TaskSpec("world41", 6, 3, 41).build_world()
+    changes = changing_rooms(world)
+    changes.validate_for(world)
+    closed, door = changes.steps[0][1][0].id, changes.steps[2][1][0].id
+    final = changes.world_before(world, 2)
+    assert closed in final.gate_ids and door in final.box_ids
+    opening = world.gates[world.gate_ids.index(closed)]
+    assert np.allclose(final.box_by_id(door).center[:2], opening.center)
+    document = run(sampler="shrink", goals=3, iterations=60, changing=True)
+    assert [bool(m["edits_applied"]) for m in document["missions"]] == [True, True, True]
+    assert document["missions"][2]["edits_applied"] == [door]
+    assert main(["scenario", "arm-shelf", "--changing"]) == 2
+    assert "rooms scenario" in capsys.readouterr().err

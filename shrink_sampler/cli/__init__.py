@@ -239,6 +239,12 @@ def build_parser() -> argparse.ArgumentParser:
                                "measured no faster, and point-2d, which has no pybullet scene)")
     scenario.add_argument("--json", action="store_true",
                           help="print one JSON document on stdout instead of the table (default: the table)")
+    scenario.add_argument("--changing", action="store_true",
+                          help="rooms only: the world changes between missions (a gate closes, another opens, a "
+                               "door moves into a doorway used before)")
+    scenario.add_argument("--on-change", choices=ON_CHANGE_MODES, dest="on_change",
+                          help="rooms --changing: the knowledge follows the edits or forgets everything "
+                               "(default follow)")
 
     bench = command("bench", help="run (or resume) a paired benchmark suite and report it")
     bench.add_argument("--suite", type=Path, default=Path("scenarios/bench_suite.json"), help="suite JSON")
@@ -503,6 +509,12 @@ def command_scenario(args) -> int:
     run = scenario_runner(args.name)
     seed = {} if args.seed is None else {"seed": args.seed}
     check = {} if args.motion_check is None else {"motion_check": args.motion_check}
+    if (args.changing or args.on_change is not None) and args.name != "rooms":
+        raise UsageError(f"--changing and --on-change apply to the rooms scenario, not {args.name}")
+    if args.on_change is not None and not args.changing:
+        raise UsageError("--on-change needs --changing")
+    if args.changing:
+        check.update(changing=True, on_change=args.on_change or "follow")
     with SignalStop():  # a signal ends the scenario at once (exit 130 or 143), like plan outside planning
         document = run(sampler=args.sampler, goals=args.goals, **check, **seed)
     if args.json:
