@@ -293,3 +293,25 @@ def test_changing_rooms_scenario(capsys):
     assert document["missions"][2]["edits_applied"] == [door]
     assert main(["scenario", "arm-shelf", "--changing"]) == 2
     assert "rooms scenario" in capsys.readouterr().err
+
+
+def test_changing_worlds_suite():
+    from pathlib import Path
+
+    from shrink_sampler.experiments.suite import load_suite, suite_from_dict
+
+    suite = load_suite(Path(__file__).parent.parent / "scenarios" / "changing_worlds.json")
+    runs = suite.runs()
+    per_task_seed = {(r.task.id, r.seed) for r in runs}
+    assert len(runs) == 3 * len(per_task_seed)  # uniform, shrink following, shrink forgetting
+    assert {(r.sampler, r.on_change) for r in runs} == {("uniform", "follow"), ("shrink", "follow"),
+                                                        ("shrink", "forget")}
+    assert all(r.changes is not None for r in runs) and len({r.key for r in runs}) == len(runs)
+    data = json.loads((Path(__file__).parent.parent / "scenarios" / "changing_worlds.json").read_text())
+    data["tasks"][0]["changes"]["changes"][0]["mission"] = -1
+    with pytest.raises(ConfigurationError, match=r"tasks\[0\]\.changes"):
+        suite_from_dict(data)
+    data = json.loads((Path(__file__).parent.parent / "scenarios" / "changing_worlds.json").read_text())
+    data["samplers"] = ["uniform", "shrink", "valid-oracle"]
+    with pytest.raises(ConfigurationError, match="cannot follow"):
+        suite_from_dict(data)

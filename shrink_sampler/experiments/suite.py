@@ -29,6 +29,8 @@ from shrink_sampler.carving.knowledge import ShrinkingSamplingOptions
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.planning.planner_options import MOTION_CHECKS, PLANNERS, PlannerOptions
 from shrink_sampler.planning.runs import ID_PATTERN, SAMPLERS, TIME_BUDGET_SAMPLERS, RunSpec, TaskSpec
+from shrink_sampler.planning.world_changes import ON_CHANGE_MODES
+from shrink_sampler.world.changes import Changes
 from shrink_sampler.world.voronoi_rooms import MAX_SEED
 
 #: The pair every suite compares: the baseline and the sampler under study.
@@ -39,8 +41,9 @@ DEFAULT_RANGE = "default"
 
 _SUITE_KEYS = {"name", "description", "iterations", "time_limit_s", "carves", "seeds", "samplers",
                "sampler_seeds", "ranges", "time_budgets_s", "motion_checks", "world", "tasks", "planners",
-               "stop_at_first_solution"}
+               "stop_at_first_solution", "on_change"}
 _TASK_KEYS = {"id", "rooms", "goals", "world_seed"}
+_TASK_OPTIONAL_KEYS = {"changes"}
 _WORLD_KEYS = {"width", "length"}
 
 
@@ -77,6 +80,10 @@ class BenchSuite:
     stop_at_first_solution : tuple of bool
         Mission modes: False runs to the budgets, True ends each mission at its first solution;
         every run is made in each.
+    task_changes : dict of str to Changes
+        World edits between the missions of a task (by task id; tasks not listed stay).
+    on_change : tuple of str
+        ``ON_CHANGE_MODES`` the shrink runs of a task with changes are made in (each once).
     """
 
     name: str
@@ -93,6 +100,12 @@ class BenchSuite:
     motion_checks: tuple[str, ...] = (PlannerOptions.motion_check,)
     planners: tuple[str, ...] = (PlannerOptions.planner,)
     stop_at_first_solution: tuple[bool, ...] = (PlannerOptions.stop_at_first_solution,)
+    task_changes: Mapping[str, Changes] = field(default_factory=dict)
+    on_change: tuple[str, ...] = ("follow",)
+
+    def on_change_of(self, sampler: str, task: TaskSpec) -> tuple[str, ...]:
+        """The knowledge modes of ``sampler``'s runs of ``task`` (every one for shrink with changes)."""
+        return self.on_change if sampler == "shrink" and task.id in self.task_changes else ("follow",)
 
     def seeds_of(self, sampler: str) -> tuple[int, ...]:
         return self.sampler_seeds.get(sampler, self.seeds)
@@ -123,13 +136,14 @@ class BenchSuite:
         def specs(samplers: tuple[str, ...], iterations: int | None, budget: float | None) -> list[RunSpec]:
             return [RunSpec(task, seed, sampler, iterations, self.time_limit_s, carve, planner,
                             max_distance=max_distance, time_budget_s=budget, motion_check=motion_check,
-                            stop_at_first_solution=first)
+                            stop_at_first_solution=first, changes=self.task_changes.get(task.id),
+                            on_change=on_change)
                     for seed in self.seeds for task in self.tasks for max_distance in self.ranges
                     for motion_check in self.motion_checks
                     for first in self.stop_at_first_solution for planner in self.planners
                     for sampler in samplers if seed in self.seeds_of(sampler)
                     if motion_check in self.motion_checks_of(sampler)
-                    for carve in self.carves_of(sampler)]
+                    for carve in self.carves_of(sampler) for on_change in self.on_change_of(sampler, task)]
 
         ceilings = tuple(s for s in self.samplers if s not in PAIR)
         timed = tuple(s for s in self.samplers if s in TIME_BUDGET_SAMPLERS)
@@ -147,7 +161,9 @@ class BenchSuite:
         return replace(self, carves=(carve,))
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        data = asdict(replace(self, task_changes={}))
+        data["task_changes"] = {task: changes.to_dict() for task, changes in self.task_changes.items()}
+        return data
 
 
 def _int_field(value: Any, where: str, minimum: int, maximum: int | None = None) -> int:
@@ -225,6 +241,9 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     - ``stop_at_first_solution``: true, false or a list of both (default false): whether
       missions end at their first solution; every run is made in each mode.
     - ``time_limit_s``: wall-time cap per mission (default 120 s).
+    - ``tasks[i].changes`` (optional): a changes document (``docs/worlds.md``) of world edits
+      between that task's missions; ``on_change``: distinct ``ON_CHANGE_MODES`` (default
+      ``["follow"]``), the shrink runs of a task with changes are made in each.
     - ``name`` (1-64 letters, digits, ``_``, ``-``), ``description``.
 
     Raises
@@ -242,14 +261,20 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     if not isinstance(tasks_data, list) or not tasks_data:
         raise ConfigurationError(f"{where}.tasks must be a non-empty list, got {tasks_data!r}")
     tasks = []
+    task_changes: dict[str, Changes] = {}
     for i, entry in enumerate(tasks_data):
         at = f"{where}.tasks[{i}]"
-        _check_keys(entry, _TASK_KEYS, _TASK_KEYS, at)
+        _check_keys(entry, _TASK_KEYS | _TASK_OPTIONAL_KEYS, _TASK_KEYS, at)
         _int_field(entry["world_seed"], f"{at}.world_seed", 0, MAX_SEED)
         try:
             tasks.append(TaskSpec(entry["id"], entry["rooms"], entry["goals"], entry["world_seed"], width, length))
         except ValueError as error:
             raise ConfigurationError(f"{at}.{error}") from None
+        if "changes" in entry:
+            try:
+                task_changes[tasks[-1].id] = Changes.from_dict(entry["changes"])
+            except ValueError as error:
+                raise ConfigurationError(f"{at}.changes: {error}") from None
     ids = [t.id for t in tasks]
     repeated = sorted({i for i in ids if ids.count(i) > 1})
     if repeated:
@@ -328,12 +353,16 @@ def suite_from_dict(data: Mapping[str, Any], where: str = "suite") -> BenchSuite
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ConfigurationError(f"{where}.description must be a string, got {description!r}")
+    on_change = tuple(_distinct_list(data, "on_change", ["follow"], where))
+    bad = [m for m in on_change if m not in ON_CHANGE_MODES]
+    if bad or not on_change:
+        raise ConfigurationError(f"{where}.on_change must be names from {ON_CHANGE_MODES}, got {bad or on_change!r}")
     suite = BenchSuite(
         name=name, tasks=tuple(tasks), seeds=seeds, iterations=iterations,
         time_limit_s=_positive_number(data.get("time_limit_s", PlannerOptions.time_limit_s), f"{where}.time_limit_s"),
         carves=carves, samplers=samplers, ranges=tuple(ranges), time_budgets_s=time_budgets,
         sampler_seeds=sampler_seeds, description=description, motion_checks=motion_checks, planners=planners,
-        stop_at_first_solution=tuple(first_modes))
+        stop_at_first_solution=tuple(first_modes), task_changes=task_changes, on_change=on_change)
     suite.runs()  # every combination is a valid run (RunSpec raises naming the field otherwise)
     return suite
 
