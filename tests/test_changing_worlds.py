@@ -315,3 +315,45 @@ def test_changing_worlds_suite():
     data["samplers"] = ["uniform", "shrink", "valid-oracle"]
     with pytest.raises(ConfigurationError, match="cannot follow"):
         suite_from_dict(data)
+
+
+def _random_edit(world, rng):
+    """One random edit of ``world``: remove, move or add a box, or close a gate."""
+    from shrink_sampler.world import Box
+    from shrink_sampler.world.edits import AddBox, MoveObstacle, RemoveObstacle
+
+    walls = [i for i in world.box_ids if i.startswith("wall")]
+    kind = rng.integers(4)
+    if kind == 0 and walls:
+        return RemoveObstacle(str(rng.choice(walls)))
+    if kind == 1 and walls:
+        box = world.box_by_id(str(rng.choice(walls)))
+        return MoveObstacle(world.box_ids[world.boxes.index(box)],
+                            center=(box.center[0] + rng.uniform(-0.5, 0.5), box.center[1] + rng.uniform(-0.5, 0.5)))
+    if kind == 2 and world.gate_ids:
+        return RemoveObstacle(str(rng.choice(world.gate_ids)))
+    xmin, xmax, ymin, ymax = world.bounds
+    return AddBox(Box(center=(rng.uniform(xmin + 1, xmax - 1), rng.uniform(ymin + 1, ymax - 1), 0.4),
+                      size=(rng.uniform(0.2, 0.8), rng.uniform(0.2, 0.8), 0.8), yaw=float(rng.uniform(-3, 3)),
+                      kind="wall"))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_edit_sequences_keep_the_oracle_exact(seed):
+    """After any sequence of edits, the oracle's followed tree is the oracle of the edited world
+    (every carved voxel justified by a box that stands, nothing lost)."""
+    rng = np.random.default_rng(seed)
+    world = TaskSpec("world41", 6, 2, 41).build_world()
+    options = ShrinkingSamplingOptions(depth=8)
+    knowledge = ShrinkingSampling.oracle(world, options, rng=np.random.default_rng(0))
+    applied = 0
+    while applied < 5:
+        try:
+            edited = world.with_edits(_random_edit(world, rng))
+        except ConfigurationError:
+            continue  # off the floor or a taken id: draw another
+        knowledge.follow_world(edited)
+        world, applied = edited, applied + 1
+        reference = ShrinkingSampling.oracle(world, options, rng=np.random.default_rng(0))
+        centres = _voxel_centres(reference.tree)
+        assert np.array_equal(knowledge.tree.is_free(centres), reference.tree.is_free(centres)), applied
