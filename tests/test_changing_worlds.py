@@ -164,8 +164,8 @@ def test_updated_knowledge_rejects_no_more_than_knowledge_thrown_away(followed_a
 def test_goal_in_an_added_box_makes_the_mission_unsolvable():
     world = TaskSpec("world41", 6, 2, 41).build_world()
     spec = RunSpec(TaskSpec("world41", 6, 2, 41), 0, "shrink", 50)
-    from shrink_sampler.planning.missions import mission_configurations
     from shrink_sampler.collision.bullet_scene import BulletScene
+    from shrink_sampler.planning.missions import mission_configurations
 
     with BulletScene(world) as scene:
         goals = mission_configurations(world, 2, spec.task.mission_rng(), lambda q: not scene.in_collision(q))

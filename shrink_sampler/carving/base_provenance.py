@@ -12,7 +12,7 @@ tells caches keyed by report names (``"box:<index>"``) how the names move across
 
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 

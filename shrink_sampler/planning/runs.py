@@ -346,7 +346,7 @@ class RunSpec:
         return data
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "RunSpec":
+    def from_dict(cls, data: Mapping[str, Any]) -> RunSpec:
         """Inverse of :meth:`to_dict`. Every field is required: a spec that lacks a field was
         made with some value of it that need not be the current default (a run file without
         ``time_budget_s``, for one, is refused, and the bench redoes its run). The exceptions
