@@ -214,7 +214,7 @@ def test_knowledge_saved_in_a_stage_loads_with_the_changes(changed, tmp_path):
 def test_cli_plan_with_changes(tmp_path, capsys, changed, followed_and_forgotten):
     from shrink_sampler.cli import main
 
-    _, _, edited, _, _ = changed
+    before, knowledge, edited, freed, _ = changed
     followed, forgotten = followed_and_forgotten
     path = tmp_path / "changes.json"
     REMOVE.save(path)
@@ -223,6 +223,11 @@ def test_cli_plan_with_changes(tmp_path, capsys, changed, followed_and_forgotten
     first, second = json.loads(capsys.readouterr().out)["missions"]
     assert first["edits_applied"] == [] and second["edits_applied"] == [REMOVED]
     assert second["world_signature"] == edited.signature()
+    # Mission 2 starts from mission 1's knowledge less wall-5's exclusive share (the fixture's
+    # mission 1 is the same run): its carved-fraction trace begins at the restored value.
+    assert first["carved_fraction"] == pytest.approx(1.0 - before.free_fraction, abs=1e-12)
+    assert second["carved_trace"][0][1] == pytest.approx(
+        1.0 - before.free_fraction - freed / before.total_voxels, abs=1e-12)
     # The CLI's run is the API's run with the knowledge following the edit, not the one forgetting.
     assert second["carved_fraction"] == followed.missions[1].extra["carved_fraction"]
     assert second["carved_fraction"] != forgotten.missions[1].extra["carved_fraction"]
