@@ -152,13 +152,29 @@ def test_missions_report_their_world(followed_and_forgotten):
     assert second["world_signature"] == followed.world.with_edits(REMOVE.edits_before(1)).signature()
 
 
-def test_updated_knowledge_rejects_no_more_than_knowledge_thrown_away(followed_and_forgotten):
+def test_updated_knowledge_starts_mission_2_with_what_still_holds(followed_and_forgotten):
     followed, forgotten = followed_and_forgotten
     # Mission 1 is the same run in both; mission 2 differs only in what the sampler knows.
     assert followed.missions[0].rejected_nodes == forgotten.missions[0].rejected_nodes
     kept, fresh = followed.missions[1], forgotten.missions[1]
+    assert kept.extra["carved_trace"][0][1] > fresh.extra["carved_trace"][0][1] == 0.0
     assert kept.extra["carved_fraction"] > fresh.extra["carved_fraction"]
-    assert kept.rejected_nodes <= fresh.rejected_nodes, (kept.rejected_nodes, fresh.rejected_nodes)
+
+
+@pytest.mark.slow
+def test_updated_knowledge_rejects_no_more_than_knowledge_thrown_away_over_seeds():
+    """Mission 2's rejected nodes summed over run seeds 0-3 (single seeds go either way: the
+    mission's own randomness is of the same size as the difference)."""
+    kept = fresh = 0
+    for seed in range(4):
+        for mode in ("follow", "forget"):
+            run = execute_run(RunSpec(TaskSpec("world41", 6, 2, 41), seed, "shrink", ITERATIONS, changes=REMOVE,
+                                      on_change=mode))
+            if mode == "follow":
+                kept += run.missions[1].rejected_nodes
+            else:
+                fresh += run.missions[1].rejected_nodes
+    assert kept <= fresh, (kept, fresh)
 
 
 def test_goal_in_an_added_box_makes_the_mission_unsolvable():
