@@ -258,6 +258,8 @@ def test_cli_refuses_a_bad_changes_file(tmp_path, capsys):
     assert main(["plan", "--seed", "41", "--goals", "2", "--sampler", "shrink", "--changes", str(path)]) == 2
     err = capsys.readouterr().err
     assert "changes[0]" in err and "wall-99" in err
+    assert main(["plan", "--seed", "41", "--sampler", "shrink", "--on-change", "forget"]) == 2
+    assert "needs --changes" in capsys.readouterr().err
 
 
 def test_arm_rule_forgets_removed_boxes_and_stays_sound():

@@ -201,7 +201,8 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                                  "--load-tree then also takes a tree saved in one of its stages (default: the "
                                  "world stays)")
         parser.add_argument("--on-change", choices=ON_CHANGE_MODES, default="follow",
-                            help="at a change the knowledge follows the edits, or forgets everything learnt")
+                            help="at a change the knowledge follows the edits, or forgets everything learnt "
+                                 "(default: follow)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -241,10 +242,10 @@ def build_parser() -> argparse.ArgumentParser:
                           help="print one JSON document on stdout instead of the table (default: the table)")
     scenario.add_argument("--changing", action="store_true",
                           help="rooms only: the world changes between missions (a gate closes, another opens, a "
-                               "door moves into a doorway used before)")
+                               "door moves into a doorway used before; default: off)")
     scenario.add_argument("--on-change", choices=ON_CHANGE_MODES, dest="on_change",
                           help="rooms --changing: the knowledge follows the edits or forgets everything "
-                               "(default follow)")
+                               "(default: follow)")
 
     bench = command("bench", help="run (or resume) a paired benchmark suite and report it")
     bench.add_argument("--suite", type=Path, default=Path("scenarios/bench_suite.json"), help="suite JSON")
@@ -335,6 +336,8 @@ def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
         changes = None
         if getattr(args, "changes", None) is not None:  # plan only; checked against the world up front
             changes = load_changes(args.changes, task.build_world())
+        elif getattr(args, "on_change", "follow") != "follow":
+            raise UsageError(f"--on-change {args.on_change} needs --changes (without, the world never changes)")
         return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
                        planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
                        motion_check=args.motion_check, stop_at_first_solution=args.first_solution,
