@@ -19,6 +19,7 @@ The pieces: learning dispatch (the rule), the draws (the core), metrics and trac
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass
@@ -52,7 +53,8 @@ from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, JOINT_NAMES, ST
 from shrink_sampler.tree.buffered_sampler import EMPTY_BATCHES
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
 from shrink_sampler.validation import require_number
-from shrink_sampler.world import World, base_obstacle_boxes
+from shrink_sampler.world import World
+from shrink_sampler.world.changes import Changes
 
 __all__ = ["ShrinkingSampling", "ShrinkingSamplingOptions", "SavedKnowledge", "load_knowledge", "robot_signature",
            "signature_fields", "signature_mismatch", "BASE_TREE_NAME", "GAUSSIAN_TRIES", "NEAR_TRIES",
@@ -212,15 +214,93 @@ class ShrinkingSampling:
         """
         knowledge = cls(world, options, rng=rng, name="oracle")
         knowledge.carve_known_obstacles()
+        knowledge.knows_world = True
         return knowledge
 
-    def carve_known_obstacles(self) -> int:
-        """Carve the footprint of every base obstacle of the world; returns voxels removed."""
+    #: Whether the whole base obstacle region is carved from the world's geometry (the oracle):
+    #: :meth:`follow_world` then carves the boxes an edit adds at once.
+    knows_world = False
+
+    def carve_known_obstacles(self, box_ids: tuple[str, ...] | None = None) -> int:
+        """Carve the footprint of every base obstacle of the world (or of those ``box_ids``), each
+        justified by its box; returns voxels removed."""
         removed = 0
-        for box in base_obstacle_boxes(self.world, self.carver.options.base_height):
-            removed += self.carver.carve_footprint(ObstacleFootprint.of_box(box))
+        height = self.carver.options.base_height
+        wanted = None if box_ids is None else set(box_ids)
+        for box_id, box in zip(self.world.box_ids, self.world.boxes):
+            # The boxes reaching below the base's top (base_obstacle_boxes), in the world's order.
+            if box.z_min < height and (wanted is None or box_id in wanted):
+                removed += self.carver.carve_footprint(ObstacleFootprint.of_box(box), box_id)
         self.begin_mission()
         return removed
+
+    # -- world edits ---------------------------------------------------------------------------
+
+    def follow_world(self, world: World) -> int:
+        """Make the knowledge fit ``world``, an edited stage of :attr:`world` (boxes matched by id).
+
+        What a removed or moved box alone justified is free again (the base tree's restore);
+        every other carved region stays; the arm rule forgets the boxes that are gone or moved
+        and renames the rest to their indices in ``world``. Buffered draws are drawn afresh
+        when anything was freed (the tree's and the known boxes' ``grow_count``), so freed
+        space is drawn again from the next draw on. New and moved boxes are learnt from their
+        collisions, as in a static world (the oracle carves them at once). A registered rule
+        with a region of its own follows through its ``follow_world(world)``, called before the
+        knowledge moves on. Returns the base voxels freed.
+
+        Raises
+        ------
+        ConfigurationError
+            For a world with other bounds (another floor), or a rule with a region of its own
+            and no ``follow_world``.
+        """
+        from shrink_sampler.carving.base_provenance import report_name_mapping
+        from shrink_sampler.world.edits import world_difference
+
+        if not isinstance(world, World):
+            raise ConfigurationError(f"world must be a World, got {type(world).__name__}")
+        if tuple(world.bounds) != tuple(self.world.bounds):
+            raise ConfigurationError(f"an edited world keeps its floor: bounds {tuple(self.world.bounds)}, "
+                                     f"got {tuple(world.bounds)}")
+        if self.rule.rejects and self.arm_obstacles is None and not hasattr(self.rule, "follow_world"):
+            raise ConfigurationError(f"the {self.options.carve} rule keeps a region of its own and has no "
+                                     f"follow_world(world): its knowledge cannot follow a world edit")
+        difference = world_difference(self.world, world)
+        before_ids = self.world.box_ids
+        freed = self.carver.follow_world(world)
+        if self.arm_obstacles is not None:
+            self.arm_obstacles.follow_renames(report_name_mapping(before_ids, world.box_ids,
+                                                                  difference.removed_boxes))
+        if hasattr(self.rule, "follow_world"):
+            self.rule.follow_world(world)
+        self.world = world
+        if hasattr(self.rule, "context"):
+            self.rule.context = dataclasses.replace(self.rule.context, world=world)
+        self._metrics.forget_estimate()
+        if self.knows_world and difference.added_boxes:
+            self.carve_known_obstacles(difference.added_boxes)
+        self.begin_mission()
+        return freed
+
+    def forget_all(self, world: World) -> None:
+        """Throw every learnt region away and start afresh in ``world`` (the baseline to
+        :meth:`follow_world`; the oracle carves the new world's obstacles again)."""
+        if not isinstance(world, World):
+            raise ConfigurationError(f"world must be a World, got {type(world).__name__}")
+        if tuple(world.bounds) != tuple(self.world.bounds):
+            raise ConfigurationError(f"an edited world keeps its floor: bounds {tuple(self.world.bounds)}, "
+                                     f"got {tuple(world.bounds)}")
+        self.world = world
+        old = self.tree
+        tree = SampleSpaceTree(old.low, old.high, self.options.depth, periodic=list(old.periodic))
+        self.experience_memory = ExperienceMemory(STATE_DIMENSION, CONTINUOUS_JOINT_INDICES)  # paths too
+        rule, core = self._make_rule(tree)
+        core.samples_drawn = self.core.samples_drawn
+        self.rule, self.core = rule, core
+        self._metrics.forget_estimate()
+        if self.knows_world:
+            self.carve_known_obstacles()
+        self.begin_mission()
 
     # -- learning ------------------------------------------------------------------------------
 
@@ -346,9 +426,16 @@ class ShrinkingSampling:
         boxes) in one knowledge file (:mod:`shrink_sampler.carving.knowledge_files`) otherwise."""
         save_knowledge(self, path)
 
-    def load_tree(self, path: str | os.PathLike) -> None:
+    def load_tree(self, path: str | os.PathLike, changes: Changes | None = None) -> None:
         """Replace the tree (and the rule's state) by those saved for this very world, robot,
-        resolution and rule.
+        resolution and rule, or, given ``changes`` (relative to the current world), for the
+        world of one of its stages (:meth:`Changes.stage_of`).
+
+        The carved regions' justifications are rebuilt from the file's world
+        (:func:`~shrink_sampler.carving.base_provenance.infer_footprint_provenance`, base rules
+        ``obstacle`` and ``arm``), and knowledge saved in another stage then follows the edits
+        from that stage's world to the current one (:meth:`follow_world`), so what only a box
+        absent here justified is free.
 
         Raises
         ------
@@ -356,10 +443,34 @@ class ShrinkingSampling:
             When the file is damaged or was saved for something else (the message says what,
             e.g. "saved for world seed 41 (6 rooms), this is world seed 42 (6 rooms)", or a base
             rule's file for an arm rule); the current knowledge is then left untouched.
+        ConfigurationError
+            For ``changes`` under the ``contact`` rule, whose regions (discs around contact
+            points) cannot be told apart by box from the tree alone.
         """
-        tree, state = load_into(self, path)
-        rule, core = self._make_rule(tree, state, str(path))
+        from shrink_sampler.carving.base_provenance import infer_footprint_provenance
+
+        stages: dict[str, World] = {}
+        if changes is not None:
+            if self.options.base_carve == "contact":
+                raise ConfigurationError("knowledge of the contact rule cannot follow world changes: which box "
+                                         "justified each carved disc is not in the file (use --carve obstacle)")
+            for mission in (0, *changes.missions):
+                stage = changes.world_before(self.world, mission)
+                stages.setdefault(stage.signature(), stage)
+        tree, state, saved_world = load_into(self, path, tuple(stages))
+        world = stages.get(saved_world, self.world) if saved_world != self.world.signature() else self.world
+        current = self.world
+        self.world = world  # the rule (and its box names) belong to the file's world first
+        try:
+            rule, core = self._make_rule(tree, state, str(path))
+        finally:
+            self.world = current
+        if self.options.base_carve == "obstacle":
+            rule.carver.provenance = infer_footprint_provenance(tree, world, rule.carver.axes, rule.carver.options)
         core.samples_drawn = self.core.samples_drawn
         self.rule, self.core = rule, core
         self._metrics.forget_estimate()
+        if world is not current:
+            self.world = world
+            self.follow_world(current)
         self.begin_mission()

@@ -68,7 +68,9 @@ from shrink_sampler.planning.runs import (
     execute_run,
     make_world,
 )
+from shrink_sampler.planning.world_changes import ON_CHANGE_MODES
 from shrink_sampler.scenarios import SCENARIOS
+from shrink_sampler.world.changes import load_changes
 from shrink_sampler.world.voronoi_rooms import MAX_SEED, GenerationStopped
 
 #: What OMPL's default range is, for ``--help`` (a test checks the number against OMPL).
@@ -198,6 +200,13 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
         parser.add_argument("--load-tree", type=Path,
                             help=f"start from a sample space saved by --save-tree (--sampler "
                                  f"{'|'.join(LEARNING_SAMPLERS)}; default: an empty one)")
+        parser.add_argument("--changes", type=Path,
+                            help="a changes file (docs/worlds.md): the world edits applied before missions; "
+                                 "--load-tree then also takes a tree saved in one of its stages (default: the "
+                                 "world stays)")
+        parser.add_argument("--on-change", choices=ON_CHANGE_MODES, default="follow",
+                            help="at a change the knowledge follows the edits, or forgets everything learnt "
+                                 "(default: follow)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -235,6 +244,12 @@ def build_parser() -> argparse.ArgumentParser:
                                "measured no faster, and point-2d, which has no pybullet scene)")
     scenario.add_argument("--json", action="store_true",
                           help="print one JSON document on stdout instead of the table (default: the table)")
+    scenario.add_argument("--changing", action="store_true",
+                          help="rooms only: the world changes between missions (a gate closes, another opens, a "
+                               "door moves into a doorway used before; default: off)")
+    scenario.add_argument("--on-change", choices=ON_CHANGE_MODES, dest="on_change",
+                          help="rooms --changing: the knowledge follows the edits or forgets everything "
+                               "(default: follow)")
 
     bench = command("bench", help="run (or resume) a paired benchmark suite and report it")
     bench.add_argument("--suite", type=Path, default=Path("scenarios/bench_suite.json"), help="suite JSON")
@@ -322,10 +337,18 @@ def plan_run_spec(args: argparse.Namespace, sampler: str) -> RunSpec:
     carve = args.carve if args.carve is not None else ShrinkingSamplingOptions.carve
     try:
         task = TaskSpec(f"world{args.seed}", args.rooms, args.goals, args.seed, args.width, args.length)
+        changes = None
+        if getattr(args, "changes", None) is not None:  # plan only; checked against the world up front
+            changes = load_changes(args.changes, task.build_world())
+        elif getattr(args, "on_change", "follow") != "follow":
+            raise UsageError(f"--on-change {args.on_change} needs --changes (without, the world never changes)")
         return RunSpec(task, PLAN_RUN_SEED, sampler, plan_iterations(args), args.time_limit, carve,
                        planner=args.planner, max_distance=args.max_distance, time_budget_s=args.time_budget,
                        motion_check=args.motion_check, stop_at_first_solution=args.first_solution,
-                       experience_share=args.experience_share)
+                       experience_share=args.experience_share,
+                       changes=changes, on_change=getattr(args, "on_change", "follow") if changes else "follow")
+    except OSError as error:
+        raise UsageError(f"--changes {args.changes}: {error.strerror or error}") from None
     except ValueError as error:
         raise UsageError(str(error)) from None
 
@@ -497,6 +520,12 @@ def command_scenario(args) -> int:
     run = scenario_runner(args.name)
     seed = {} if args.seed is None else {"seed": args.seed}
     check = {} if args.motion_check is None else {"motion_check": args.motion_check}
+    if (args.changing or args.on_change is not None) and args.name != "rooms":
+        raise UsageError(f"--changing and --on-change apply to the rooms scenario, not {args.name}")
+    if args.on_change is not None and not args.changing:
+        raise UsageError("--on-change needs --changing")
+    if args.changing:
+        check.update(changing=True, on_change=args.on_change or "follow")
     with SignalStop():  # a signal ends the scenario at once (exit 130 or 143), like plan outside planning
         document = run(sampler=args.sampler, goals=args.goals, **check, **seed)
     if args.json:
