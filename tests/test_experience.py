@@ -243,3 +243,13 @@ def test_plan_takes_the_share_and_refuses_it_where_it_does_not_apply(capsys):
     assert "--experience-share applies to --sampler shrink" in capsys.readouterr().err
     assert main(["plan", "--seed", "41", "--goals", "1", "--sampler", "shrink", "--experience-share", "1"]) == 2
     assert "experience_share must lie in [0, 1)" in capsys.readouterr().err
+
+
+def test_forgetting_everything_forgets_the_remembered_paths(world41):
+    knowledge = ShrinkingSampling(world41, ShrinkingSamplingOptions(experience_share=0.5),
+                                  rng=np.random.default_rng(2))
+    knowledge.remember_path(CENTER[None, :])
+    knowledge.forget_all(world41)
+    assert len(knowledge.experience_memory) == 0
+    _, tags = _draws(knowledge, 200)
+    assert not tags.any()
