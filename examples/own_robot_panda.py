@@ -29,7 +29,9 @@ from shrink_sampler.scenarios.arm_shelf import voxel_aligned_box
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 URDF = f"{pybullet_data.getDataPath()}/franka_panda/panda.urdf"
 TRACKED = (0, 1, 2, 3, 4, 5)  # a tree tracks at most 6 joints
-DEPTH = 6
+# Cells of 1/128 of each joint's range: a certified box is often only about two of them wide on
+# the joints with the longest lever arms, and carving keeps only the cells it holds whole.
+DEPTH = 7
 
 
 def main(iterations: int = 1500, seed: int = 1) -> dict:
