@@ -38,8 +38,9 @@ regions from collision reports, and a listener that carves them with provenance,
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -175,7 +176,7 @@ class CarveProvenance:
 
     @classmethod
     def from_json(cls, tree: SampleSpaceTree, records: Any, where: str = "provenance",
-                  grid_axes: Sequence[int] | None = None) -> "CarveProvenance":
+                  grid_axes: Sequence[int] | None = None) -> CarveProvenance:
         """The record :meth:`to_json` wrote, for ``tree`` (whose voxels it describes: nothing is
         carved); FileFormatError naming ``where`` and the record for malformed data."""
         provenance = cls(tree, grid_axes)

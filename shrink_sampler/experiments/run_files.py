@@ -22,8 +22,8 @@ import numpy as np
 from shrink_sampler.experiments.suite import BenchSuite
 from shrink_sampler.planning.runs import TREE_SAMPLERS, RunResult, RunSpec
 
-#: Version of the run-file layout; files of another version are redone. 2: the run key of
-#: issue 9 (every spec field, range and CPU budget included; runs of the range-1.5 era are redone).
+#: Version of the run-file layout; files of another version are redone. Version 2's run key holds
+#: every spec field, the range and the CPU budget included.
 RUN_SCHEMA = 2
 
 #: Side of the carved-region grid stored in each shrink/oracle run file (cells along x).
