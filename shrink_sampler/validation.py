@@ -8,12 +8,13 @@ and the drop-in API call these rather than writing ``isinstance(x, bool)`` guard
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from numbers import Integral, Real
 from typing import Any
 
 from shrink_sampler.errors import ConfigurationError
 
-__all__ = ["require_integer", "require_number", "require_bool", "require_choice"]
+__all__ = ["require_integer", "require_number", "require_bool", "require_choice", "require_fields"]
 
 
 def require_integer(name: str, value: Any, minimum: int | None = None, maximum: int | None = None) -> int:
@@ -55,6 +56,25 @@ def require_choice(name: str, value: Any, choices: tuple[str, ...] | list[str]) 
     if not isinstance(value, str) or value not in choices:
         raise ConfigurationError(f"{name} must be one of {', '.join(map(str, choices))}; got {value!r}")
     return value
+
+
+def require_fields(entry: Any, required: Sequence[str], where: str, optional: Sequence[str] = (),
+                   error: type[Exception] = ConfigurationError) -> Mapping[str, Any]:
+    """``entry`` itself, refused (``error``, naming ``where``) unless it is a mapping with every
+    ``required`` field and no field outside ``required`` and ``optional``.
+
+    ``error`` is :class:`~shrink_sampler.errors.FileFormatError` where the entry comes from a file
+    the package reads as its own format, the default where it is the user's specification.
+    """
+    if not isinstance(entry, Mapping):
+        raise error(f"{where} must be a JSON object, got {type(entry).__name__}")
+    missing = [name for name in required if name not in entry]
+    if missing:
+        raise error(f"{where} is missing field(s): {', '.join(missing)}")
+    unexpected = sorted(str(name) for name in entry if name not in required and name not in optional)
+    if unexpected:
+        raise error(f"{where} has unexpected field(s): {', '.join(unexpected)}")
+    return entry
 
 
 def _range_words(minimum: float | None, maximum: float | None) -> str:

@@ -128,3 +128,17 @@ def test_the_world_refuses_bad_fields_as_configuration_and_bad_files_as_format_e
     path.write_text('{"format": "something else"', encoding="utf-8")
     with pytest.raises(FileFormatError, match=re.escape(f"{path}: world JSON is malformed")):
         World.load(path)
+
+
+def test_require_fields_names_what_is_missing_or_unexpected_and_raises_the_given_type():
+    from shrink_sampler.errors import FileFormatError
+    from shrink_sampler.validation import require_fields
+
+    entry = {"a": 1, "b": 2}
+    assert require_fields(entry, ("a",), "spec", optional=("b",)) is entry
+    with pytest.raises(ConfigurationError, match=r"^spec is missing field\(s\): c$"):
+        require_fields(entry, ("a", "c"), "spec", optional=("b",))
+    with pytest.raises(ConfigurationError, match=r"^spec has unexpected field\(s\): b$"):
+        require_fields(entry, ("a",), "spec")
+    with pytest.raises(FileFormatError, match=r"^boxes\[3\] must be a JSON object, got list$"):
+        require_fields([], ("a",), "boxes[3]", error=FileFormatError)

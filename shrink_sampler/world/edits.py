@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shrink_sampler.errors import ConfigurationError
+from shrink_sampler.validation import require_fields
 from shrink_sampler.world.fields import finite_float, float_tuple
 from shrink_sampler.world.ids import check_id
 
@@ -165,14 +166,7 @@ def _gate_dict(gate: Gate) -> dict[str, Any]:
 
 
 def _fields(entry: Any, required: Sequence[str], optional: Sequence[str], where: str) -> None:
-    if not isinstance(entry, Mapping):
-        raise ConfigurationError(f"{where} must be a JSON object, got {type(entry).__name__}")
-    missing = [name for name in required if name not in entry]
-    if missing:
-        raise ConfigurationError(f"{where} is missing field(s): {', '.join(missing)}")
-    unexpected = sorted(str(name) for name in entry if name not in required and name not in optional)
-    if unexpected:
-        raise ConfigurationError(f"{where} has unexpected field(s): {', '.join(unexpected)}")
+    require_fields(entry, required, where, optional)
 
 
 def edit_from_dict(data: Any, where: str = "edit") -> Edit:

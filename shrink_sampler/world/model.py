@@ -23,6 +23,7 @@ import numpy as np
 from shrink_sampler.atomic_files import atomic_write_text
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.robot.model import BASE_HEIGHT
+from shrink_sampler.validation import require_fields
 from shrink_sampler.world.fields import finite_float, float_tuple, integer, positive_float
 from shrink_sampler.world.floor_geometry import rectangle_signed_distance
 from shrink_sampler.world.ids import checked_ids, default_box_ids, default_gate_ids, entry_ids
@@ -555,14 +556,7 @@ class World:
 
 def _require_fields(entry: Any, fields: Sequence[str], where: str, optional: Sequence[str] = ()) -> None:
     """Raise FileFormatError unless ``entry`` is a mapping with exactly ``fields`` (and maybe ``optional``)."""
-    if not isinstance(entry, Mapping):
-        raise FileFormatError(f"{where} must be a JSON object, got {type(entry).__name__}")
-    missing = [name for name in fields if name not in entry]
-    if missing:
-        raise FileFormatError(f"{where} is missing field(s): {', '.join(missing)}")
-    unexpected = sorted(str(name) for name in entry if name not in fields and name not in optional)
-    if unexpected:
-        raise FileFormatError(f"{where} has unexpected field(s): {', '.join(unexpected)}")
+    require_fields(entry, fields, where, optional, error=FileFormatError)
 
 
 def _rebuild(kind: type, entry: Any, fields: Sequence[str], where: str) -> Any:
