@@ -19,12 +19,13 @@ import pybullet_data
 
 # OMPL through shrink_sampler's door (importing ompl yourself afterwards is fine).
 from shrink_sampler import ShrinkingSampler
-from shrink_sampler.carving.penetration_certificate import PenetrationCertificate, boxes_within_bounds
+from shrink_sampler.carving.penetration_certificate import PenetrationCertificate
 from shrink_sampler.collision.robot_checker import RobotCheckerOptions, RobotCollisionChecker
 from shrink_sampler.ompl_adapter import ob, og
+from shrink_sampler.ompl_adapter.drop_in_sampler import boxes_within_bounds, voxel_aligned_box
 from shrink_sampler.ompl_adapter.robot_validity_checker import RobotValidityChecker
+from shrink_sampler.ompl_adapter.seeding import seed_ompl
 from shrink_sampler.robot.kinematic_chain import KinematicChain
-from shrink_sampler.scenarios.arm_shelf import voxel_aligned_box
 
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 URDF = f"{pybullet_data.getDataPath()}/franka_panda/panda.urdf"
@@ -58,6 +59,7 @@ def main(iterations: int = 1500, seed: int = 1) -> dict:
         setup.setStateValidityChecker(RobotValidityChecker(setup.getSpaceInformation(), checker))
 
         # 3 and 4. Every collision's certified box, carved as whole voxels of the sampler's tree.
+        seed_ompl(seed)  # OMPL's own RNG too: the same seed plans the same way
         sampler = ShrinkingSampler(space, tracked=TRACKED, depth=DEPTH, rng=np.random.default_rng(seed))
         space.setStateSamplerAllocator(sampler.allocator())
         certificate = PenetrationCertificate(chain, list(TRACKED))
