@@ -134,6 +134,47 @@ def test_draws_reach_the_freed_space(changed):
     assert abs(in_freed.mean() - share) < 4.5 * sigma, (in_freed.mean(), share)
 
 
+def test_free_draws_near_the_removed_box_match_rejection_sampling_of_the_changed_world(learnt, changed):
+    """Chi-square homogeneity over 5 x 5 bins of the base plane around wall-5's former footprint:
+    the sampler's draws that are free in the changed world (a separate pybullet scene) against
+    uniform configurations free there (rejection sampling). Uniform over what is left contains
+    every free configuration, so given "free" both are uniform over the changed world's free
+    space; knowledge that kept the removed box carved leaves its bins (nearly) empty, which the
+    same test refuses (checked on the draws with the formerly carved ones dropped)."""
+    from scipy.stats import chi2_contingency
+
+    from shrink_sampler.collision.bullet_scene import BulletScene
+
+    run, _ = learnt
+    before, knowledge, edited, _, _ = changed
+    corners = run.world.box_by_id(REMOVED).footprint_corners()
+    axes = list(knowledge.tracked_dimensions)
+    low, high = configuration_bounds(knowledge.world.bounds)
+    lo = np.maximum(corners.min(axis=0) - 0.4, low[axes])  # the window, inside the floor
+    hi = np.minimum(corners.max(axis=0) + 0.4, high[axes])
+    rng = np.random.default_rng(11)
+    draws = np.array([knowledge.draw() for _ in range(60_000)])
+    draws = draws[np.all((draws[:, axes] >= lo) & (draws[:, axes] <= hi), axis=1)]
+    reference = rng.uniform(low, high, (len(draws), 7))
+    reference[:, axes] = rng.uniform(lo, hi, (len(draws), 2))
+    with BulletScene(edited) as scene:
+        draws = draws[[not scene.in_collision(q) for q in draws]]
+        reference = reference[[not scene.in_collision(q) for q in reference]]
+
+    def histogram(q):
+        return np.histogram2d(q[:, axes[0]], q[:, axes[1]], bins=5, range=[[lo[0], hi[0]], [lo[1], hi[1]]])[0].ravel()
+
+    def p_value(a, b):
+        table = np.array([histogram(a), histogram(b)])
+        return chi2_contingency(table[:, table.sum(axis=0) > 0]).pvalue
+
+    assert len(draws) > 1500 and len(reference) > 1500
+    formerly_carved = ~before.is_free(draws[:, axes])
+    assert formerly_carved.mean() > 0.05  # the freed space is a real part of the window
+    assert p_value(draws, reference) > 1e-3
+    assert p_value(draws[~formerly_carved], reference) < 1e-6
+
+
 def _run(changes, on_change="follow", goals=2, sampler="shrink"):
     return execute_run(RunSpec(TaskSpec("world41", 6, goals, 41), 0, sampler, ITERATIONS, changes=changes,
                                on_change=on_change))
@@ -380,3 +421,73 @@ def test_random_edit_sequences_keep_the_oracle_exact(seed):
         reference = ShrinkingSampling.oracle(world, options, rng=np.random.default_rng(0))
         centres = _voxel_centres(reference.tree)
         assert np.array_equal(knowledge.tree.is_free(centres), reference.tree.is_free(centres)), applied
+
+
+def _change_documents():
+    """Synthetic runs of a suite whose one task loses wall-5 before mission 2 (3 seeds, 3 goals).
+
+    Rejected nodes and CPU s to the first solution per seed and mission, chosen by hand:
+    uniform [[100, 90, 80]], follow [[60, 40, 30]], forget [[60, 50, 36]] for every seed but
+    with seed s adding s to each value; follow's mission 2 of seed 2 is unsolved.
+    """
+    from shrink_sampler.experiments.suite import suite_from_dict
+
+    suite = suite_from_dict({
+        "name": "change-synthetic", "iterations": 100, "seeds": [0, 1, 2], "samplers": ["uniform", "shrink"],
+        "on_change": ["follow", "forget"],
+        "tasks": [{"id": "t1", "rooms": 4, "goals": 3, "world_seed": 100, "changes": REMOVE.to_dict()}]})
+    task = suite.tasks[0]
+    values = {"uniform": [100, 90, 80], "follow": [60, 40, 30], "forget": [60, 50, 36]}
+    cpu = {"uniform": [1.0, 1.0, 1.0], "follow": [0.5, 0.25, 0.2], "forget": [0.5, 1.0, 0.4]}
+    docs = []
+    for seed in suite.seeds:
+        for arm, (sampler, mode) in {"uniform": ("uniform", "follow"), "follow": ("shrink", "follow"),
+                                     "forget": ("shrink", "forget")}.items():
+            spec = RunSpec(task, seed, sampler, 100, suite.time_limit_s, changes=REMOVE, on_change=mode)
+            missions = []
+            for k in range(3):
+                solved = not (arm == "follow" and seed == 2 and k == 1)
+                carved = 0.0 if k == 0 or (arm == "forget" and k == 1) else 0.1 * k
+                missions.append({"mission": k, "rejected_nodes": values[arm][k] + seed, "solved": solved,
+                                 "first_solution_cpu_s": cpu[arm][k] if solved else None, "planning_cpu_s": 2.0,
+                                 "carved_trace": [[0, carved]], "edits_applied": [REMOVED] if k == 1 else []})
+            docs.append({"spec": spec.to_dict(), "key": spec.key, "missions": missions})
+    return suite, docs
+
+
+def test_the_report_compares_follow_forget_and_uniform_per_mission_after_a_change():
+    from shrink_sampler.experiments.changing_worlds_report import change_rows, changing_worlds_section
+    from shrink_sampler.experiments.run_index import RunIndex
+
+    suite, docs = _change_documents()
+    index = RunIndex(suite, docs)
+    rows = change_rows(index)
+    assert [(r.task, r.mission) for r in rows] == [("t1", 1), ("t1", 2), ("t1", 3),
+                                                   ("just after a change (pooled)", 0),
+                                                   ("every mission from the first change on (pooled)", 0)]
+    first, second, third, just_after, from_first = rows
+    assert first.edits == "" and second.edits == "remove wall-5" and third.edits == ""
+    # Mission 2: rejected medians over seeds 0-2 (values + seed), solved counts, the carved start.
+    assert {a: c.rejected_median for a, c in second.cells.items()} == {"uniform": 91, "follow": 41, "forget": 51}
+    assert {a: c.solved for a, c in second.cells.items()} == {"uniform": 3, "follow": 2, "forget": 3}
+    assert second.cells["follow"].start_carved_median == pytest.approx(0.1)
+    assert second.cells["forget"].start_carved_median == 0.0
+    # Follow vs forget, paired by seed: (40 + s - 50 - s) / (50 + s): -20, -19.6, -19.2 %.
+    assert second.follow_vs_forget_rejected.median == pytest.approx(100 * -10 / 51)
+    # CPU ratios over missions both solved (seeds 0, 1): 0.25 / 1.0 each.
+    assert second.follow_vs_forget_cpu.value == pytest.approx(0.25) and second.follow_vs_forget_cpu.n == 2
+    assert first.follow_vs_forget_rejected.median == 0.0  # before the change: the same run
+    # Pooled "just after a change" holds mission 2 only; "from the first change on" missions 2 and 3.
+    assert just_after.cells["uniform"].missions == 3 and from_first.cells["uniform"].missions == 6
+    assert from_first.follow_vs_forget_cpu.value == pytest.approx((0.25 ** 2 * 0.5 ** 3) ** (1 / 5))
+    markdown = changing_worlds_section(index)
+    assert "| t1 | 2 | remove wall-5 | 3/3 | 2/3 | 3/3 | 91 | 41 | 51 |" in markdown
+    # A static world has no such section; the report's other tables pair follow with uniform.
+    static = RunIndex(suite.__class__(**{**suite.__dict__, "task_changes": {}}), [])
+    assert changing_worlds_section(static) is None
+    from shrink_sampler.experiments.run_index import Arm, primary_condition
+
+    follow = Arm("shrink", suite.reported_carve)
+    pairs = list(index.pairs(primary_condition(suite), suite.tasks[0], follow))
+    assert [(seed, [m["rejected_nodes"] for m in a]) for seed, a, _ in pairs] == [
+        (s, [60 + s, 40 + s, 30 + s]) for s in suite.seeds]

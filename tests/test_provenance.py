@@ -341,3 +341,29 @@ def test_the_provenance_carver_counts_as_the_base_carver_and_carves_the_oracle_f
     for box_id in walls:
         oracle.carve_footprint(ObstacleFootprint.of_box(world.box_by_id(box_id)), box_id)
     assert oracle.provenance.boxes == frozenset(walls)
+
+
+def test_discs_asked_together_answer_as_each_disc_alone():
+    """classify_discs over (disc, box) pairs against DiscRegion.classify one disc at a time,
+    on boxes inside, on the rim of (where the margin decides) and outside the discs, of every size."""
+    from shrink_sampler.carving.base_regions import DiscRegion, classify_discs
+
+    rng = np.random.default_rng(3)
+    discs = [DiscRegion(center=rng.uniform(-2, 2, 2), radius=float(r), axes=(1, 2))
+             for r in np.r_[rng.uniform(0, 0.5, 30), 0.0, 1e-12]]
+    which = rng.integers(len(discs), size=5000)
+    centers = np.array([discs[i].center for i in which])
+    radii = np.array([discs[i].radius for i in which])
+    angle = rng.uniform(0, 2 * np.pi, 5000)
+    scale = rng.choice([0.0, 0.5, 1.0, 1.0, 1.5, 3.0], size=5000)  # inside, on the rim, outside
+    rim = centers + (scale * radii)[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
+    half = rng.choice([0.0, 1e-10, 0.01, 0.3], size=(5000, 2))
+    lo, hi = rng.uniform(-3, 3, (5000, 4)), rng.uniform(-3, 3, (5000, 4))
+    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+    lo[:, 1:3], hi[:, 1:3] = rim - half, rim + half
+    expected = np.array([discs[i].classify(lo[k:k + 1], hi[k:k + 1])[0] for k, i in enumerate(which)])
+    got = classify_discs(discs, which, lo, hi)
+    assert set(expected) == {0, 1, 2}
+    assert np.array_equal(got, expected)
+    with pytest.raises(ValueError, match="same axes"):
+        classify_discs([discs[0], DiscRegion(center=(0, 0), radius=1.0)], which[:1] * 0, lo[:1], hi[:1])

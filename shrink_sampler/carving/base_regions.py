@@ -15,7 +15,7 @@ import numpy as np
 from shrink_sampler.tree.regions import Region
 from shrink_sampler.world.floor_geometry import rectangle_distance
 
-__all__ = ["DiscRegion", "RoundedRectangleRegion"]
+__all__ = ["DiscRegion", "RoundedRectangleRegion", "classify_discs"]
 
 # Relative safety margin that keeps float rounding on the conservative side.
 _MARGIN = 1e-9
@@ -138,6 +138,33 @@ class DiscRegion(Region):
         dx = points[:, a] - self.center[0]
         dy = points[:, b] - self.center[1]
         return dx * dx + dy * dy <= self.radius * self.radius
+
+
+def classify_discs(discs: list[DiscRegion], which: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """:meth:`DiscRegion.classify` of disc ``discs[which[k]]`` for box k, for every k: (P,) int8.
+
+    The same float operations in the same order as the method, over (disc, box) pairs (the
+    discs must share their ``axes``), so each answer is bit for bit the method's: a restore
+    that asks about a hundred contact discs makes a few numpy calls, not a few hundred.
+    """
+    if any(d.axes != discs[0].axes for d in discs):
+        raise ValueError("classify_discs needs discs in the same axes")
+    rows = discs[0]._rows
+    centers = np.array([d._center_column[:, 0] for d in discs]).T[:, which]  # (2, P)
+    radii = np.array([d._radii_squared[:, 0] for d in discs]).T[:, which]  # (2, P): touches, inside
+    n = lo.shape[0]
+    offsets = np.empty((2, 2, n))
+    np.subtract(lo.T[rows], centers, out=offsets[0])  # u = lo - c
+    np.subtract(centers, hi.T[rows], out=offsets[1])  # v = c - hi
+    square = np.empty((2, 2, n))
+    np.maximum(offsets[0], offsets[1], out=square[0])
+    np.maximum(square[0], 0.0, out=square[0])
+    np.minimum(offsets[0], offsets[1], out=square[1])
+    square *= square
+    within = square[:, 0] + square[:, 1] <= radii  # (2, P): touches, inside
+    status = within[0].view(np.int8)
+    status += within[1].view(np.int8)
+    return status
 
 
 @dataclass(frozen=True)

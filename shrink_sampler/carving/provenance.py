@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion
+from shrink_sampler.carving.base_regions import DiscRegion, RoundedRectangleRegion, classify_discs
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.tree.regions import BoxRegion, Region, checked_answer
 from shrink_sampler.tree.sample_space_tree import SampleSpaceTree
@@ -233,8 +233,15 @@ class CarveProvenance:
             for cell in self._cells_of[handle]:
                 candidates |= self._grid[cell]
             self._drop(handle)
-        recarve = sorted(h for h in candidates - set(dead)
-                         if any(_meet(self._lo[h], self._hi[h], lo, hi) for lo, hi in dead_bounds))
+        others = sorted(candidates - set(dead))
+        recarve = []
+        if others and dead_bounds:
+            # Closed boxes share a point (touching counts: carving a live region again is harmless).
+            dead_lo, dead_hi = (np.array(b) for b in zip(*dead_bounds))  # (D, d) each
+            other_lo = np.array([self._lo[h] for h in others])  # (C, d)
+            other_hi = np.array([self._hi[h] for h in others])
+            meet = ((other_lo[:, None] <= dead_hi[None]) & (dead_lo[None] <= other_hi[:, None])).all(axis=2)
+            recarve = [h for h, hit in zip(others, meet.any(axis=1)) if hit]
         return Removal(box_id, tuple(dead), tuple(recarve))
 
     def forget_box(self, box_id: str) -> int:
@@ -320,7 +327,7 @@ class RestoreDifference(Region):
         declared = [getattr(r, "axes", None) for r in self.dead + self.kept]
         self._axes = None if any(a is None for a in declared) else tuple(sorted({a for ax in declared for a in ax}))
         self._voxel = np.asarray(voxel_size, dtype=float) * (1.0 + 1e-9)
-        self._bounds_cache: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self._bounds_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     @property
     def axes(self) -> tuple[int, ...] | None:
@@ -363,11 +370,14 @@ class RestoreDifference(Region):
         status[rows] = sub
         return status
 
-    def _all_bounds(self, regions: list[Region], d: int) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Each region's bounding box over all d axes (infinite where unknown), made once."""
+    def _all_bounds(self, regions: list[Region], d: int) -> tuple[np.ndarray, np.ndarray]:
+        """Each region's bounding box over all d axes (infinite where unknown) as (m, d) arrays
+        of lower and upper bounds, made once."""
         key = id(regions)
         if key not in self._bounds_cache:
-            self._bounds_cache[key] = [_region_box(region, d) for region in regions]
+            boxes = [_region_box(region, d) for region in regions]
+            self._bounds_cache[key] = (np.array([b[0] for b in boxes]).reshape(-1, d),
+                                       np.array([b[1] for b in boxes]).reshape(-1, d))
         return self._bounds_cache[key]
 
     def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -386,24 +396,40 @@ def _region_box(region: Region, d: int) -> tuple[np.ndarray, np.ndarray]:
     return box_lo, box_hi
 
 
-def _classify_near(regions: list[Region], boxes: list[tuple[np.ndarray, np.ndarray]], lo: np.ndarray,
+def _classify_near(regions: list[Region], boxes: tuple[np.ndarray, np.ndarray], lo: np.ndarray,
                    hi: np.ndarray) -> np.ndarray:
     """The largest of the regions' classify answers for every box (0 for a box that a region's
     bounding box does not meet: it is disjoint from that region).
 
     Which boxes meet which bounding box is one broadcast comparison over the axes some
-    region bounds; each region is then asked about its own boxes only."""
+    region bounds; each region is then asked about its own boxes only (discs that share their
+    axes all at once, :func:`classify_discs`)."""
     n, d = lo.shape
     status = np.zeros(n, dtype=np.int8)
     if not regions:
         return status
-    region_lo = np.array([box[0] for box in boxes])  # (m, d)
-    region_hi = np.array([box[1] for box in boxes])
+    region_lo, region_hi = boxes  # (m, d) each
     near = np.ones((len(regions), n), dtype=bool)
     for a in range(d):
         if np.isfinite(region_lo[:, a]).any() or np.isfinite(region_hi[:, a]).any():
             near &= (lo[None, :, a] <= region_hi[:, a, None]) & (hi[None, :, a] >= region_lo[:, a, None])
-    for region, row in zip(regions, near):
+    # Discs sharing their axes (contact discs) are asked together, in a few numpy calls.
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i, region in enumerate(regions):
+        if type(region) is DiscRegion:
+            groups.setdefault(region.axes, []).append(i)
+    batched = set()
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+        which, at = np.nonzero(near[members])  # the (disc, box) pairs to ask about
+        if at.size:
+            answers = classify_discs([regions[i] for i in members], which, lo[at], hi[at])
+            np.maximum.at(status, at, answers)
+        batched.update(members)
+    for i, (region, row) in enumerate(zip(regions, near)):
+        if i in batched:
+            continue
         at = np.flatnonzero(row)
         if at.size == n:
             np.maximum(status, checked_answer(region.classify(lo, hi), n, "classify", np.int8), out=status)
@@ -421,11 +447,6 @@ def _ids(values: Iterable[str], field: str) -> list[str]:
         if not isinstance(value, str) or not value:
             raise ConfigurationError(f"{field} must name boxes by non-empty string ids, got {value!r}")
     return result
-
-
-def _meet(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> bool:
-    """Closed boxes share a point (touching counts: carving a live region again is harmless)."""
-    return bool((lo_a <= hi_b).all() and (lo_b <= hi_a).all())
 
 
 def _finite_or_none(values: np.ndarray) -> list[float | None]:

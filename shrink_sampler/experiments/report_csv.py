@@ -115,8 +115,11 @@ def tables_csv(index: RunIndex, tables: SuiteTables) -> dict[str, str]:
         for m in document["missions"]:
             rows.append([spec.task.id, spec.seed, spec.sampler, _carve_cell(spec), spec.motion_check,
                          "default" if spec.max_distance is None else spec.max_distance, spec.iterations,
-                         spec.time_budget_s, m["mission"] + 1] + [m.get(k) for k in mission_keys])
+                         spec.time_budget_s, m["mission"] + 1] + [m.get(k) for k in mission_keys]
+                        # Worlds that change: the knowledge mode and the edits made just before the mission.
+                        + [None if spec.changes is None else spec.on_change, len(m.get("edits_applied", ()))])
     files["results_missions.csv"] = _csv(["task", "seed", "sampler", "carve", "motion_check", "spec_range",
                                           "iteration_budget",
-                                          "time_budget_s", "goal"] + mission_keys, rows)
+                                          "time_budget_s", "goal"] + mission_keys + ["on_change", "edits_applied"],
+                                         rows)
     return files

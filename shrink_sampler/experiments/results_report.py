@@ -18,6 +18,9 @@ Sections (see ``docs/results.md`` for a full run):
 - per iteration-budget condition: **Table II** (mission 1), **Table III** (missions
   averaged), **Table IV** (per goal), all shrink (the suite's first carve rule) vs uniform;
   **ceilings** (shrink's share of each oracle's reduction); success rates, times and rewires.
+- worlds that change between missions: **after a change**, per mission index, knowledge that
+  follows the edits against knowledge thrown away and uniform
+  (:mod:`shrink_sampler.experiments.changing_worlds_report`).
 
 Rules (also printed under the tables):
 
@@ -58,6 +61,7 @@ from pathlib import Path
 from shrink_sampler.atomic_files import atomic_write, atomic_write_text
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.experiments.benchmark_log import suite_logs, write_benchmark_database, write_benchmark_log
+from shrink_sampler.experiments.changing_worlds_report import changing_worlds_section
 from shrink_sampler.experiments.planner_comparison import planner_comparison_section
 from shrink_sampler.experiments.report_csv import tables_csv
 from shrink_sampler.experiments.report_markdown import build_markdown, machine_description
@@ -156,6 +160,9 @@ def write_report(suite: BenchSuite, out: str | os.PathLike, options: ReportOptio
         markdown += "\n" + section.markdown
         images.update(section.images)
         written += section.files
+    changes = changing_worlds_section(index)  # None for a static world
+    if changes is not None:
+        markdown += "\n" + changes + "\n"
     csv_files = tables_csv(index, tables)
     for name, text in csv_files.items():
         written.append(atomic_write_text(report / name, text))

@@ -59,16 +59,21 @@ class Condition:
 
 @dataclass(frozen=True)
 class Arm:
-    """A sampler with the carve rule (meaningless for uniform) and the motion check it ran with."""
+    """A sampler with the carve rule (meaningless for uniform), the motion check it ran with and,
+    in a world that changes between missions, what its knowledge does on a change (``on_change``,
+    meaningful for shrink only)."""
 
     sampler: str
     carve: str
     motion_check: str = PlannerOptions.motion_check
+    on_change: str = "follow"
 
     def label(self, suite: BenchSuite) -> str:
         details = [self.carve] if self.sampler == "shrink" and len(suite.carves) > 1 else []
         if len(suite.motion_checks) > 1:
             details.append(self.motion_check)
+        if self.sampler == "shrink" and suite.task_changes and len(suite.on_change) > 1:
+            details.append(f"{self.on_change} changes")
         return f"{self.sampler} ({', '.join(details)})" if details else self.sampler
 
 
@@ -85,10 +90,15 @@ def primary_condition(suite: BenchSuite) -> Condition | None:
 
 
 def suite_arms(suite: BenchSuite, condition: Condition) -> list[Arm]:
-    """Uniform, shrink with every carve rule, then the ceilings (iteration budgets only)."""
+    """Uniform, shrink with every carve rule (and, when tasks change, every ``on_change``), then
+    the ceilings (iteration budgets only)."""
     samplers = [s for s in suite.samplers if not condition.equal_time or s in TIME_BUDGET_SAMPLERS]
-    return [Arm(s, c, m) for m in suite.motion_checks for s in samplers if m in suite.motion_checks_of(s)
-            for c in suite.carves_of(s)]
+
+    def modes(sampler: str) -> tuple[str, ...]:
+        return suite.on_change if sampler == "shrink" and suite.task_changes else ("follow",)
+
+    return [Arm(s, c, m, o) for m in suite.motion_checks for s in samplers if m in suite.motion_checks_of(s)
+            for c in suite.carves_of(s) for o in modes(s)]
 
 
 class RunIndex:
@@ -99,13 +109,19 @@ class RunIndex:
         self.documents = {RunSpec.from_dict(d["spec"]).key: d for d in documents}
         self.uniform = Arm("uniform", suite.carves[0], suite.motion_checks[0])
 
-    def spec(self, condition: Condition, arm: Arm, task: TaskSpec, seed: int) -> RunSpec:
+    def spec(self, condition: Condition, arm: Arm, task: TaskSpec, seed: int) -> RunSpec | None:
+        """The run of ``arm`` on ``task`` and ``seed`` in ``condition``; None when there is none
+        (a knowledge mode other than following changes, on a task whose world does not change)."""
+        changes = self.suite.task_changes.get(task.id)
+        if changes is None and arm.on_change != "follow":
+            return None
         return RunSpec(task, seed, arm.sampler, condition.iterations, self.suite.time_limit_s, arm.carve,
                        max_distance=condition.max_distance, time_budget_s=condition.time_budget_s,
-                       motion_check=arm.motion_check)
+                       motion_check=arm.motion_check, changes=changes, on_change=arm.on_change)
 
     def document(self, condition: Condition, arm: Arm, task: TaskSpec, seed: int) -> Mapping[str, Any] | None:
-        return self.documents.get(self.spec(condition, arm, task, seed).key)
+        spec = self.spec(condition, arm, task, seed)
+        return None if spec is None else self.documents.get(spec.key)
 
     def missions(self, condition: Condition, arm: Arm, task: TaskSpec, seed: int) -> list[dict[str, Any]] | None:
         document = self.document(condition, arm, task, seed)
