@@ -203,6 +203,7 @@ def test_demo_pictures_differ_per_sampler_and_the_film_is_written(tmp_path, caps
     assert main(["demo", "--goals", "1", "--iterations", "150", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "uniform" in out and "shrink" in out and str(tmp_path) in out
+    assert "shrink-sampler demo --planner LazyPRMstar" in out  # the measured recommendation
     demo = json.loads((tmp_path / "demo.json").read_text())
     solved = [m for run in demo.values() for m in run["missions"] if m["solved"]]
     assert solved, "the film needs a solved mission: pick a demo that solves one"

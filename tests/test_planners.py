@@ -330,3 +330,24 @@ def test_best_cost_over_time_and_the_report_section(tmp_path):
     assert (tmp_path / "images" / COST_PLOT).read_bytes()[:4] == b"\x89PNG"
     single = suite_from_dict({"tasks": [{"id": "a", "rooms": 4, "goals": 2, "world_seed": 3}], "seeds": [0]})
     assert planner_comparison_section(single, [], tmp_path) is None
+
+
+def test_the_recommended_planner_is_the_fastest_of_the_committed_first_solution_report():
+    """demo's recommendation against the measurement it comes from: of the rows of the report's
+    table "against OMPL's planners", the pairing with the lowest geometric-mean ratio to RRT*
+    on uniform sampling that solved every first-solution mission is (RECOMMENDED_PLANNER, shrink)."""
+    import re
+    from pathlib import Path
+
+    from shrink_sampler.planning.planner_options import PLANNERS, RECOMMENDED_PLANNER
+
+    text = (Path(__file__).parents[1] / "docs" / "first_solution" / "results.md").read_text(encoding="utf-8")
+    rows = []
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 8 and cells[0] in PLANNERS:
+            solved, total = map(int, cells[2].split("/"))
+            rows.append((float(re.match(r"[\d.]+", cells[4]).group()), solved == total, cells[0], cells[1]))
+    assert len(rows) >= 6
+    best = min(r for r in rows if r[1])
+    assert (best[2], best[3]) == (RECOMMENDED_PLANNER, "shrink")

@@ -57,7 +57,7 @@ from shrink_sampler.cli.output import (
 from shrink_sampler.cli.signals import Interruption, SignalStop, interrupted_line
 from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.planning.missions import mission_number
-from shrink_sampler.planning.planner_options import MOTION_CHECKS, PLANNERS, PlannerOptions
+from shrink_sampler.planning.planner_options import MOTION_CHECKS, PLANNERS, RECOMMENDED_PLANNER, PlannerOptions
 from shrink_sampler.planning.runs import (
     LEARNING_SAMPLERS,
     SAMPLERS,
@@ -483,6 +483,10 @@ def command_demo(args) -> int:
             return stop.exit_code
         uniform, shrink = documents
         print(demo_summary(uniform["missions"], shrink["missions"]), flush=True)
+        if args.planner != RECOMMENDED_PLANNER:
+            print(f"for successive missions in one world the measured fastest is --planner {RECOMMENDED_PLANNER} "
+                  f"--sampler shrink (its roadmap and the tree are kept across missions): "
+                  f"shrink-sampler demo --planner {RECOMMENDED_PLANNER}", flush=True)
         stop.kept.append("the table (printed)")
         out: Path = args.out
         pictures = (write_pictures(runs[0].world, uniform, out, "uniform")

@@ -16,6 +16,11 @@ from shrink_sampler.validation import require_bool, require_choice, require_inte
 #: are what a user compares it with.
 PLANNERS = ("RRTstar", "RRT", "RRTConnect", "LazyPRMstar", "PRMstar", "InformedRRTstar", "BITstar")
 
+#: The planner ``demo`` recommends for successive missions in one world: of the planner and
+#: sampler pairings of ``scenarios/first_solution.json`` the fastest to first solutions, with
+#: the shrinking sampler (README, "What it buys").
+RECOMMENDED_PLANNER = "LazyPRMstar"
+
 #: Planners whose roadmap is kept across the missions of one run (``clearQuery`` between
 #: missions): what they learn of C-free carries over as the sampler's knowledge does.
 ROADMAP_PLANNERS = ("LazyPRMstar", "PRMstar")
