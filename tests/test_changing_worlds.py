@@ -276,8 +276,13 @@ def test_cli_plan_with_changes(tmp_path, capsys, changed, followed_and_forgotten
     path = tmp_path / "changes.json"
     REMOVE.save(path)
     assert main(["plan", "--seed", "41", "--goals", "2", "--iterations", str(ITERATIONS), "--sampler", "shrink",
-                 "--changes", str(path), "--json"]) == 0
-    first, second = json.loads(capsys.readouterr().out)["missions"]
+                 "--changes", str(path), "--json", "--probes", "3000"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    first, second = document["missions"]
+    # What stays carved after the change, checked in a separate scene of the edited world.
+    probes = document["probes"]
+    assert probes["world_signature"] == edited.signature()
+    assert probes["probes"] == 3000 and probes["free"] == 0 and probes["control_free"] > 0
     assert first["edits_applied"] == [] and second["edits_applied"] == [REMOVED]
     assert second["world_signature"] == edited.signature()
     # Mission 2 starts from mission 1's knowledge less wall-5's exclusive share (the fixture's
@@ -288,6 +293,13 @@ def test_cli_plan_with_changes(tmp_path, capsys, changed, followed_and_forgotten
     # The CLI's run is the API's run with the knowledge following the edit, not the one forgetting.
     assert second["carved_fraction"] == followed.missions[1].extra["carved_fraction"]
     assert second["carved_fraction"] != forgotten.missions[1].extra["carved_fraction"]
+
+
+def test_cli_refuses_probes_without_knowledge(capsys):
+    from shrink_sampler.cli import main
+
+    assert main(["plan", "--seed", "41", "--goals", "1", "--probes", "10"]) == 2
+    assert "--probes needs --sampler" in capsys.readouterr().err
 
 
 def test_cli_refuses_a_bad_changes_file(tmp_path, capsys):

@@ -54,6 +54,7 @@ from shrink_sampler.cli.output import (
     picture_files,
     write_pictures,
 )
+from shrink_sampler.cli.probes import add_probes_option, probes_document, probes_line, refuse_probes_that_do_not_apply
 from shrink_sampler.cli.signals import Interruption, SignalStop, interrupted_line
 from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.planning.missions import mission_number
@@ -204,6 +205,7 @@ def _add_plan_arguments(parser: argparse.ArgumentParser, *, demo: bool = False) 
                             help="a changes file (docs/worlds.md): the world edits applied before missions; "
                                  "--load-tree then also takes a tree saved in one of its stages (default: the "
                                  "world stays)")
+        add_probes_option(parser)
         parser.add_argument("--on-change", choices=ON_CHANGE_MODES, default="follow",
                             help="at a change the knowledge follows the edits, or forgets everything learnt "
                                  "(default: follow)")
@@ -373,6 +375,8 @@ def _refuse_options_that_do_not_apply(args: argparse.Namespace) -> None:
         if path is not None and args.sampler not in LEARNING_SAMPLERS:
             raise UsageError(f"{option} needs --sampler {'|'.join(LEARNING_SAMPLERS)}: the {args.sampler} sampler "
                              "learns nothing from its collisions, so it has no sample space to save or load")
+    if (why := refuse_probes_that_do_not_apply(args, LEARNING_SAMPLERS)) is not None:
+        raise UsageError(why)
     if args.load_tree is not None and not args.load_tree.is_file():
         state = "is not a file" if args.load_tree.exists() else "does not exist"
         raise UsageError(f"--load-tree {args.load_tree} {state}")
@@ -425,6 +429,9 @@ def command_plan(args) -> int:
             document = plan_document(result)
             if stop.signal_number is not None:
                 document["interrupted"] = stop.signal_name
+            elif args.probes:
+                document["probes"] = probes_document(result, args.probes, args.seed)
+                _progress(probes_line(document["probes"]))
             _print_missions(document, args.json)
         if stop.signal_number is not None:
             where = f" during mission {mission_number(len(result.missions))} of {spec.task.goals}" \
