@@ -123,8 +123,9 @@ import numpy as np
 from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.ompl_adapter.certified_walk import EndpointCache, Levers, MotionWalk
+from shrink_sampler.ompl_adapter.free_space_memory import FreeSpaceMemory
 from shrink_sampler.ompl_adapter.motion_clearances import MotionClearances
-from shrink_sampler.validation import require_integer, require_number
+from shrink_sampler.validation import require_bool, require_integer, require_number
 
 __all__ = ["CertifiedMotionOptions", "CertifiedMotionStatistics", "CertifiedMotionValidator"]
 
@@ -146,12 +147,23 @@ class CertifiedMotionOptions:
         States along a motion asked of ``known_collision`` (if given) before the walk, in one
         call; 0 never asks (module docstring: with today's ``is_carved`` asking costs more than
         it saves).
+    free_space_memory : bool
+        Keep every whole-robot clearance measured as a certificate by place
+        (:class:`~shrink_sampler.ompl_adapter.free_space_memory.FreeSpaceMemory`, module
+        docstring), for the rest of the validator's life.
+    memory_cell : float
+        Side of the memory's grid cells on the base's (x, y), metres.
+    memory_per_cell : int
+        Certificates the memory keeps per cell, the oldest out first.
     """
 
     margin: float = 0.005
     max_cap: float = 1.0
     cache_size: int = 20000
     known_interior: int = 0
+    free_space_memory: bool = False
+    memory_cell: float = 0.5
+    memory_per_cell: int = 16
 
     def __post_init__(self) -> None:
         require_number("margin (metres)", self.margin, positive=True)
@@ -160,6 +172,9 @@ class CertifiedMotionOptions:
                                      f"got {self.max_cap}")
         require_integer("cache_size", self.cache_size, minimum=0)
         require_integer("known_interior", self.known_interior, minimum=0)
+        require_bool("free_space_memory", self.free_space_memory)
+        require_number("memory_cell (metres)", self.memory_cell, positive=True)
+        require_integer("memory_per_cell", self.memory_per_cell, minimum=1)
 
 
 @dataclass
@@ -185,6 +200,12 @@ class CertifiedMotionStatistics:
         Clearance queries of end states answered by the cache (not counted in ``clearance_queries``).
     known_rejections : int
         Motions rejected by ``known_collision`` alone, with no pybullet query.
+    memory_lookups : int
+        Numpy lookups of the free-space memory (those its cells' best values allowed).
+    memory_answers : int
+        Link and pair clearances the memory answered instead of pybullet.
+    memory_state_checks : int
+        End states the memory proved free, not handed to the validity checker.
     accepted_length, certified_length : float
         OMPL-metric length of the motions found valid, and the part of it on certified stretches.
     """
@@ -196,6 +217,9 @@ class CertifiedMotionStatistics:
     state_checks: int = 0
     cache_hits: int = 0
     known_rejections: int = 0
+    memory_lookups: int = 0
+    memory_answers: int = 0
+    memory_state_checks: int = 0
     accepted_length: float = 0.0
     certified_length: float = 0.0
 
@@ -265,14 +289,21 @@ class CertifiedMotionValidator(ob.MotionValidator):
         self.known_rejection = False
         #: End states' clearances (configuration values -> cap, link and pair clearances).
         self._cache = EndpointCache(self.options.cache_size)
+        #: Clearance certificates by place (``options.free_space_memory``), or None.
+        self.memory = (FreeSpaceMemory(clearances.link_levers, clearances.pair_levers, clearances.periodic,
+                                       clearances.translation, self.options.memory_cell,
+                                       self.options.memory_per_cell)
+                       if self.options.free_space_memory else None)
 
     def reset(self) -> None:
         """Zero the statistics (the cache stays: the world has not changed)."""
         self.statistics = CertifiedMotionStatistics()
 
     def clear_cache(self) -> None:
-        """Forget every cached clearance (after the world changed)."""
+        """Forget every cached clearance and remembered certificate (after the world changed)."""
         self._cache.clear()
+        if self.memory is not None:
+            self.memory.clear()
 
     def forget_near(self, center, radius: float) -> int:
         """Forget the cached end states a box put near ``center`` may touch; returns how many.
@@ -287,7 +318,10 @@ class CertifiedMotionValidator(ob.MotionValidator):
         """
         cx, cy, radius = float(center[0]), float(center[1]), float(radius)
         # Keys are the configurations' values; entry[0] is the cap the clearance was measured with.
-        return self._cache.forget_where(lambda key, entry: math.hypot(key[0] - cx, key[1] - cy) < radius + entry[0])
+        dropped = self._cache.forget_where(lambda key, entry: math.hypot(key[0] - cx, key[1] - cy) < radius + entry[0])
+        if self.memory is not None:  # the same rule, with each certificate's largest link clearance
+            dropped += self.memory.forget_near(cx, cy, radius)
+        return dropped
 
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
         valid, reached = self._walk(s1, s2, end_first=not last_valid)
@@ -302,7 +336,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
         """(valid, t): t is where the free prefix [0, t] that the walk established ends."""
         self.statistics.motions += 1
         walk = MotionWalk(self._space, self.clearances, self.options.margin, self.options.max_cap, self._cache,
-                          self.statistics, s1, s2, self._scratch, self._levers)
+                          self.statistics, s1, s2, self._scratch, self._levers, self.memory)
         valid, reached = walk.run(end_first, self.known_collision if self.consult_knowledge else None,
                                   self.options.known_interior)
         self.end_state_collided = walk.end_state_collided

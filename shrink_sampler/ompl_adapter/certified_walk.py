@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from shrink_sampler.ompl_adapter.free_space_memory import FreeSpaceMemory
 from shrink_sampler.ompl_adapter.motion_clearances import MotionClearances
 from shrink_sampler.robot.model import wrap_angle
 
@@ -131,12 +132,17 @@ class MotionWalk:
         Where resolution states are interpolated.
     levers : Levers, optional
         ``Levers(model)``, made once per validator rather than per motion.
+    memory : FreeSpaceMemory, optional
+        Certificates by place: a link or pair whose remembered bound reaches the cap a query
+        would ask needs no query, an end state whose moving entities all keep the margin no
+        check; every clearance of the whole robot measured is kept in it. None: none kept.
     """
 
     def __init__(self, space: Any, model: MotionClearances, margin: float, max_cap: float, cache: EndpointCache,
-                 statistics: Any, s1: Any, s2: Any, scratch: Any, levers: Levers | None = None) -> None:
+                 statistics: Any, s1: Any, s2: Any, scratch: Any, levers: Levers | None = None,
+                 memory: FreeSpaceMemory | None = None) -> None:
         self.space, self.model, self.margin, self.max_cap = space, model, margin, max_cap
-        self.cache, self.statistics = cache, statistics
+        self.cache, self.statistics, self.memory = cache, statistics, memory
         self.s1, self.s2, self.scratch = s1, s2, scratch
         q1 = self.q1 = model.configuration(s1)
         q2 = self.q2 = model.configuration(s2)
@@ -152,6 +158,8 @@ class MotionWalk:
         self.links = [(k, v) for k, v in enumerate([sum(map(mul, row, speed)) for row in levers.links]) if v > 0]
         self.pairs = [(k, v) for k, v in enumerate([sum(map(mul, row, speed)) for row in levers.pairs]) if v > 0]
         self.speeds = [v for _, v in self.links] + [v for _, v in self.pairs]
+        #: Each entity's column in the memory's bounds (links, then pairs).
+        self.columns = [k for k, _ in self.links] + [len(levers.links) + k for k, _ in self.pairs]
         self.count, self.first_pair = len(self.speeds), len(self.links)
         self.n = max(int(space.validSegmentCount(s1, s2)), 1)
         self.step = 1.0 / self.n
@@ -183,7 +191,9 @@ class MotionWalk:
         """Every entity's half-width at an end state q, its link clearances through the cache.
 
         Pairs are asked only when every link certifies a resolution step (otherwise the state
-        goes to the checker anyway) and then join the cached entry.
+        goes to the checker anyway) and then join the cached entry. Without a cached entry the
+        memory answers when its bounds reach every moving entity's cap (such bounds are not
+        cached: they are lower bounds, not values exact below a cap).
         """
         model, stats, cache, first_pair = self.model, self.statistics, self.cache, self.first_pair
         cap = max(caps[:first_pair], default=self.margin)
@@ -194,6 +204,10 @@ class MotionWalk:
             stats.cache_hits += 1
             placed = False
         else:
+            remembered = self.remembered(q, range(first_pair), caps, every=True)
+            if remembered is not None:
+                stats.memory_answers += first_pair
+                return self._remembered_end(q, caps, remembered)
             stats.clearance_queries += 1
             entry, placed = (cap, model.link_clearances(q, cap).tolist(), None), True
         found = self.radii([entry[1][k] for k, _ in self.links], range(first_pair))
@@ -203,20 +217,104 @@ class MotionWalk:
                     model.set_configuration(q)
                 stats.pair_queries += len(model.pair_levers)
                 entry = (entry[0], entry[1], model.pair_clearances(entry[0]).tolist())
+                placed = True
             found += self.radii([entry[2][k] for k, _ in self.pairs], range(first_pair, self.count))
         else:
             found += [-math.inf] * len(self.pairs)
         cache.put(key, entry)
+        if placed and self.memory is not None:
+            self.memory.add(q, entry[1], entry[2])
         return found
 
+    def _remembered_end(self, q: Sequence[float], caps: Sequence[float], bounds: list[float]) -> list[float]:
+        """:meth:`at_end` from the memory's ``bounds`` at q (every moving link's reaches its cap)."""
+        first_pair, columns = self.first_pair, self.columns
+        found = self.radii([bounds[columns[e]] for e in range(first_pair)], range(first_pair))
+        if not self.pairs:
+            return found
+        if min(found, default=math.inf) < self.step:
+            return found + [-math.inf] * len(self.pairs)
+        pair_entities = range(first_pair, self.count)
+        if all(bounds[columns[e]] >= caps[e] for e in pair_entities):
+            self.statistics.memory_answers += len(self.pairs)
+            return found + self.radii([bounds[columns[e]] for e in pair_entities], pair_entities)
+        model = self.model
+        model.set_configuration(q)
+        self.statistics.pair_queries += len(model.pair_levers)
+        measured = model.pair_clearances(max(caps[:first_pair], default=self.margin)).tolist()
+        return found + self.radii([measured[k] for k, _ in self.pairs], pair_entities)
+
+    def remembered(self, q: Sequence[float], entities, caps: Sequence[float], every: bool) -> list[float] | None:
+        """The memory's bounds at q (by memory column), or None when they cannot serve: with
+        ``every``, unless each of ``entities`` reaches its cap; otherwise unless one may.
+
+        The cell's best values are compared first: a lookup that cannot serve costs a few
+        comparisons instead of the numpy work.
+        """
+        memory = self.memory
+        if memory is None:
+            return None
+        best = memory.best_in_cell(q)
+        if best is None:
+            return None
+        columns = self.columns
+        if every:
+            if not all(best[columns[e]] >= caps[e] for e in entities):
+                return None
+        elif not any(best[columns[e]] >= caps[e] for e in entities):
+            return None
+        stats = self.statistics
+        stats.memory_lookups += 1
+        bounds = memory.bounds(q).tolist()
+        if every and not all(bounds[columns[e]] >= caps[e] for e in entities):
+            return None
+        return bounds
+
+    def proven_free(self, q: Sequence[float]) -> bool:
+        """Whether the memory proves q free: every moving entity's bound keeps the margin (the
+        still ones are as at the valid s1)."""
+        if self.memory is None:
+            return False
+        margin = self.margin
+        bounds = self.remembered(q, range(self.count), [margin] * self.count, every=True)
+        if bounds is None:
+            return False
+        self.statistics.memory_state_checks += 1
+        return True
+
     def inside(self, q: Sequence[float], need: list[int], caps: Sequence[float]) -> list[float]:
-        """The half-widths of the entities ``need`` (links first) at an interior configuration q."""
+        """The half-widths of the entities ``need`` (links first) at an interior configuration q.
+
+        Entities whose remembered bound reaches their cap are answered by the memory; the others
+        are measured (all links at once, kept in the memory, when most are asked)."""
+        served: dict[int, float] = {}
+        if self.memory is not None:
+            bounds = self.remembered(q, need, caps, every=False)
+            if bounds is not None:
+                columns = self.columns
+                for e in need:
+                    value = bounds[columns[e]]
+                    if value >= caps[e]:
+                        served[e] = value
+                if served:
+                    self.statistics.memory_answers += len(served)
+                    if len(served) == len(need):
+                        return self.radii([served[e] for e in need], need)
+                    measured = self._measure(q, [e for e in need if e not in served], caps)
+                    found = [served[e] if e in served else measured.pop(0) for e in need]
+                    return self.radii(found, need)
+        return self.radii(self._measure(q, need, caps), need)
+
+    def _measure(self, q: Sequence[float], need: list[int], caps: Sequence[float]) -> list[float]:
+        """The clearances of the entities ``need`` (links first) at q, from pybullet."""
         model, stats, first_pair, links = self.model, self.statistics, self.first_pair, self.links
         asked = [e for e in need if e < first_pair]
         if len(asked) >= self.whole:
             stats.clearance_queries += 1
             measured = model.link_clearances(q, max(caps[e] for e in asked)).tolist()
             found = [measured[links[e][0]] for e in asked]
+            if self.memory is not None:
+                self.memory.add(q, measured)
         elif asked:
             stats.link_queries += len(asked)
             found = model.some_link_clearances(q, [links[e][0] for e in asked], [caps[e] for e in asked])
@@ -228,7 +326,7 @@ class MotionWalk:
             stats.pair_queries += len(others)
             pairs = self.pairs
             found += model.some_pair_clearances([pairs[e - first_pair][0] for e in others], [caps[e] for e in others])
-        return self.radii(found, need)
+        return found
 
     def point(self, t: float) -> list[float]:
         """q(t) = q1 + t delta."""
@@ -269,6 +367,9 @@ class MotionWalk:
         caps = [min(max_cap, margin + v) for v in self.speeds]
         entry = self.cache.peek(self.cache.key(q2))
         end_checked = entry is None or entry[0] < max(caps[:self.first_pair], default=margin)
+        proven = end_checked and self.proven_free(q2)
+        if proven:
+            end_checked = False
         if end_checked:
             stats.state_checks += 1
             if not model.check(q2):
@@ -279,7 +380,7 @@ class MotionWalk:
             self.known_rejection = True
             return False
         found = self.at_end(q2, caps)
-        if min(found) < self.step and not end_checked:
+        if min(found) < self.step and not end_checked and not proven:
             stats.state_checks += 1
             if not model.check(q2):
                 self.end_state_collided = True

@@ -1,0 +1,112 @@
+"""The free-space memory of the certified motion check, on and off: per mission index.
+
+Usage::
+
+    python benchmarks/bench_free_space_memory.py [--seeds 41 101 102] [--samplers uniform shrink]
+                                                 [--goals 5] [--iterations 1000] [--repeats 1]
+
+Runs ``shrink-sampler plan --seed S --goals G --iterations N --json --sampler X`` once with
+``CertifiedMotionOptions(free_space_memory=False)`` and once with ``True`` (each run in a
+process of its own, the two alternating), and prints per sampler, memory setting and mission
+index (1-based), summed over the seeds: pybullet queries (clearance, link and pair queries and
+state checks), the memory's answers and end states it proved free, planning CPU seconds, and the
+geometric mean over seeds of the CPU to the first solution; then the per-index paired ratios
+on/off (geometric means over seeds and repeats). Same seeds, same OMPL seeds: the two runs
+differ only in how motions are certified, never in what is valid, so the queries are a
+deterministic proxy (the trees differ only where a memory bound changes a walk's steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def one_run(sampler: str, memory: bool, seed: int, goals: int, iterations: int) -> list[dict]:
+    """The missions of one plan run in this process, with the memory set as asked."""
+    from shrink_sampler.ompl_adapter import certified_motion_validator
+
+    options = certified_motion_validator.CertifiedMotionOptions(free_space_memory=memory)
+    # The planner builds its validator with default options; this process changes the default.
+    certified_motion_validator.CertifiedMotionOptions = lambda: options
+    from shrink_sampler.cli import main
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        main(["plan", "--seed", str(seed), "--goals", str(goals), "--iterations", str(iterations), "--json",
+              "--sampler", sampler])
+    keep = ("planning_cpu_s", "first_solution_cpu_s", "solved", "path_length", "certified_pybullet_queries",
+            "certified_clearance_queries", "certified_link_queries", "certified_pair_queries",
+            "certified_state_checks", "certified_memory_answers", "certified_memory_state_checks",
+            "certified_memory_lookups", "collision_checks", "motion_checks")
+    return [{k: m.get(k) for k in keep} for m in json.loads(out.getvalue())["missions"]]
+
+
+def _gm(values: list[float]) -> float:
+    values = [v for v in values if v and v > 0]
+    return math.exp(float(np.mean(np.log(values)))) if values else math.nan
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[41, 101, 102, 103, 104, 105])
+    parser.add_argument("--samplers", nargs="+", default=["uniform", "shrink"])
+    parser.add_argument("--goals", type=int, default=5)
+    parser.add_argument("--iterations", type=int, default=1000)
+    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--one", nargs=3, metavar=("SAMPLER", "MEMORY", "SEED"), help=argparse.SUPPRESS)
+    parser.add_argument("--save", type=Path, default=None, help="write every run's missions here (JSON)")
+    args = parser.parse_args()
+    if args.one:
+        sampler, memory, seed = args.one
+        print(json.dumps(one_run(sampler, memory == "on", int(seed), args.goals, args.iterations)))
+        return
+    runs: dict[tuple[str, str, int, int], list[dict]] = {}
+    for repeat in range(args.repeats):
+        for sampler in args.samplers:
+            for seed in args.seeds:
+                for memory in (("off", "on") if (seed + repeat) % 2 == 0 else ("on", "off")):
+                    done = subprocess.run([sys.executable, __file__, "--one", sampler, memory, str(seed),
+                                           "--goals", str(args.goals), "--iterations", str(args.iterations)],
+                                          check=True, capture_output=True, text=True)
+                    runs[sampler, memory, seed, repeat] = json.loads(done.stdout.strip().splitlines()[-1])
+                    print(f"# {sampler} {memory} seed {seed} repeat {repeat}: "
+                          f"{sum(m['planning_cpu_s'] for m in runs[sampler, memory, seed, repeat]):.2f} s",
+                          file=sys.stderr)
+    if args.save is not None:
+        args.save.write_text(json.dumps({"|".join(map(str, k)): v for k, v in runs.items()}))
+    print(f"seeds {args.seeds}, {args.goals} missions x {args.iterations} iterations, repeats {args.repeats}")
+    print(f"{'sampler':>8} {'memory':>6} {'mission':>7} {'queries':>8} {'answers':>8} {'proved':>7} "
+          f"{'cpu s':>7} {'first s gm':>10} {'solved':>6}")
+    for sampler in args.samplers:
+        for memory in ("off", "on"):
+            for index in range(args.goals):
+                missions = [runs[sampler, memory, seed, r][index] for seed in args.seeds for r in range(args.repeats)]
+                print(f"{sampler:>8} {memory:>6} {index + 1:7d} "
+                      f"{sum(m['certified_pybullet_queries'] for m in missions) / args.repeats:8.0f} "
+                      f"{sum(m['certified_memory_answers'] or 0 for m in missions) / args.repeats:8.0f} "
+                      f"{sum(m['certified_memory_state_checks'] or 0 for m in missions) / args.repeats:7.0f} "
+                      f"{sum(m['planning_cpu_s'] for m in missions) / args.repeats:7.2f} "
+                      f"{_gm([m['first_solution_cpu_s'] for m in missions]):10.4f} "
+                      f"{sum(bool(m['solved']) for m in missions):6d}")
+        print(f"{sampler:>8} {'on/off':>6} {'mission':>7} {'queries':>8} {'cpu':>8} {'first':>8}")
+        for index in range(args.goals):
+            pairs = [(runs[sampler, "on", seed, r][index], runs[sampler, "off", seed, r][index])
+                     for seed in args.seeds for r in range(args.repeats)]
+            queries = _gm([a["certified_pybullet_queries"] / b["certified_pybullet_queries"] for a, b in pairs])
+            cpu = _gm([a["planning_cpu_s"] / b["planning_cpu_s"] for a, b in pairs])
+            first = _gm([a["first_solution_cpu_s"] / b["first_solution_cpu_s"] for a, b in pairs
+                         if a["first_solution_cpu_s"] and b["first_solution_cpu_s"]])
+            print(f"{sampler:>8} {'ratio':>6} {index + 1:7d} {queries:8.3f} {cpu:8.3f} {first:8.3f}")
+
+
+if __name__ == "__main__":
+    main()
