@@ -99,7 +99,9 @@ class FreeSpaceMemory:
         self.links = link_levers.shape[0]
         self.entities = levers.shape[0]
         self.dimension = link_levers.shape[1]
-        self._periodic = np.flatnonzero(np.asarray(periodic, dtype=bool))
+        periodic = np.asarray(periodic, dtype=bool)
+        # 2 pi for the angles compared the short way round, inf (never the smaller) for the others.
+        self._turns = np.where(periodic, _TURN, math.inf) if periodic.any() else None
         self._translation = translation
         self.cell = float(cell)
         self.per_cell = per_cell
@@ -153,14 +155,13 @@ class FreeSpaceMemory:
             return None
         count = cell.count
         d = cell.configurations[:count] - np.asarray(q, dtype=float)
-        periodic = self._periodic
-        if len(periodic):
-            d[:, periodic] = (d[:, periodic] + math.pi) % _TURN - math.pi
         np.abs(d, out=d)
+        if self._turns is not None:  # |a - b| the short way round: min(|d|, 2 pi - |d|) (|d| <= 2 pi)
+            np.minimum(d, self._turns - d, out=d)
         if self._translation is not None:
             i, j = self._translation
             d[:, i] = np.hypot(d[:, i], d[:, j])
-        return (cell.clearances[:count] - d @ self._levers_t).max(axis=0)
+        return np.maximum.reduce(cell.clearances[:count] - d @ self._levers_t, axis=0)
 
     def forget_near(self, cx: float, cy: float, radius: float) -> int:
         """Drop the certificates whose base stands within ``radius`` plus their largest link
