@@ -50,6 +50,49 @@ def one_run(sampler: str, memory: bool, seed: int, goals: int, iterations: int) 
     return [{k: m.get(k) for k in keep} for m in json.loads(out.getvalue())["missions"]]
 
 
+def lookup_cost(repeats: int = 5, number: int = 4000) -> None:
+    """Microseconds of one lookup in a full cell (16 certificates of the rooms robot) next to one
+    whole-robot clearance query and one single-link query at free configurations, same process."""
+    import timeit
+
+    from shrink_sampler.collision.bullet_scene import BulletScene
+    from shrink_sampler.ompl_adapter.free_space_memory import FreeSpaceMemory
+    from shrink_sampler.robot.lever_arms import LINK_LEVER_ARMS, SELF_COLLISION_PAIRS, pair_lever_arms
+    from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, configuration_bounds
+    from shrink_sampler.world.voronoi_rooms import generate_world
+
+    world = generate_world(41)
+    rng = np.random.default_rng(0)
+    low, high = configuration_bounds(world.bounds)
+    periodic = np.isin(np.arange(len(low)), CONTINUOUS_JOINT_INDICES)
+    memory = FreeSpaceMemory(LINK_LEVER_ARMS, np.stack([pair_lever_arms(a, b) for a, b in SELF_COLLISION_PAIRS]),
+                             periodic, (0, 1), cell=0.5, per_cell=16)
+    with BulletScene(world) as scene:
+        free = []
+        while len(free) < 64:
+            q = rng.uniform(low, high)
+            if not scene.in_collision(q):
+                free.append(q.tolist())
+        centre = free[0]
+        for _ in range(16):
+            q = np.array(centre) + rng.normal(scale=0.05, size=len(centre))
+            q[:2] = centre[:2]
+            memory.add(q, scene.link_clearances(q, 1.0).tolist(), [0.2] * len(SELF_COLLISION_PAIRS))
+        probe = list(centre)
+        cycle = iter(range(10 ** 9))
+
+        def whole() -> None:
+            scene.link_clearances(free[next(cycle) % 64], 1.0)
+
+        def one_link() -> None:
+            scene.some_link_clearances(free[next(cycle) % 64], [4], [0.5])
+
+        for name, call in (("memory lookup (16 certificates)", lambda: memory.bounds(probe).tolist()),
+                           ("whole-robot clearance query", whole), ("one link's clearance query", one_link)):
+            best = min(timeit.repeat(call, number=number, repeat=repeats)) / number
+            print(f"{name:>34}: {1e6 * best:6.1f} us")
+
+
 def _gm(values: list[float]) -> float:
     values = [v for v in values if v and v > 0]
     return math.exp(float(np.mean(np.log(values)))) if values else math.nan
@@ -64,7 +107,12 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--one", nargs=3, metavar=("SAMPLER", "MEMORY", "SEED"), help=argparse.SUPPRESS)
     parser.add_argument("--save", type=Path, default=None, help="write every run's missions here (JSON)")
+    parser.add_argument("--lookup-cost", action="store_true",
+                        help="only time one memory lookup against pybullet's clearance queries, in this process")
     args = parser.parse_args()
+    if args.lookup_cost:
+        lookup_cost()
+        return
     if args.one:
         sampler, memory, seed = args.one
         print(json.dumps(one_run(sampler, memory == "on", int(seed), args.goals, args.iterations)))
