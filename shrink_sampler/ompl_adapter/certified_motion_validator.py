@@ -108,6 +108,17 @@ state, about 10 clearance queries saved per catch, a net loss; so ``known_interi
 ask) by default (``benchmarks/bench_glue.py --known-interior 8`` measures it). The walk
 itself lives in :mod:`~shrink_sampler.ompl_adapter.certified_walk`.
 
+The free-space memory. With ``free_space_memory`` set, every clearance of the whole robot the
+walk measures is also kept by place
+(:class:`~shrink_sampler.ompl_adapter.free_space_memory.FreeSpaceMemory`, for the validator's
+life, so across a run's missions): at a configuration q that is no cached end state, a kept
+certificate (q', D) bounds each entity's clearance below by ``D_e - B_e(q, q')``, B_e the
+lever-arm bound of 1 from q' to q, with the same margin rule. An entity whose bound reaches the
+cap the walk would ask needs no query; an end state whose moving entities all keep the margin
+needs no check. It changes only how a stretch is certified, never what is valid. It is off by
+default: on ``plan --goals 5`` it answered about 4 % of the clearances asked, too few to pay
+for its lookups (docs/performance.md, "Free-space memory").
+
 :class:`CertifiedMotionStatistics` reports the share of accepted motion length that was
 certified (the rest was checked discretely) and how many queries the cache answered.
 """
@@ -306,7 +317,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
             self.memory.clear()
 
     def forget_near(self, center, radius: float) -> int:
-        """Forget the cached end states a box put near ``center`` may touch; returns how many.
+        """Forget the cached end states and certificates a box put near ``center`` may touch; returns how many.
 
         After a box is added or moved to within ``radius`` of the floor point ``center`` (the
         robot's horizontal reach from its base axis plus the box's half-diagonal), a cached
@@ -314,7 +325,8 @@ class CertifiedMotionValidator(ob.MotionValidator):
         ``radius`` plus that entry's cap of ``center``: elsewhere every link stays farther than
         the cap from the box, and a value measured with cap c is exact only below c anyway.
         Removing a box only grows clearances, so the cached values stay lower bounds (sound)
-        and need no call.
+        and need no call. The free-space memory drops its certificates by the same rule, with
+        each certificate's largest link clearance for the cap; the count includes them.
         """
         cx, cy, radius = float(center[0]), float(center[1]), float(radius)
         # Keys are the configurations' values; entry[0] is the cap the clearance was measured with.

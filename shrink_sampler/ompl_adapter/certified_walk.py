@@ -15,7 +15,10 @@ clearances of motions' end states; :class:`MotionWalk` walks one motion s1 -> s2
 - :meth:`MotionWalk.next_point`, :meth:`MotionWalk.caps_for`, :meth:`MotionWalk.absorb`,
   :meth:`MotionWalk.join`: one step of the walk (where to ask next, how far to look, how the
   new certificates extend each entity's free stretch, and the common prefix they make);
-- :meth:`MotionWalk.run`: the walk to its verdict.
+- :meth:`MotionWalk.run`: the walk to its verdict;
+- :meth:`MotionWalk.remembered`, :meth:`MotionWalk.proven_free`: what a
+  :class:`~shrink_sampler.ompl_adapter.free_space_memory.FreeSpaceMemory` (if given) answers
+  instead of a query or a check.
 
 The state of the walk: ``free[e]`` (entity e is certified on [covered, free[e]]), ``target[e]``
 (from there on the end state's certificate covers it), ``pending[e]`` (its certificates not
