@@ -374,3 +374,70 @@ def test_a_box_added_drops_the_certificates_it_may_touch_and_the_rest_still_hold
         assert too_large > 0
     finally:
         rooms.close()
+
+
+@pytest.mark.slow
+def test_remembered_bounds_of_the_iiwa_hold_for_its_links_and_self_pairs():
+    """The generic robot (a fixed-base iiwa by its shelf, one bucket, self pairs measured): bounds
+    near and past remembered certificates never exceed pybullet's fresh links' and pairs' clearances."""
+    from shrink_sampler.ompl_adapter.bindings import ob
+    from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
+    from shrink_sampler.ompl_adapter.motion_clearances import RobotClearances
+    from shrink_sampler.ompl_adapter.robot_validity_checker import RobotValidityChecker
+    from shrink_sampler.ompl_adapter.seeding import seed_ompl
+    from shrink_sampler.scenarios.arm_shelf import ArmShelfScene, _joint_space
+
+    scene, reference = ArmShelfScene(), ArmShelfScene()
+    try:
+        space = _joint_space(scene.chain, 0.05)
+        seed_ompl(5)
+        si = ob.SpaceInformation(space)
+        validity = RobotValidityChecker(si, scene.checker)
+        si.setStateValidityChecker(validity)
+        clearances = RobotClearances(si, validity, scene.chain)
+        validator = CertifiedMotionValidator(si, clearances,
+                                             CertifiedMotionOptions(free_space_memory=True, memory_per_cell=400))
+        si.setup()
+        sampler = space.allocDefaultStateSampler()
+        s1, s2, scratch = ob.State(space), ob.State(space), ob.State(space)
+        reach = 0.2 * space.getMaximumExtent()
+        for _ in range(150):
+            sampler.sampleUniform(s1())
+            if reference.checker.in_collision(validity.configuration(s1())):
+                continue
+            sampler.sampleUniform(s2())
+            distance = space.distance(s1(), s2())
+            if distance > reach:
+                space.interpolate(s1(), s2(), reach / distance, scratch())
+                space.copyState(s2(), scratch())
+            validator.checkMotion(s1(), s2())
+        memory = validator.memory
+        certificates = memory.certificates()
+        assert len(certificates) > 50
+        levers = np.vstack([clearances.link_levers, clearances.pair_levers])
+        fastest = levers[int(np.argmax(levers.sum(axis=1)))]
+        moving = levers.sum(axis=1) > 0  # a link no joint moves (the base on its table) never changes
+        rng = np.random.default_rng(2)
+        checker, pairs = reference.checker, range(len(reference.checker.self_pairs))
+        proven = outside = 0
+        for k in rng.choice(len(certificates), size=60, replace=False):
+            centre, values = certificates[k]
+            spread = float(np.max(values[np.isfinite(values)]))
+            for _ in range(5):
+                direction = rng.normal(size=centre.size)
+                q = centre + direction / float(np.abs(direction) @ fastest) * spread * rng.uniform(0.0, 1.5)
+                bounds = memory.bounds(q)
+                fresh = np.concatenate([checker.link_clearances(q, 2.0),
+                                        checker.some_self_pair_clearances(pairs, [2.0] * len(pairs))])
+                finite = np.isfinite(bounds)
+                assert np.all(bounds[finite] <= fresh[finite] + TOLERANCE), (q, bounds, fresh)
+                if np.all(bounds[moving] >= validator.options.margin):
+                    proven += 1
+                    assert not checker.in_collision(q)
+                elif np.any(bounds[moving] < 0.0):
+                    outside += 1
+        print("proven free", proven, "outside", outside, "certificates", len(certificates))
+        assert proven > 20 and outside > 20
+    finally:
+        scene.close()
+        reference.close()
