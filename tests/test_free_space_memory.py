@@ -46,6 +46,13 @@ def test_angles_are_compared_the_short_way_round_and_a_planar_slide_by_its_lengt
     circle.add([math.pi - 0.01], [0.5])
     assert circle.bounds([-math.pi + 0.01])[0] == pytest.approx(0.5 - 0.7 * 0.02)
     assert circle.bounds([0.0])[0] == pytest.approx(0.5 - 0.7 * (math.pi - 0.01))
+    # The walk's interior points are not wrapped: pi + 0.05 is -pi + 0.05, 0.06 from pi - 0.01.
+    assert circle.bounds([math.pi + 0.05])[0] == pytest.approx(0.5 - 0.7 * 0.06)
+    wrapped = FreeSpaceMemory(np.array([[0.7]]), np.zeros((0, 1)), np.array([True]), None)
+    wrapped.add([-math.pi + 0.01], [0.5])
+    for turned in (math.pi + 0.05, 3 * math.pi + 0.05, -math.pi - 0.03):
+        short = abs((turned - (-math.pi + 0.01) + math.pi) % (2 * math.pi) - math.pi)
+        assert wrapped.bounds([turned])[0] == pytest.approx(0.5 - 0.7 * short)
     # A disc on a plane (x, y) and a pair that the slide does not move relative to each other.
     plane = FreeSpaceMemory(np.array([[1.0, 1.0, 0.2]]), np.array([[0.0, 0.0, 0.3]]), np.array([False, False, True]),
                             (0, 1), cell=10.0)
@@ -262,8 +269,9 @@ class _Rooms:
 def test_remembered_bounds_hold_in_pybullet_near_and_just_outside_the_certificates():
     """States drawn around remembered certificates, out to 1.5 times their reach: every bound is
     at most the clearance measured afresh, and every state the memory proves free is free."""
-    from shrink_sampler.robot.model import JOINT_NAMES
+    from shrink_sampler.robot.model import CONTINUOUS_JOINT_INDICES, JOINT_NAMES
 
+    periodic = np.isin(np.arange(len(JOINT_NAMES)), CONTINUOUS_JOINT_INDICES)
     rooms = _Rooms(101)
     rng = np.random.default_rng(21)
     try:
@@ -287,6 +295,11 @@ def test_remembered_bounds_hold_in_pybullet_near_and_just_outside_the_certificat
                 fresh = rooms.fresh(q)
                 finite = np.isfinite(bounds)
                 assert np.all(bounds[finite] <= fresh[finite] + TOLERANCE), (q, bounds, fresh)
+                # The same pose with its angles a turn away (the walk's interior points are not wrapped).
+                turned = q + 2.0 * math.pi * rng.choice([-1.0, 1.0], size=q.size) * periodic
+                again = memory.bounds(turned)
+                assert np.allclose(again, bounds, atol=1e-9, equal_nan=True)
+                assert np.all(again[finite] <= rooms.fresh(turned)[finite] + TOLERANCE)
                 if np.all(bounds >= rooms.validator.options.margin):
                     proven += 1
                     assert not rooms.reference.in_collision(q)

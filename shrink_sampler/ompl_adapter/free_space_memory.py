@@ -156,8 +156,12 @@ class FreeSpaceMemory:
         count = cell.count
         d = cell.configurations[:count] - np.asarray(q, dtype=float)
         np.abs(d, out=d)
-        if self._turns is not None:  # |a - b| the short way round: min(|d|, 2 pi - |d|) (|d| <= 2 pi)
-            np.minimum(d, self._turns - d, out=d)
+        if self._turns is not None:
+            # The short way round: r = |d| mod 2 pi, then min(r, 2 pi - r). The walk's interior
+            # points are not wrapped (q1 + t delta may pass pi), so |d| may exceed 2 pi.
+            turns = self._turns
+            np.remainder(d, turns, out=d)  # x mod inf is x (x >= 0): the other values stay
+            np.minimum(d, turns - d, out=d)
         if self._translation is not None:
             i, j = self._translation
             d[:, i] = np.hypot(d[:, i], d[:, j])
