@@ -24,7 +24,9 @@ least the cap it would have asked pybullet for needs no query).
 
 Where certificates are kept: a hash grid on the planar base's (x, y) (one bucket for a robot
 without one), ``per_cell`` certificates per cell in a ring (the oldest out first), as numpy
-arrays, so a lookup is a handful of numpy calls over at most ``per_cell`` rows. A certificate
+arrays, so a lookup is a handful of numpy calls over at most ``per_cell`` rows. The base stays
+on the floor, so the memory holds at most ``per_cell`` times the cells the floor covers (the
+rooms' 10 x 6 m floor, 0.5 m cells, 16 per cell: 3,840 certificates, about 0.5 MB). A certificate
 is looked up only from its own cell: which certificates are looked at decides how often a
 bound helps, never whether it holds.
 
@@ -108,7 +110,8 @@ class FreeSpaceMemory:
         self._cells: dict[tuple[int, int], _Cell] = {}
 
     def __len__(self) -> int:
-        return sum(cell.count for cell in self._cells.values())
+        """Certificates kept (those dropped by :meth:`forget_near` not counted)."""
+        return sum(int(np.isfinite(cell.clearances[:cell.count]).any(axis=1).sum()) for cell in self._cells.values())
 
     def _key(self, q: Sequence[float]) -> tuple[int, int]:
         if self._translation is None:
