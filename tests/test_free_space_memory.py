@@ -265,7 +265,6 @@ class _Rooms:
         return np.concatenate([links, pairs])
 
 
-@pytest.mark.slow
 def test_remembered_bounds_hold_in_pybullet_near_and_just_outside_the_certificates():
     """States drawn around remembered certificates, out to 1.5 times their reach: every bound is
     at most the clearance measured afresh, and every state the memory proves free is free."""
@@ -348,7 +347,6 @@ def test_motions_certified_through_the_memory_are_free_and_never_weaker_than_dis
         rooms.close()
 
 
-@pytest.mark.slow
 def test_a_box_added_drops_the_certificates_it_may_touch_and_the_rest_still_hold():
     from shrink_sampler.collision.bullet_scene import BulletScene
     from shrink_sampler.robot.model import ARM_REACH, BASE_RADIUS
