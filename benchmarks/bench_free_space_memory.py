@@ -12,8 +12,11 @@ index (1-based), summed over the seeds: pybullet queries (clearance, link and pa
 state checks), the memory's answers and end states it proved free, planning CPU seconds, and the
 geometric mean over seeds of the CPU to the first solution; then the per-index paired ratios
 on/off (geometric means over seeds and repeats). Same seeds, same OMPL seeds: the two runs
-differ only in how motions are certified, never in what is valid, so the queries are a
-deterministic proxy (the trees differ only where a memory bound changes a walk's steps).
+differ only in how motions are certified, never in what is valid. A verdict can differ only for
+a motion that collides between resolution states (the certificates decide which gaps are
+checked state by state), and a free prefix where it ends, so the trees stay nearly alike; the
+queries are deterministic (the same on every run of one arm). ``--lookup-cost`` only times one
+lookup against pybullet's clearance queries in this process.
 """
 
 from __future__ import annotations
