@@ -108,6 +108,17 @@ state, about 10 clearance queries saved per catch, a net loss; so ``known_interi
 ask) by default (``benchmarks/bench_glue.py --known-interior 8`` measures it). The walk
 itself lives in :mod:`~shrink_sampler.ompl_adapter.certified_walk`.
 
+The free-space memory. With ``free_space_memory`` set, every clearance of the whole robot the
+walk measures is also kept by place
+(:class:`~shrink_sampler.ompl_adapter.free_space_memory.FreeSpaceMemory`, for the validator's
+life, so across a run's missions): at a configuration q that is no cached end state, a kept
+certificate (q', D) bounds each entity's clearance below by ``D_e - B_e(q, q')``, B_e the
+lever-arm bound of 1 from q' to q, with the same margin rule. An entity whose bound reaches the
+cap the walk would ask needs no query; an end state whose moving entities all keep the margin
+needs no check. It changes only how a stretch is certified, never what is valid. It is off by
+default: on ``plan --goals 5`` it answered about 4 % of the clearances asked, too few to pay
+for its lookups (docs/performance.md, "Free-space memory").
+
 :class:`CertifiedMotionStatistics` reports the share of accepted motion length that was
 certified (the rest was checked discretely) and how many queries the cache answered.
 """
@@ -123,8 +134,9 @@ import numpy as np
 from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter.bindings import ob
 from shrink_sampler.ompl_adapter.certified_walk import EndpointCache, Levers, MotionWalk
+from shrink_sampler.ompl_adapter.free_space_memory import FreeSpaceMemory
 from shrink_sampler.ompl_adapter.motion_clearances import MotionClearances
-from shrink_sampler.validation import require_integer, require_number
+from shrink_sampler.validation import require_bool, require_integer, require_number
 
 __all__ = ["CertifiedMotionOptions", "CertifiedMotionStatistics", "CertifiedMotionValidator"]
 
@@ -146,12 +158,23 @@ class CertifiedMotionOptions:
         States along a motion asked of ``known_collision`` (if given) before the walk, in one
         call; 0 never asks (module docstring: with today's ``is_carved`` asking costs more than
         it saves).
+    free_space_memory : bool
+        Keep every whole-robot clearance measured as a certificate by place
+        (:class:`~shrink_sampler.ompl_adapter.free_space_memory.FreeSpaceMemory`, module
+        docstring), for the rest of the validator's life.
+    memory_cell : float
+        Side of the memory's grid cells on the base's (x, y), metres.
+    memory_per_cell : int
+        Certificates the memory keeps per cell, the oldest out first.
     """
 
     margin: float = 0.005
     max_cap: float = 1.0
     cache_size: int = 20000
     known_interior: int = 0
+    free_space_memory: bool = False
+    memory_cell: float = 0.5
+    memory_per_cell: int = 16
 
     def __post_init__(self) -> None:
         require_number("margin (metres)", self.margin, positive=True)
@@ -160,6 +183,9 @@ class CertifiedMotionOptions:
                                      f"got {self.max_cap}")
         require_integer("cache_size", self.cache_size, minimum=0)
         require_integer("known_interior", self.known_interior, minimum=0)
+        require_bool("free_space_memory", self.free_space_memory)
+        require_number("memory_cell (metres)", self.memory_cell, positive=True)
+        require_integer("memory_per_cell", self.memory_per_cell, minimum=1)
 
 
 @dataclass
@@ -185,6 +211,12 @@ class CertifiedMotionStatistics:
         Clearance queries of end states answered by the cache (not counted in ``clearance_queries``).
     known_rejections : int
         Motions rejected by ``known_collision`` alone, with no pybullet query.
+    memory_lookups : int
+        Numpy lookups of the free-space memory (those its cells' best values allowed).
+    memory_answers : int
+        Link and pair clearances the memory answered instead of pybullet.
+    memory_state_checks : int
+        End states the memory proved free, not handed to the validity checker.
     accepted_length, certified_length : float
         OMPL-metric length of the motions found valid, and the part of it on certified stretches.
     """
@@ -196,6 +228,9 @@ class CertifiedMotionStatistics:
     state_checks: int = 0
     cache_hits: int = 0
     known_rejections: int = 0
+    memory_lookups: int = 0
+    memory_answers: int = 0
+    memory_state_checks: int = 0
     accepted_length: float = 0.0
     certified_length: float = 0.0
 
@@ -265,17 +300,24 @@ class CertifiedMotionValidator(ob.MotionValidator):
         self.known_rejection = False
         #: End states' clearances (configuration values -> cap, link and pair clearances).
         self._cache = EndpointCache(self.options.cache_size)
+        #: Clearance certificates by place (``options.free_space_memory``), or None.
+        self.memory = (FreeSpaceMemory(clearances.link_levers, clearances.pair_levers, clearances.periodic,
+                                       clearances.translation, self.options.memory_cell,
+                                       self.options.memory_per_cell)
+                       if self.options.free_space_memory else None)
 
     def reset(self) -> None:
         """Zero the statistics (the cache stays: the world has not changed)."""
         self.statistics = CertifiedMotionStatistics()
 
     def clear_cache(self) -> None:
-        """Forget every cached clearance (after the world changed)."""
+        """Forget every cached clearance and remembered certificate (after the world changed)."""
         self._cache.clear()
+        if self.memory is not None:
+            self.memory.clear()
 
     def forget_near(self, center, radius: float) -> int:
-        """Forget the cached end states a box put near ``center`` may touch; returns how many.
+        """Forget the cached end states and certificates a box put near ``center`` may touch; returns how many.
 
         After a box is added or moved to within ``radius`` of the floor point ``center`` (the
         robot's horizontal reach from its base axis plus the box's half-diagonal), a cached
@@ -283,11 +325,15 @@ class CertifiedMotionValidator(ob.MotionValidator):
         ``radius`` plus that entry's cap of ``center``: elsewhere every link stays farther than
         the cap from the box, and a value measured with cap c is exact only below c anyway.
         Removing a box only grows clearances, so the cached values stay lower bounds (sound)
-        and need no call.
+        and need no call. The free-space memory drops its certificates by the same rule, with
+        each certificate's largest link clearance for the cap; the count includes them.
         """
         cx, cy, radius = float(center[0]), float(center[1]), float(radius)
         # Keys are the configurations' values; entry[0] is the cap the clearance was measured with.
-        return self._cache.forget_where(lambda key, entry: math.hypot(key[0] - cx, key[1] - cy) < radius + entry[0])
+        dropped = self._cache.forget_where(lambda key, entry: math.hypot(key[0] - cx, key[1] - cy) < radius + entry[0])
+        if self.memory is not None:  # the same rule, with each certificate's largest link clearance
+            dropped += self.memory.forget_near(cx, cy, radius)
+        return dropped
 
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
         valid, reached = self._walk(s1, s2, end_first=not last_valid)
@@ -302,7 +348,7 @@ class CertifiedMotionValidator(ob.MotionValidator):
         """(valid, t): t is where the free prefix [0, t] that the walk established ends."""
         self.statistics.motions += 1
         walk = MotionWalk(self._space, self.clearances, self.options.margin, self.options.max_cap, self._cache,
-                          self.statistics, s1, s2, self._scratch, self._levers)
+                          self.statistics, s1, s2, self._scratch, self._levers, self.memory)
         valid, reached = walk.run(end_first, self.known_collision if self.consult_knowledge else None,
                                   self.options.known_interior)
         self.end_state_collided = walk.end_state_collided
