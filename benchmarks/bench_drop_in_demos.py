@@ -54,7 +54,9 @@ from shrink_sampler.ompl_adapter import ob, og
 from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 
 PLANNERS = ("RRT", "RRTConnect", "RRTstar")
-SAMPLERS = ("uniform", "shrink")
+SAMPLERS = ("uniform", "shrink", "oracle")
+#: Valid states pre-drawn for the oracle sampler (drawn again, from its rng, when used up).
+ORACLE_POINTS = 1 << 16
 #: Maze geometry of the generated maze (that of OMPL's demos/constraint/mazes/normal.ppm).
 MAZE_CELLS, CORRIDOR, WALL, BORDER, MAZE_SIZE = 10, 19, 19, 43, 450
 #: The disc of the optimal-planning problem.
@@ -164,6 +166,8 @@ class Problem:
     start: tuple[float, float]
     goal: tuple[float, float]
     resolution: Callable[[ob.StateSpace], float] | None
+    #: ``valid_points(rng, n)``: n states (n, 2) uniform over the valid ones (the oracle's draws).
+    valid_points: Callable[[np.random.Generator, int], np.ndarray]
 
 
 def maze_problem(light: np.ndarray, name: str) -> Problem:
@@ -189,8 +193,17 @@ def maze_problem(light: np.ndarray, name: str) -> Problem:
             return False
         return is_valid
 
+    def valid_points(rng: np.random.Generator, n: int) -> np.ndarray:
+        chosen = np.empty((0, 2))
+        while chosen.shape[0] < n:
+            q = rng.uniform((0.0, 0.0), (float(w), float(h)), size=(2 * n, 2))
+            chosen = np.vstack([chosen, q[light[np.minimum(q[:, 1].astype(int), max_h),
+                                                np.minimum(q[:, 0].astype(int), max_w)]]])
+        return chosen[:n]
+
     start, goal = border_runs(light)
-    return Problem(name, make_space, make_checker, start, goal, lambda space: 1.0 / space.getMaximumExtent())
+    return Problem(name, make_space, make_checker, start, goal, lambda space: 1.0 / space.getMaximumExtent(),
+                   valid_points)
 
 
 def optimal_problem() -> Problem:
@@ -213,7 +226,46 @@ def optimal_problem() -> Problem:
             return False
         return is_valid
 
-    return Problem("optimal", make_space, make_checker, (0.0, 0.0), (1.0, 1.0), None)
+    def valid_points(rng: np.random.Generator, n: int) -> np.ndarray:
+        chosen = np.empty((0, 2))
+        while chosen.shape[0] < n:
+            q = rng.uniform(0.0, 1.0, size=(2 * n, 2))
+            chosen = np.vstack([chosen, q[np.hypot(q[:, 0] - cx, q[:, 1] - cy) - DISC_RADIUS > 0.0]])
+        return chosen[:n]
+
+    return Problem("optimal", make_space, make_checker, (0.0, 0.0), (1.0, 1.0), None, valid_points)
+
+
+# ---------------------------------------------------------------------------------- the oracle
+class OracleSampler(ob.StateSampler):
+    """The ceiling of any Python sampler here: valid states only, through the same C++ -> Python call.
+
+    ``sampleUniform`` hands out pre-drawn valid states (x, y) written straight into the state,
+    about the least a Python ``sampleUniform`` can do; near and Gaussian draws are the
+    default sampler's (RRT, RRTConnect and RRT* call only ``sampleUniform``).
+    """
+
+    def __init__(self, space: ob.StateSpace, valid_points: Callable[[np.random.Generator, int], np.ndarray],
+                 rng: np.random.Generator, points: list) -> None:
+        super().__init__(space)
+        self._default = space.allocDefaultStateSampler()
+        self._valid_points, self._rng = valid_points, rng
+        self._points, self._next = points, 0
+
+    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+        i = self._next
+        if i >= len(self._points):
+            self._points, i = self._valid_points(self._rng, ORACLE_POINTS).tolist(), 0
+        x, y = self._points[i]
+        state[0] = x
+        state[1] = y
+        self._next = i + 1
+
+    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+        self._default.sampleUniformNear(state, near, distance)
+
+    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
+        self._default.sampleGaussian(state, mean, stdDev)
 
 
 # ---------------------------------------------------------------------------------- runs
@@ -236,6 +288,16 @@ def run_once(problem: Problem, planner_name: str, sampler_name: str, seed: int, 
                 carve_cpu[0] += time.process_time() - began
         else:
             carve = sampler.carve_box
+    oracles: list[OracleSampler] = []
+    if sampler_name == "oracle":
+        rng = np.random.default_rng(seed)
+        points = problem.valid_points(rng, ORACLE_POINTS).tolist()  # drawn before the clock starts
+
+        def allocate(s: ob.StateSpace) -> OracleSampler:
+            oracles.append(OracleSampler(s, problem.valid_points, rng, points))
+            return oracles[-1]
+
+        space.setStateSamplerAllocator(ob.StateSamplerAllocator(allocate))
     information = ob.SpaceInformation(space)
     information.setStateValidityChecker(ob.StateValidityCheckerFn(problem.make_checker(carve, counts)))
     if problem.resolution is not None:
@@ -269,26 +331,33 @@ def run_once(problem: Problem, planner_name: str, sampler_name: str, seed: int, 
                       sampler_used=bool(sampler.check(planner).used))
         if time_carves:
             record["carve_cpu_s"] = carve_cpu[0]
+    if sampler_name == "oracle":
+        record.update(samples=sum(o._next for o in oracles), samplers=len(oracles))
     return record
 
 
-def summary(records: list[dict], problem: str, planner: str) -> str:
+def summary(records: list[dict], problem: str, planner: str, sampler: str) -> str:
+    """One table row: ``sampler`` against uniform sampling on one problem and planner."""
     by = {(r["sampler"], r["seed"]): r for r in records if r["problem"] == problem and r["planner"] == planner}
-    seeds = sorted({seed for _, seed in by})
-    solved = {s: sum(by[(s, seed)]["solved"] for seed in seeds) for s in SAMPLERS}
-    lost = [seed for seed in seeds if by[("uniform", seed)]["solved"] and not by[("shrink", seed)]["solved"]]
-    both = [seed for seed in seeds if by[("uniform", seed)]["solved"] and by[("shrink", seed)]["solved"]]
+    seeds = sorted({seed for name, seed in by if name == sampler})
+    solved = {s: sum(by[(s, seed)]["solved"] for seed in seeds) for s in ("uniform", sampler)}
+    lost = [seed for seed in seeds if by[("uniform", seed)]["solved"] and not by[(sampler, seed)]["solved"]]
+    both = [seed for seed in seeds if by[("uniform", seed)]["solved"] and by[(sampler, seed)]["solved"]]
     cell = "n/a"
     if len(both) >= 2:
-        logs = np.log([by[("shrink", s)]["cpu_s"] / by[("uniform", s)]["cpu_s"] for s in both])
+        logs = np.log([by[(sampler, s)]["cpu_s"] / by[("uniform", s)]["cpu_s"] for s in both])
         half = stats.t.ppf(0.975, len(logs) - 1) * logs.std(ddof=1) / math.sqrt(len(logs))
         cell = f"{math.exp(logs.mean()):.2f} [{math.exp(logs.mean() - half):.2f}, {math.exp(logs.mean() + half):.2f}]"
-    medians = {s: np.median([by[(s, seed)]["cpu_s"] for seed in both]) if both else math.nan for s in SAMPLERS}
-    carves = np.median([by[("shrink", seed)]["carves"] for seed in seeds])
-    free = np.median([by[("shrink", seed)]["free_fraction"] for seed in seeds])
-    return (f"| {problem} | {planner} | {solved['uniform']}/{len(seeds)} | {solved['shrink']}/{len(seeds)} | "
-            f"{lost if lost else '-'} | {cell} | {medians['uniform']:.3f} | {medians['shrink']:.3f} | "
-            f"{carves:.0f} | {free:.4f} |")
+    medians = {s: np.median([by[(s, seed)]["cpu_s"] for seed in both]) if both else math.nan
+               for s in ("uniform", sampler)}
+    if sampler == "shrink":
+        carves = f"{np.median([by[(sampler, seed)]['carves'] for seed in seeds]):.0f}"
+        free = f"{np.median([by[(sampler, seed)]['free_fraction'] for seed in seeds]):.4f}"
+    else:
+        carves = free = "-"
+    return (f"| {problem} | {planner} | {sampler} | {solved['uniform']}/{len(seeds)} | {solved[sampler]}/{len(seeds)} | "
+            f"{lost if lost else '-'} | {cell} | {medians['uniform'] * 1e3:.2f} | {medians[sampler] * 1e3:.2f} | "
+            f"{carves} | {free} |")
 
 
 def main() -> None:
@@ -300,6 +369,8 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=10.0, help="CPU seconds per run")
     parser.add_argument("--planners", nargs="+", choices=PLANNERS, default=list(PLANNERS))
     parser.add_argument("--depth", type=int, default=8, help="tree depth of the shrinking sampler (README: 8)")
+    parser.add_argument("--samplers", nargs="+", choices=SAMPLERS[1:], default=["shrink"],
+                        help="compared with uniform sampling (oracle: valid states only, the ceiling)")
     parser.add_argument("--time-carves", action="store_true", help="also measure the CPU spent in carve_box")
     parser.add_argument("--json", type=Path, default=None, help="write every run here")
     args = parser.parse_args()
@@ -314,17 +385,18 @@ def main() -> None:
     for problem in problems:
         for planner in args.planners:
             for seed in seeds:
-                for sampler in SAMPLERS:
+                for sampler in ["uniform", *args.samplers]:
                     records.append(run_once(problem, planner, sampler, seed, args.budget, args.depth,
                                             args.time_carves))
     print(f"seeds {seeds.start}..{seeds.stop - 1}, {args.budget:g} CPU s per run, tree depth {args.depth}; "
           "ratio: geometric mean of shrink / uniform CPU to the first solution over seeds both solved [95 % CI]")
-    print("| problem | planner | uniform solved | shrink solved | lost by shrink (seeds) | CPU ratio "
-          "| median CPU s uniform | median CPU s shrink | carves (median) | free fraction (median) |")
-    print("|---|---|---:|---:|---|---|---:|---:|---:|---:|")
+    print("| problem | planner | sampler | uniform solved | sampler solved | lost (seeds) | CPU ratio "
+          "| median CPU ms uniform | median CPU ms sampler | carves (median) | free fraction (median) |")
+    print("|---|---|---|---:|---:|---|---|---:|---:|---:|---:|")
     for problem in problems:
         for planner in args.planners:
-            print(summary(records, problem.name, planner))
+            for sampler in args.samplers:
+                print(summary(records, problem.name, planner, sampler))
     if args.json:
         atomic_write_text(args.json, json.dumps(records, indent=1))
 

@@ -31,10 +31,11 @@ space's own default sampler, so any OMPL space works:
     succeeds.
 
 While nothing is carved, all three hand out the default sampler's draw unchanged (same law).
-The tracked reals are written back with ``copyToReals`` / ``copyFromReals``. Writing them
-directly into a RealVector state would save about 0.7 of the 4 us a ``sampleUniform`` costs
-after a carve, against some 200 us per RRT* iteration of the point-2d scenario
-(benchmarks/bench_drop_in.py): not worth a second code path.
+The tracked reals are written back with ``copyToReals`` / ``copyFromReals``, except in a
+``RealVectorStateSpace``, whose coordinates are written in place (``state[i] = value``); when
+every real of such a space is tracked, ``sampleUniform`` after a carve does not call the
+default sampler at all (the tree draw replaces all of it). Where a validity check costs a
+microsecond (OMPL's 2-D demos) these crossings are most of what the sampler costs a planner.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -50,10 +52,11 @@ import numpy as np
 from shrink_sampler.carving.penetration_certificate import boxes_within_bounds
 from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, SamplerCore
 from shrink_sampler.errors import ConfigurationError, FileFormatError
-from shrink_sampler.ompl_adapter.bindings import ob, ou, require_sampler_allocator
+from shrink_sampler.ompl_adapter.bindings import ob, require_sampler_allocator
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
 from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler
+from shrink_sampler.ompl_adapter.tracked_real_draws import TrackedRealDraws
 from shrink_sampler.tree import SampleSpaceTree
 from shrink_sampler.tree.voxel_blocks import VoxelBlock, voxel_aligned_box
 from shrink_sampler.tree.voxel_grid import flat_floats
@@ -71,6 +74,14 @@ WARN_AFTER_CARVES = 50
 
 #: Carves kept waiting at most while no OMPL sampler is allocated (beyond, they are applied).
 MAX_DEFERRED = 100_000
+
+#: Boxes :meth:`ShrinkingSampler.carve_box` answers without checking them again (carved before,
+#: or holding no whole cell), as given; the oldest are forgotten beyond this.
+KNOWN_BOXES = 4096
+_CARVED, _SMALL = "carved", "small"
+
+#: Tree draws in the first batch of ``sampleUniform`` (batches double up to ``batch_size``).
+FIRST_ROWS = 16
 
 #: Separates the caller's signature from the tracked indices in a saved tree's signature.
 _TRACKED_TAG = "|tracked="
@@ -172,6 +183,9 @@ class ShrinkingSampler:
         # Gaussian deviations; inf where it draws that subspace uniformly instead (zero share).
         scale = np.array([c.near_scale for c in self.coordinates])
         self._near_scale = np.where(scale > 0, scale, np.inf)
+        # Per axis as plain floats (carve_box's checks run on every hit of a validity checker).
+        self._axes = [(lo, hi, (hi - lo) / 2**depth, bool(p))
+                      for lo, hi, p in zip(self.low.tolist(), self.high.tolist(), self.periodic.tolist())]
         try:
             self._reset_tree()
         except ValueError as error:  # the tree's own limits on dimensions and depth
@@ -284,9 +298,11 @@ class ShrinkingSampler:
         Returns
         -------
         int
-            Voxels newly removed. The tree remembers the boxes it carved, so a box carved
-            before returns 0 in about a microsecond and a validity checker may carve an
-            obstacle on every hit.
+            Voxels newly removed. The last ``KNOWN_BOXES`` boxes given (as given: the same
+            numbers in a tuple, list or array) are remembered, and a box given before returns
+            0 in about a microsecond, without being checked again; a box narrower than a cell
+            returns 0 after its checks, without reaching the tree. A validity checker may
+            carve what it hits on every hit.
 
         Raises
         ------
@@ -294,14 +310,44 @@ class ShrinkingSampler:
             Naming the axis: wrong shape, NaN, ``low > high`` on a non-periodic axis, or a box
             outside the bounds.
         """
+        try:
+            given = (tuple(low), tuple(high))
+            known = self._known_boxes.get(given)
+        except TypeError:  # unhashable items: the checks below say what is wrong
+            given = known = None
+        if known is not None:  # checked when first carved; only reset and load forget it
+            self._note_carve()
+            if known is _SMALL:
+                self.small_boxes += 1
+            return 0
         low, high = self._checked_box(low, high)
         self._note_carve()
+        # The tree's own test for a box holding no voxel (narrower than one on an axis): it
+        # would return 0 at once, so it is not asked.
+        for a_lo, a_hi, narrow in zip(low, high, self._narrow):
+            if 0.0 <= a_hi - a_lo < narrow:
+                self._too_small(low, high)
+                self._remember(given, _SMALL)
+                return 0
+        kind = _CARVED
         if not self._holds_a_voxel(low, high):
             self._too_small(low, high)
+            kind = _SMALL
         if self._deferring() and len(self._deferred) < MAX_DEFERRED:
             self._deferred.append(("box", low, high))
+            self._remember(given, kind)
             return 0
-        return self.tree.carve_box(low, high)  # the tree answers boxes carved before at once
+        removed = self.tree.carve_box(low, high)
+        self._remember(given, kind)
+        return removed
+
+    def _remember(self, given: tuple | None, kind: str) -> None:
+        if given is None:
+            return
+        known = self._known_boxes
+        known[given] = kind
+        if len(known) > KNOWN_BOXES:
+            known.popitem(last=False)
 
     def carve_region(self, region: object) -> int:
         """Remove every voxel lying entirely inside ``region`` (over the tracked coordinates).
@@ -327,13 +373,11 @@ class ShrinkingSampler:
 
     def _holds_a_voxel(self, low: list[float], high: list[float]) -> bool:
         """Whether the box (clipped to the bounds) holds one whole voxel on every axis."""
-        voxel = (self.high - self.low) / 2**self.options.depth
-        for axis in range(len(self.tracked)):
-            lo, hi = low[axis], high[axis]
-            if self.periodic[axis] and (lo > hi or hi - lo >= self.high[axis] - self.low[axis]):
+        for (a_low, a_high, voxel, periodic), lo, hi in zip(self._axes, low, high):
+            if periodic and (lo > hi or hi - lo >= a_high - a_low):
                 continue  # wraps: spans the period's edge, which a voxel edge is
-            lo, hi = max(lo, self.low[axis]), min(hi, self.high[axis])
-            if math.floor((hi - self.low[axis]) / voxel[axis]) - math.ceil((lo - self.low[axis]) / voxel[axis]) < 1:
+            lo, hi = max(lo, a_low), min(hi, a_high)
+            if math.floor((hi - a_low) / voxel) - math.ceil((lo - a_low) / voxel) < 1:
                 return False
         return True
 
@@ -379,6 +423,14 @@ class ShrinkingSampler:
                     f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
                     f"got {low_array.size} and {high_array.size}")
             low_list, high_list = low_array.tolist(), high_array.tolist()
+        for (a_low, a_high, _, periodic), low_a, high_a in zip(self._axes, low_list, high_list):
+            if low_a != low_a or high_a != high_a or (not periodic and (
+                    low_a > high_a or high_a < a_low or low_a > a_high)):  # NaN, or not a box inside
+                self._refuse(low_list, high_list)
+        return low_list, high_list
+
+    def _refuse(self, low_list: list[float], high_list: list[float]) -> None:
+        """Raise ConfigurationError naming the first axis on which the box is wrong."""
         for coordinate, low_a, high_a in zip(self.coordinates, low_list, high_list):
             if math.isnan(low_a) or math.isnan(high_a):
                 raise ConfigurationError(f"box bound of {_axis_name(coordinate)} is NaN: low={low_a}, high={high_a}")
@@ -390,7 +442,6 @@ class ShrinkingSampler:
             if high_a < coordinate.low or low_a > coordinate.high:
                 raise ConfigurationError(f"box [{low_a:.6g}, {high_a:.6g}] of {_axis_name(coordinate)} lies outside "
                                          f"its bounds [{coordinate.low:.6g}, {coordinate.high:.6g}]")
-        return low_list, high_list
 
     def _projected(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A box over every real of the layout, as a box of tracked reals.
@@ -479,6 +530,11 @@ class ShrinkingSampler:
 
     def _use_tree(self, tree: SampleSpaceTree) -> None:
         self._deferred: list[tuple] = []  # carves waiting for a sampler (see carve_box)
+        self._known_boxes: OrderedDict[tuple, str] = OrderedDict()  # see KNOWN_BOXES
+        self._narrow = tree.narrow_widths
+        self._rows: list[list[float]] = []  # see _uniform_row
+        self._rows_seen = (tree.mutation_count, tree.grow_count)
+        self._rows_size = min(FIRST_ROWS, self.options.batch_size)
         if getattr(self, "core", None) is None:
             angles = [axis for axis, periodic in enumerate(self.periodic) if periodic]
             self.core = SamplerCore(tree, self.low, self.high, np.arange(len(self.tracked)), angles, self._rng,
@@ -488,7 +544,31 @@ class ShrinkingSampler:
 
     def draw_tracked(self) -> np.ndarray:
         """One draw (k,) of the tracked reals, uniform over the free voxels (what ``sampleUniform`` writes)."""
-        return self.core.draw()
+        return np.array(self._uniform_row())
+
+    def _uniform_row(self) -> list[float]:
+        """One tree draw as plain floats, from batches of ``tree.sample`` (rows handed out from the end).
+
+        Batches start at ``FIRST_ROWS`` and double up to ``batch_size``, so a planner that finds
+        its path in a few samples pays for a few. When the tree changed since a batch was drawn,
+        the rows left are checked once against it and the carved ones dropped: what stays is
+        i.i.d. uniform over the free space of now, and no row lies in space carved before it
+        is handed out.
+        """
+        tree = self.tree
+        rows = self._rows
+        if self._rows_seen != (tree.mutation_count, tree.grow_count):
+            if self._rows_seen[1] != tree.grow_count:
+                rows.clear()  # space came back: rows drawn before would never land in it
+            self._rows_seen = (tree.mutation_count, tree.grow_count)
+            if rows:
+                free = tree.is_free(np.array(rows)).tolist()
+                rows[:] = [row for row, keep in zip(rows, free) if keep]
+        if not rows:
+            size = self._rows_size
+            self._rows_size = min(2 * size, self.options.batch_size)
+            rows.extend(tree.sample(size, self._rng).tolist())
+        return rows.pop()
 
     def __repr__(self) -> str:
         return (f"ShrinkingSampler(space={self.space.getName()!r}, tracked={list(self.tracked)}, "
@@ -514,71 +594,6 @@ def _trackable(layout: tuple[RealCoordinate, ...], index: int, space_name: str) 
         raise ConfigurationError(f"tracked index {index} ({coordinate.path}) is unbounded: [{coordinate.low}, "
                                  f"{coordinate.high}]; give its RealVectorBounds finite values")
     return coordinate
-
-
-class TrackedRealDraws:
-    """The drop-in bridge of :class:`ShrinkingStateSampler`: the space's default sampler fills
-    the state, then the tracked reals are drawn from the owner's core (module docstring).
-    """
-
-    def __init__(self, space: ob.StateSpace, owner: ShrinkingSampler) -> None:
-        self._space = space
-        self._owner = owner
-        self._default = space.allocDefaultStateSampler()
-        self._reals = ou.vectorDouble()
-        self._tracked = owner.tracked
-
-    def _tracked_values(self, state) -> np.ndarray:
-        reals = self._reals
-        self._space.copyToReals(reals, state)
-        return np.array([reals[i] for i in self._tracked])
-
-    def _write(self, state, values) -> None:
-        reals = self._reals
-        self._space.copyToReals(reals, state)
-        for index, value in zip(self._tracked, values):
-            reals[index] = value
-        self._space.copyFromReals(state, reals)
-
-    def sample_uniform(self, state) -> None:
-        owner = self._owner
-        self._default.sampleUniform(state)
-        owner.samples_drawn += 1
-        if owner.core.tree.removed_voxels:
-            self._write(state, owner.core.draw().tolist())
-
-    def sample_near(self, state, near, distance: float) -> None:
-        owner = self._owner
-        self._default.sampleUniformNear(state, near, distance)
-        owner.samples_drawn += 1
-        if not owner.core.tree.removed_voxels or not distance > 0:
-            return
-        values = owner.core.sample_near(self._tracked_values(near), distance * owner._near_scale, 1)
-        if values is None:
-            return  # nothing free within the distance: keep the default draw (the checker rejects it)
-        self._write(state, values[0].tolist())
-
-    def sample_gaussian(self, state, mean, std: float) -> None:
-        owner = self._owner
-        self._default.sampleGaussian(state, mean, std)
-        owner.samples_drawn += 1
-        core = owner.core
-        tree = core.tree
-        if not tree.removed_voxels or tree.is_free(self._tracked_values(state)[None, :])[0]:
-            return
-        center = self._tracked_values(mean)
-        sigma = float(std) * owner._near_scale
-        gaussian = np.isfinite(sigma)
-        shape = (GAUSSIAN_TRIES, center.size)
-        rng = core.rng
-        draws = np.where(gaussian, center + rng.standard_normal(shape) * np.where(gaussian, sigma, 0.0),
-                         rng.uniform(owner.low, owner.high, shape))
-        period = owner.high - owner.low
-        draws = np.where(owner.periodic, owner.low + np.mod(draws - owner.low, period),
-                         np.clip(draws, owner.low, owner.high))
-        free = np.flatnonzero(tree.is_free(draws))
-        if free.size:
-            self._write(state, draws[free[0]].tolist())
 
 
 def _axis_name(coordinate: RealCoordinate) -> str:

@@ -139,6 +139,11 @@ class SampleSpaceTree:
     def voxel_size(self) -> np.ndarray:
         return self._grid.voxel_size
 
+    @property
+    def narrow_widths(self) -> list[float]:
+        """Per axis, a width below which a box holds no whole voxel (``carve_box`` returns 0 at once)."""
+        return self._grid.narrow_list
+
     def voxel_keys(self, points: np.ndarray) -> np.ndarray:
         """Integer voxel coordinates of points.
 
