@@ -53,7 +53,9 @@ from shrink_sampler.carving.penetration_certificate import boxes_within_bounds
 from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, SamplerCore
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.ompl_adapter.bindings import ob, require_sampler_allocator
+from shrink_sampler.ompl_adapter.listed_carves import FIRST_ROWS, ListedCarves
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
+from shrink_sampler.ompl_adapter.tracked_boxes import axis_name, projected_box, refuse_box
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
 from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler
 from shrink_sampler.ompl_adapter.tracked_real_draws import TrackedRealDraws
@@ -79,9 +81,6 @@ MAX_DEFERRED = 100_000
 #: or holding no whole cell), as given; the oldest are forgotten beyond this.
 KNOWN_BOXES = 4096
 _CARVED, _SMALL = "carved", "small"
-
-#: Tree draws in the first batch of ``sampleUniform`` (batches double up to ``batch_size``).
-FIRST_ROWS = 16
 
 #: Separates the caller's signature from the tracked indices in a saved tree's signature.
 _TRACKED_TAG = "|tracked="
@@ -153,7 +152,8 @@ class ShrinkingSampler:
     coordinates : tuple of RealCoordinate
         The tracked reals, in ``tracked`` order (the tree's axes).
     core : SamplerCore
-        The tree and the draws (:mod:`shrink_sampler.carving.sampler_core`).
+        The tree and the draws (:mod:`shrink_sampler.carving.sampler_core`); its tree holds
+        the listed carves only once :attr:`tree` was read.
     tree : SampleSpaceTree
         Replaced by :meth:`load` and :meth:`reset`; never hold on to it across those.
     samplers_allocated, samples_drawn, carves : int
@@ -213,10 +213,25 @@ class ShrinkingSampler:
 
     @property
     def tree(self) -> SampleSpaceTree:
-        """The tree, with every deferred carve applied (see :meth:`carve_box`)."""
+        """The tree, with every listed and deferred carve applied (see :meth:`carve_box`)."""
+        if self._listed is not None:
+            self._end_listing()
         if self._deferred:
             self._apply_deferred()
         return self.core.tree
+
+    def _end_listing(self) -> None:
+        # The tree takes the listed boxes, and every carve from now on: whoever reads the tree
+        # may change it, and the list's draws hold only for a tree with no carve of its own.
+        listed, self._listed = self._listed, None
+        for low, high in listed.given:
+            self.core.tree.carve_box(low, high)
+
+    def _nothing_carved(self) -> bool:
+        listed = self._listed
+        if listed is not None:
+            return not listed.boxes
+        return not self.core.tree.removed_voxels
 
     def _deferring(self) -> bool:
         # Past the carves after which an unused sampler is warned about, no OMPL sampler will
@@ -224,6 +239,8 @@ class ShrinkingSampler:
         return not self.samplers_allocated and self.carves > WARN_AFTER_CARVES
 
     def _apply_deferred(self) -> None:
+        if self._listed is not None:
+            self._end_listing()
         deferred, self._deferred = self._deferred, []
         tree = self.core.tree
         for kind, *what in deferred:
@@ -295,6 +312,13 @@ class ShrinkingSampler:
         list, return 0 and cost almost nothing; they are applied when a sampler is allocated or
         the tree is read (``tree``, ``free_fraction``, ``save``).
 
+        On a space with no tracked angle, the first carves (up to ``LISTED_BOXES`` of them
+        covering at most ``LISTED_SHARE`` of the cells) are kept as lists of the cells they
+        remove, and ``sampleUniform`` draws around them by rejection: the same cells are free
+        as in the tree, at a few microseconds per carve instead of a tree descent. The tree
+        takes them once the list is full or the tree is read (also by near and Gaussian draws;
+        :mod:`shrink_sampler.ompl_adapter.listed_carves`).
+
         Returns
         -------
         int
@@ -337,6 +361,16 @@ class ShrinkingSampler:
             self._deferred.append(("box", low, high))
             self._remember(given, kind)
             return 0
+        listed = self._listed
+        if listed is not None:
+            keys = self.core.tree.contained_keys(low, high)
+            if keys is None:
+                self._remember(given, kind)
+                return 0
+            if not listed.full_after(keys):
+                removed = listed.add(keys, low, high)
+                self._remember(given, kind)
+                return removed
         removed = self.tree.carve_box(low, high)
         self._remember(given, kind)
         return removed
@@ -417,7 +451,7 @@ class ShrinkingSampler:
             low_array = np.asarray(low, dtype=float).reshape(-1)
             high_array = np.asarray(high, dtype=float).reshape(-1)
             if low_array.shape == high_array.shape == (len(self._layout),) and len(self._layout) != k:
-                low_array, high_array = self._projected(low_array, high_array)
+                low_array, high_array = projected_box(self._layout, self.tracked, low_array, high_array)
             if low_array.shape != (k,) or high_array.shape != (k,):
                 raise ConfigurationError(
                     f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
@@ -426,46 +460,8 @@ class ShrinkingSampler:
         for (a_low, a_high, _, periodic), low_a, high_a in zip(self._axes, low_list, high_list):
             if low_a != low_a or high_a != high_a or (not periodic and (
                     low_a > high_a or high_a < a_low or low_a > a_high)):  # NaN, or not a box inside
-                self._refuse(low_list, high_list)
+                refuse_box(self.coordinates, low_list, high_list)
         return low_list, high_list
-
-    def _refuse(self, low_list: list[float], high_list: list[float]) -> None:
-        """Raise ConfigurationError naming the first axis on which the box is wrong."""
-        for coordinate, low_a, high_a in zip(self.coordinates, low_list, high_list):
-            if math.isnan(low_a) or math.isnan(high_a):
-                raise ConfigurationError(f"box bound of {_axis_name(coordinate)} is NaN: low={low_a}, high={high_a}")
-            if coordinate.periodic:
-                continue
-            if low_a > high_a:
-                raise ConfigurationError(f"box of {_axis_name(coordinate)} has low {low_a:.6g} > high {high_a:.6g} "
-                                         "(only SO(2) angles wrap)")
-            if high_a < coordinate.low or low_a > coordinate.high:
-                raise ConfigurationError(f"box [{low_a:.6g}, {high_a:.6g}] of {_axis_name(coordinate)} lies outside "
-                                         f"its bounds [{coordinate.low:.6g}, {coordinate.high:.6g}]")
-
-    def _projected(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A box over every real of the layout, as a box of tracked reals.
-
-        Sound only when the box spans every untracked real's whole range: the tree removes a
-        box of tracked reals for all values of the others.
-        """
-        partial = []
-        for c in self._layout:
-            if c.index in self.tracked:
-                continue
-            whole = (high[c.index] - low[c.index] >= 2 * math.pi) if c.periodic else (
-                low[c.index] <= c.low and high[c.index] >= c.high)
-            if not whole:
-                partial.append(f"{c.index} ({c.path}): [{low[c.index]:.6g}, {high[c.index]:.6g}] of "
-                               f"[{c.low:.6g}, {c.high:.6g}]")
-        if partial:
-            raise ConfigurationError(
-                f"a box over all {len(self._layout)} reals covers the untracked reals only in part "
-                f"({'; '.join(partial)}), and the tree removes a box of the tracked reals {list(self.tracked)} for "
-                f"every value of the others; pass low[{list(self.tracked)}], high[{list(self.tracked)}] only if every "
-                f"state in that slice collides whatever the untracked reals are")
-        index = list(self.tracked)
-        return low[index], high[index]
 
     def _note_carve(self) -> None:
         self.carves += 1
@@ -532,6 +528,9 @@ class ShrinkingSampler:
         self._deferred: list[tuple] = []  # carves waiting for a sampler (see carve_box)
         self._known_boxes: OrderedDict[tuple, str] = OrderedDict()  # see KNOWN_BOXES
         self._narrow = tree.narrow_widths
+        # The first carves wait in a list (see listed_carves) while the tree has none of its own.
+        self._listed = (ListedCarves(tree, self._rng, self.options.batch_size)
+                        if not tree.removed_voxels and not tree.periodic.any() else None)
         self._rows: list[list[float]] = []  # see _uniform_row
         self._rows_seen = (tree.mutation_count, tree.grow_count)
         self._rows_size = min(FIRST_ROWS, self.options.batch_size)
@@ -547,6 +546,11 @@ class ShrinkingSampler:
         return np.array(self._uniform_row())
 
     def _uniform_row(self) -> list[float]:
+        if self._listed is not None:
+            return self._listed.row()
+        return self._tree_row()
+
+    def _tree_row(self) -> list[float]:
         """One tree draw as plain floats, from batches of ``tree.sample`` (rows handed out from the end).
 
         Batches start at ``FIRST_ROWS`` and double up to ``batch_size``, so a planner that finds
@@ -594,7 +598,3 @@ def _trackable(layout: tuple[RealCoordinate, ...], index: int, space_name: str) 
         raise ConfigurationError(f"tracked index {index} ({coordinate.path}) is unbounded: [{coordinate.low}, "
                                  f"{coordinate.high}]; give its RealVectorBounds finite values")
     return coordinate
-
-
-def _axis_name(coordinate: RealCoordinate) -> str:
-    return f"tracked index {coordinate.index} ({coordinate.path})"

@@ -51,7 +51,7 @@ class TrackedRealDraws:
     def sample_uniform(self, state) -> None:
         owner = self._owner
         owner.samples_drawn += 1
-        if not owner.core.tree.removed_voxels:
+        if owner._nothing_carved():
             self._default.sampleUniform(state)
             return
         values = owner._uniform_row()
@@ -66,8 +66,9 @@ class TrackedRealDraws:
         owner = self._owner
         self._default.sampleUniformNear(state, near, distance)
         owner.samples_drawn += 1
-        if not owner.core.tree.removed_voxels or not distance > 0:
+        if owner._nothing_carved() or not distance > 0:
             return
+        _ = owner.tree  # the tree takes the listed carves: near draws come from it
         values = owner.core.sample_near(self._tracked_values(near), distance * owner._near_scale, 1)
         if values is None:
             return  # nothing free within the distance: keep the default draw (the checker rejects it)
@@ -77,9 +78,11 @@ class TrackedRealDraws:
         owner = self._owner
         self._default.sampleGaussian(state, mean, std)
         owner.samples_drawn += 1
+        if owner._nothing_carved():
+            return
+        tree = owner.tree  # every carve in the tree
         core = owner.core
-        tree = core.tree
-        if not tree.removed_voxels or tree.is_free(self._tracked_values(state)[None, :])[0]:
+        if tree.is_free(self._tracked_values(state)[None, :])[0]:
             return
         center = self._tracked_values(mean)
         sigma = float(std) * owner._near_scale

@@ -144,6 +144,11 @@ class SampleSpaceTree:
         """Per axis, a width below which a box holds no whole voxel (``carve_box`` returns 0 at once)."""
         return self._grid.narrow_list
 
+    def contained_keys(self, lo: list[float], hi: list[float]) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
+        """Inclusive integer key ranges of the voxels inside the closed box ``[lo, hi]`` (plain floats,
+        not NaN, not wrapping): those ``carve_box(lo, hi)`` removes; None when no voxel is inside."""
+        return self._grid.contained_key_range(lo, hi)
+
     def voxel_keys(self, points: np.ndarray) -> np.ndarray:
         """Integer voxel coordinates of points.
 
