@@ -180,9 +180,14 @@ def test_tree_rows_after_carves_between_draws_and_after_space_comes_back():
         carved |= cells_inside(box)
     while len(sampler._rows) < 200:  # many rows of the smaller free space left when it grows
         uniform_draws(space, state_sampler, 1)
-    sampler.tree.restore_box(np.array([0.0, 0.0]), np.array([1.0, 1.0]))
+    restored = ((0.0, 0.0), (1.0, 0.3))  # part of the space only: something stays carved
+    sampler.tree.restore_box(np.array(restored[0]), np.array(restored[1]))
+    carved &= ~cells_inside(restored)
+    band = np.zeros((CELLS, CELLS), dtype=bool)
+    band[:, : int(0.3 * CELLS)] = True
+    share = (band & ~carved).sum() / (~carved).sum()
     samples = uniform_draws(space, state_sampler, 200)
-    assert stats.binomtest(int((samples[:, 1] < 0.6).sum()), 200, 0.6).pvalue > 1e-3
+    assert stats.binomtest(int((samples[:, 1] < 0.3).sum()), 200, share).pvalue > 1e-3
 
 
 def test_untracked_reals_of_a_real_vector_space_still_come_from_the_default_sampler():
