@@ -6,16 +6,14 @@ drawing the tree's first batch (a descent per batch, a few hundred microseconds)
 :class:`ListedCarves` keeps the first few boxes instead, as the integer voxel ranges
 ``SampleSpaceTree.contained_keys`` gives (exactly the voxels the tree's ``carve_box`` removes),
 and draws by rejection: uniform over the tracked box, rows whose voxel lies in a listed range
-dropped. That is uniform over the same free voxels the tree would hold, checked row by row
-when the row is handed out, so no row lies in a voxel carved before. The owner hands the
+dropped (when drawn, and the rows left when a box is listed). That is uniform over the same
+free voxels the tree would hold, and no row lies in a voxel carved before it is handed out. The owner hands the
 boxes to the tree (:meth:`ShrinkingSampler.tree`) once there are more than
 :data:`LISTED_BOXES`, they may cover more than :data:`LISTED_SHARE` of the voxels, or anything
 else reads the tree (near and Gaussian draws, saving, regions).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -52,13 +50,14 @@ class ListedCarves:
         self.boxes: list[KeyBox] = []
         #: The boxes as carve_box was given them (checked lists of floats), for the tree.
         self.given: list[tuple[list[float], list[float]]] = []
-        self._low, self._high = tree.low.tolist(), tree.high.tolist()
-        self._origin, self._span = tree.low, tree.high - tree.low
-        self._size = tree.voxel_size.tolist()
+        self._origin, self._span, self._voxel = tree.low, tree.high - tree.low, tree.voxel_size
         self._top = 2**tree.depth - 1
         self._total = float(2**tree.depth) ** tree.d
         self._covered = 0  # sum of the listed boxes' voxels (an upper bound on their union)
+        # Rows not handed out yet (from _next on), free of every listed box, and their voxel keys.
         self._rows: list[list[float]] = []
+        self._keys = np.empty((0, tree.d), dtype=np.int64)
+        self._next = 0
         self._rows_size = min(FIRST_ROWS, self.batch_size)
 
     def full_after(self, keys: KeyBox) -> bool:
@@ -66,31 +65,44 @@ class ListedCarves:
         return len(self.boxes) >= LISTED_BOXES or self._covered + _volume(keys) > LISTED_SHARE * self._total
 
     def add(self, keys: KeyBox, low: list[float], high: list[float]) -> int:
-        """List a carve's voxel box; returns its voxels not listed before (what the tree would answer)."""
+        """List a carve's voxel box; returns its voxels not listed before (what the tree would answer).
+
+        The rows left that lie in it are dropped: what stays is i.i.d. uniform over what is free now.
+        """
         new = _volume(keys) - _covered(keys, self.boxes)
         self.boxes.append(keys)
         self.given.append((low, high))
         self._covered += _volume(keys)
+        rest = self._keys[self._next:]
+        if rest.shape[0]:
+            inside = ((rest >= keys[0]) & (rest <= keys[1])).all(axis=1)
+            if inside.any():
+                kept = np.flatnonzero(~inside) + self._next
+                self._rows = [self._rows[i] for i in kept.tolist()]
+                self._keys = self._keys[kept]
+                self._next = 0
         return new
 
     def row(self) -> list[float]:
         """One row (k,) of plain floats, uniform over the voxels no listed box holds."""
-        rows, boxes = self._rows, self.boxes
-        low, size, top = self._low, self._size, self._top
-        while True:
-            if not rows:
-                n = self._rows_size
-                self._rows_size = min(2 * n, self.batch_size)
-                # low + span * U[0, 1), as Generator.uniform draws (which is slow with array bounds).
-                rows.extend((self._origin + self._span * self.rng.random((n, len(low)))).tolist())
-            q = rows.pop()
-            # The tree's key of a point (VoxelGrid.keys_unchecked), in the same float operations.
-            keys = [min(max(math.floor((x - lo) / s), 0), top) for x, lo, s in zip(q, low, size)]
-            for k_lo, k_hi in boxes:
-                if all(a <= key <= b for a, key, b in zip(k_lo, keys, k_hi)):
-                    break
-            else:
-                return q
+        while self._next >= len(self._rows):
+            self._fill()
+        i = self._next
+        self._next = i + 1
+        return self._rows[i]
+
+    def _fill(self) -> None:
+        n = self._rows_size
+        self._rows_size = min(2 * n, self.batch_size)
+        # low + span * U[0, 1), as Generator.uniform draws (which is slow with array bounds).
+        q = self._origin + self._span * self.rng.random((n, self._origin.size))
+        # The tree's keys of points (VoxelGrid.keys_unchecked), in the same float operations.
+        keys = np.floor((q - self._origin) / self._voxel).astype(np.int64)
+        np.clip(keys, 0, self._top, out=keys)
+        free = np.ones(n, dtype=bool)
+        for k_lo, k_hi in self.boxes:
+            free &= ~((keys >= k_lo) & (keys <= k_hi)).all(axis=1)
+        self._rows, self._keys, self._next = q[free].tolist(), keys[free], 0
 
 
 def _volume(keys: KeyBox) -> int:
