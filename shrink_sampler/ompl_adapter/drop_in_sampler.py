@@ -55,7 +55,7 @@ from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.ompl_adapter.bindings import ob, require_sampler_allocator
 from shrink_sampler.ompl_adapter.listed_carves import FIRST_ROWS, ListedCarves
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
-from shrink_sampler.ompl_adapter.tracked_boxes import axis_name, projected_box, refuse_box
+from shrink_sampler.ompl_adapter.tracked_boxes import axis_name, projected_box, refuse_box, too_small_message
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
 from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler
 from shrink_sampler.ompl_adapter.tracked_real_draws import TrackedRealDraws
@@ -421,22 +421,8 @@ class ShrinkingSampler:
         if self._warned_small:
             return
         self._warned_small = True
-        low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-        span = self.high - self.low
-        width = np.maximum(np.minimum(high, self.high) - np.maximum(low, self.low), 0.0)
-        # A box of width w holds a whole voxel of any alignment once the voxel is at most w / 2.
-        needed = [int(math.ceil(math.log2(2 * span[a] / width[a]))) if width[a] > 0 else None
-                  for a in range(len(self.tracked))]
-        depth = None if None in needed else max(needed)
-        limit = 62 // len(self.tracked)
-        advice = (f"depth={depth} would resolve boxes this size" + ("" if depth <= limit else
-                  f", beyond this sampler's limit of {limit} for {len(self.tracked)} tracked reals")
-                  if depth is not None else "a box of zero width never removes anything")
-        cells = ", ".join(f"{c.path}: {v:.4g}" for c, v in zip(self.coordinates, span / 2**self.options.depth))
-        warnings.warn(CarveTooSmallWarning(
-            f"carve_box({low.tolist()}, {high.tolist()}) removes nothing: it holds no whole cell of the tree "
-            f"(cell size at depth {self.options.depth}: {cells}); {advice}. Such boxes are counted in "
-            f"sampler.small_boxes; this warning is given once."), stacklevel=3)
+        warnings.warn(CarveTooSmallWarning(too_small_message(self.coordinates, self.options.depth, low, high)),
+                      stacklevel=3)
 
     @property
     def free_fraction(self) -> float:
@@ -444,9 +430,15 @@ class ShrinkingSampler:
         return float(self.tree.free_fraction)
 
     def _checked_box(self, low, high) -> tuple[list[float], list[float]]:
-        k = len(self.tracked)
+        k = len(self._axes)
         # Plain floats, and the axis named only in an error: a checker may carve on every hit.
-        low_list, high_list = flat_floats(low), flat_floats(high)
+        if type(low) is tuple and type(high) is tuple:
+            try:
+                low_list, high_list = [float(v) for v in low], [float(v) for v in high]
+            except (TypeError, ValueError):  # nested or non-numeric items: named below
+                low_list = high_list = None
+        else:
+            low_list, high_list = flat_floats(low), flat_floats(high)
         if low_list is None or high_list is None or len(low_list) != k or len(high_list) != k:
             low_array = np.asarray(low, dtype=float).reshape(-1)
             high_array = np.asarray(high, dtype=float).reshape(-1)

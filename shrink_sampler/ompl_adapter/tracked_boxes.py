@@ -10,7 +10,7 @@ import numpy as np
 from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate
 
-__all__ = ["axis_name", "refuse_box", "projected_box"]
+__all__ = ["axis_name", "refuse_box", "projected_box", "too_small_message"]
 
 
 def axis_name(coordinate: RealCoordinate) -> str:
@@ -57,3 +57,24 @@ def projected_box(layout: Sequence[RealCoordinate], tracked: Sequence[int], low:
             f"state in that slice collides whatever the untracked reals are")
     index = list(tracked)
     return low[index], high[index]
+
+
+def too_small_message(coordinates: Sequence[RealCoordinate], depth: int, low: list[float], high: list[float]) -> str:
+    """Why ``carve_box(low, high)`` removed nothing, with the cell size and the depth that would resolve it."""
+    tree_low = np.array([c.low for c in coordinates])
+    tree_high = np.array([c.high for c in coordinates])
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    span = tree_high - tree_low
+    width = np.maximum(np.minimum(high, tree_high) - np.maximum(low, tree_low), 0.0)
+    # A box of width w holds a whole voxel of any alignment once the voxel is at most w / 2.
+    needed = [int(math.ceil(math.log2(2 * span[a] / width[a]))) if width[a] > 0 else None
+              for a in range(len(coordinates))]
+    needed_depth = None if None in needed else max(needed)
+    limit = 62 // len(coordinates)
+    advice = (f"depth={needed_depth} would resolve boxes this size" + ("" if needed_depth <= limit else
+              f", beyond this sampler's limit of {limit} for {len(coordinates)} tracked reals")
+              if needed_depth is not None else "a box of zero width never removes anything")
+    cells = ", ".join(f"{c.path}: {v:.4g}" for c, v in zip(coordinates, span / 2**depth))
+    return (f"carve_box({low.tolist()}, {high.tolist()}) removes nothing: it holds no whole cell of the tree "
+            f"(cell size at depth {depth}: {cells}); {advice}. Such boxes are counted in "
+            f"sampler.small_boxes; this warning is given once.")
