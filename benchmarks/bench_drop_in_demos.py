@@ -5,6 +5,7 @@ Usage::
     PYTHONPATH=. python benchmarks/bench_drop_in_demos.py                      # both problems, 20 seeds
     PYTHONPATH=. python benchmarks/bench_drop_in_demos.py --problem maze --maze PATH/TO/normal.ppm
     PYTHONPATH=. python benchmarks/bench_drop_in_demos.py --seeds 5 --budget 2 --planners RRTConnect
+    PYTHONPATH=. python benchmarks/bench_drop_in_demos.py --samplers shrink oracle   # and the ceiling
 
 Two problems, written here after what OMPL's demos plan (no demo code is copied):
 
@@ -30,9 +31,15 @@ Each planner (RRT, RRTConnect, RRTstar) stops at its first solution (the objecti
 threshold is infinite) or when its CPU budget runs out.  Runs are paired: the same OMPL seed
 (``mission_seed(seed, 0)``) for both samplers, and the tree's rng from the seed.
 
-Printed per problem and planner: solved seeds per sampler, seeds only uniform solved, and the
-geometric mean over seeds both solved of shrink's CPU to the first solution over uniform's,
-with a 95 % t interval (on the log ratios), and medians.  ``--json PATH`` writes every run.
+``--samplers oracle`` adds the ceiling of any Python sampler on these problems: an
+``ob.StateSampler`` subclass that hands out valid states only (drawn by rejection before the
+clock starts, written straight into the state), so it pays the same C++ -> Python call per
+sample as the shrinking sampler and knows everything the checker could ever teach it.
+
+Printed per problem, planner and sampler: solved seeds of uniform and of the sampler, seeds
+only uniform solved, and the geometric mean over seeds both solved of the sampler's CPU to the
+first solution over uniform's, with a 95 % t interval (on the log ratios), and medians (ms).
+``--json PATH`` writes every run.
 """
 
 from __future__ import annotations
@@ -389,7 +396,7 @@ def main() -> None:
                     records.append(run_once(problem, planner, sampler, seed, args.budget, args.depth,
                                             args.time_carves))
     print(f"seeds {seeds.start}..{seeds.stop - 1}, {args.budget:g} CPU s per run, tree depth {args.depth}; "
-          "ratio: geometric mean of shrink / uniform CPU to the first solution over seeds both solved [95 % CI]")
+          "ratio: geometric mean of sampler / uniform CPU to the first solution over seeds both solved [95 % CI]")
     print("| problem | planner | sampler | uniform solved | sampler solved | lost (seeds) | CPU ratio "
           "| median CPU ms uniform | median CPU ms sampler | carves (median) | free fraction (median) |")
     print("|---|---|---|---:|---:|---|---|---:|---:|---:|---:|")

@@ -59,3 +59,41 @@ def test_while_nothing_is_carved_a_shrink_run_repeats_the_uniform_run(bench):
     shrink = bench.run_once(problem, "RRTConnect", "shrink", 2, 20.0, 8, False)
     assert uniform["solved"] and shrink["solved"] and shrink["carves"] > 0 and shrink["free_fraction"] == 1.0
     assert shrink["checks"] == uniform["checks"] and shrink["path_length"] == uniform["path_length"]
+
+
+@pytest.mark.parametrize("which", ["maze", "optimal"])
+def test_the_oracle_hands_out_valid_states_only_uniformly_over_them(bench, which):
+    """The ceiling sampler: every state it writes passes the problem's own checker, and its
+    draws spread over the valid states as uniform ones do (chi-square over a coarse grid)."""
+    from scipy import stats
+
+    from shrink_sampler.ompl_adapter import ob
+
+    problem = bench.maze_problem(bench.generated_maze(0), "maze") if which == "maze" else bench.optimal_problem()
+    space = problem.make_space()
+    space.setup()
+    rng = np.random.default_rng(5)
+    oracle = bench.OracleSampler(space, problem.valid_points, rng, problem.valid_points(rng, 100).tolist())
+    checker = problem.make_checker(None, {"checks": 0})
+    state = ob.State(space)
+    drawn = []
+    for _ in range(3000):  # past the 100 pre-drawn points: refilled from the rng
+        oracle.sampleUniform(state())
+        assert checker(state())
+        drawn.append((state()[0], state()[1]))
+    drawn = np.array(drawn)
+    # Reference: plain uniform draws over the space, kept where the checker accepts them.
+    high = np.array([space.getBounds().high[0], space.getBounds().high[1]])
+    reference = rng.uniform(0.0, 1.0, size=(60_000, 2)) * high
+    state_ok = []
+    for x, y in reference:
+        state()[0], state()[1] = float(x), float(y)
+        state_ok.append(checker(state()))
+    reference = reference[np.array(state_ok)]
+    edges = [np.linspace(0.0, high[a], 5) for a in range(2)]
+    observed = np.histogram2d(drawn[:, 0], drawn[:, 1], bins=edges)[0].reshape(-1)
+    expected = np.histogram2d(reference[:, 0], reference[:, 1], bins=edges)[0].reshape(-1)
+    keep = expected > 0
+    expected = expected[keep] / expected[keep].sum() * observed[keep].sum()
+    assert observed[~keep].sum() == 0
+    assert stats.chisquare(observed[keep], expected).pvalue > 1e-3
