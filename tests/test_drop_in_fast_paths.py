@@ -162,8 +162,8 @@ def test_a_box_over_half_the_cells_goes_to_the_tree_at_once():
 
 
 def test_tree_rows_after_carves_between_draws_and_after_space_comes_back():
-    """Past the list, rows come from growing tree batches: none in a cell carved before it is
-    handed out; after a restore (space freed again) draws reach the freed cells at once."""
+    """Past the list, rows come from the tree's buffered draws: none in a cell carved before it
+    is handed out; after a restore (space freed again) draws reach the freed cells at once."""
     space = plane()
     sampler, state_sampler = sampler_of(space, 7)
     sampler.carve_box((0.0, 0.0), (1.0, 0.6))  # over half the cells: into the tree
@@ -173,12 +173,12 @@ def test_tree_rows_after_carves_between_draws_and_after_space_comes_back():
         samples = uniform_draws(space, state_sampler, n)
         keys = np.minimum((samples * CELLS).astype(int), CELLS - 1)
         assert not carved[keys[:, 0], keys[:, 1]].any()
-        assert sampler._rows  # rows drawn before the next carve are left to hand out
+        assert sampler.core._tracked_sampler.peek(1).size  # rows drawn before the next carve are left
         low = np.array([rng.uniform(0.0, 0.7), rng.uniform(0.6, 0.7)])
         box = (low, low + 0.3)  # a fifth of the free band
         sampler.carve_box(*box)
         carved |= cells_inside(box)
-    while len(sampler._rows) < 200:  # many rows of the smaller free space left when it grows
+    while sampler.core._tracked_sampler.peek(200).shape[0] < 200:  # many rows of the smaller free space left
         uniform_draws(space, state_sampler, 1)
     restored = ((0.0, 0.0), (1.0, 0.3))  # part of the space only: something stays carved
     sampler.tree.restore_box(np.array(restored[0]), np.array(restored[1]))
@@ -200,3 +200,23 @@ def test_untracked_reals_of_a_real_vector_space_still_come_from_the_default_samp
     assert (samples[:, 0] >= 0.5).all()
     assert stats.kstest(samples[:, 1], "uniform").pvalue > 1e-3  # y: the default sampler's
     assert stats.kstest((samples[:, 0] - 0.5) * 2, "uniform").pvalue > 1e-3
+
+
+def test_small_carves_between_draws_are_respected_by_the_buffered_tree_draws():
+    """Carves of a few cells each (the tree's scalar carve, logged by its box) between tree draws:
+    no draw ever lies in a cell carved before it (brute force), on a grid with a periodic axis too."""
+    for periodic in (False, True):
+        tree = SampleSpaceTree([0.0, 0.0], [1.0, 1.0], DEPTH, periodic=[False, periodic])
+        draws = tree.sampler(np.random.default_rng(10), batch_size=256)
+        rng = np.random.default_rng(11)
+        carved = np.zeros((CELLS, CELLS), dtype=bool)
+        for _ in range(150):
+            for _ in range(int(rng.integers(1, 6))):
+                q = draws.draw()
+                key = np.minimum((q * CELLS).astype(int), CELLS - 1)
+                assert not carved[key[0], key[1]]
+            low = rng.uniform(0.0, 0.9, 2)
+            box = (low, low + rng.uniform(1.0, 4.0, 2) / CELLS)  # at most 4 x 4 cells: the scalar carve
+            tree.carve_box(*box)
+            carved |= cells_inside(box)
+        assert tree.removed_voxels == carved.sum()

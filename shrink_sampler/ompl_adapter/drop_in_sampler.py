@@ -53,7 +53,7 @@ from shrink_sampler.carving.penetration_certificate import boxes_within_bounds
 from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, SamplerCore
 from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.ompl_adapter.bindings import ob, require_sampler_allocator
-from shrink_sampler.ompl_adapter.listed_carves import FIRST_ROWS, ListedCarves
+from shrink_sampler.ompl_adapter.listed_carves import ListedCarves
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
 from shrink_sampler.ompl_adapter.tracked_boxes import axis_name, projected_box, refuse_box, too_small_message
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
@@ -523,9 +523,6 @@ class ShrinkingSampler:
         # The first carves wait in a list (see listed_carves) while the tree has none of its own.
         self._listed = (ListedCarves(tree, self._rng, self.options.batch_size)
                         if not tree.removed_voxels and not tree.periodic.any() else None)
-        self._rows: list[list[float]] = []  # see _uniform_row
-        self._rows_seen = (tree.mutation_count, tree.grow_count)
-        self._rows_size = min(FIRST_ROWS, self.options.batch_size)
         if getattr(self, "core", None) is None:
             angles = [axis for axis, periodic in enumerate(self.periodic) if periodic]
             self.core = SamplerCore(tree, self.low, self.high, np.arange(len(self.tracked)), angles, self._rng,
@@ -538,33 +535,16 @@ class ShrinkingSampler:
         return np.array(self._uniform_row())
 
     def _uniform_row(self) -> list[float]:
+        """One draw of the tracked reals as plain floats: around the listed carves, else from the tree.
+
+        The tree's draws come through the core's buffered draws, which after a carve re-check
+        only the rows inside the carve's bounds (``BufferedDraws``).
+        """
         if self._listed is not None:
             return self._listed.row()
-        return self._tree_row()
-
-    def _tree_row(self) -> list[float]:
-        """One tree draw as plain floats, from batches of ``tree.sample`` (rows handed out from the end).
-
-        Batches start at ``FIRST_ROWS`` and double up to ``batch_size``, so a planner that finds
-        its path in a few samples pays for a few. When the tree changed since a batch was drawn,
-        the rows left are checked once against it and the carved ones dropped: what stays is
-        i.i.d. uniform over the free space of now, and no row lies in space carved before it
-        is handed out.
-        """
-        tree = self.tree
-        rows = self._rows
-        if self._rows_seen != (tree.mutation_count, tree.grow_count):
-            if self._rows_seen[1] != tree.grow_count:
-                rows.clear()  # space came back: rows drawn before would never land in it
-            self._rows_seen = (tree.mutation_count, tree.grow_count)
-            if rows:
-                free = tree.is_free(np.array(rows)).tolist()
-                rows[:] = [row for row, keep in zip(rows, free) if keep]
-        if not rows:
-            size = self._rows_size
-            self._rows_size = min(2 * size, self.options.batch_size)
-            rows.extend(tree.sample(size, self._rng).tolist())
-        return rows.pop()
+        if self._deferred:
+            self._apply_deferred()
+        return self.core.draw().tolist()
 
     def __repr__(self) -> str:
         return (f"ShrinkingSampler(space={self.space.getName()!r}, tracked={list(self.tracked)}, "

@@ -348,7 +348,11 @@ class SampleSpaceTree:
                 if self._small_key_box(keys):
                     before = self.removed_voxels
                     carve_key_box(self._pool, *keys)
-                    changed += self._finish_mutation(before, carve)
+                    removed = self._finish_mutation(before, carve)
+                    if removed:  # every voxel removed lies in the piece (periodic axes left whole)
+                        self.change_log.record((np.where(grid.periodic, -np.inf, b_lo),
+                                                np.where(grid.periodic, np.inf, b_hi)))
+                    changed += removed
                 elif key_box_has_free(self._pool, *keys) is not False:
                     memory_budget.check_carve(grid, np.array(b_lo), np.array(b_hi))  # before it allocates
                     changed += self._apply_region(self._key_box_region(b_lo, b_hi, keys), carve)
