@@ -35,6 +35,8 @@ threshold is infinite) or when its CPU budget runs out.  Runs are paired: the sa
 ``ob.StateSampler`` subclass that hands out valid states only (drawn by rejection before the
 clock starts, written straight into the state), so it pays the same C++ -> Python call per
 sample as the shrinking sampler and knows everything the checker could ever teach it.
+``--samplers crossing`` adds the floor: a Python ``sampleUniform`` that calls the default
+sampler (uniform's draws, uniform's search), so its ratio is the cost of the call alone.
 
 Printed per problem, planner and sampler: solved seeds of uniform and of the sampler, seeds
 only uniform solved, and the geometric mean over seeds both solved of the sampler's CPU to the
@@ -61,7 +63,7 @@ from shrink_sampler.ompl_adapter import ob, og
 from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 
 PLANNERS = ("RRT", "RRTConnect", "RRTstar")
-SAMPLERS = ("uniform", "shrink", "oracle")
+SAMPLERS = ("uniform", "shrink", "oracle", "crossing")
 #: Valid states pre-drawn for the oracle sampler (drawn again, from its rng, when used up).
 ORACLE_POINTS = 1 << 16
 #: Maze geometry of the generated maze (that of OMPL's demos/constraint/mazes/normal.ppm).
@@ -275,6 +277,24 @@ class OracleSampler(ob.StateSampler):
         self._default.sampleGaussian(state, mean, stdDev)
 
 
+class CrossingSampler(ob.StateSampler):
+    """Uniform sampling through a Python ``sampleUniform``: the default sampler's own draws (the
+    same search as uniform's, check for check), so what it adds is the C++ -> Python call alone."""
+
+    def __init__(self, space: ob.StateSpace) -> None:
+        super().__init__(space)
+        self._default = space.allocDefaultStateSampler()
+
+    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+        self._default.sampleUniform(state)
+
+    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+        self._default.sampleUniformNear(state, near, distance)
+
+    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
+        self._default.sampleGaussian(state, mean, stdDev)
+
+
 # ---------------------------------------------------------------------------------- runs
 def run_once(problem: Problem, planner_name: str, sampler_name: str, seed: int, budget_s: float,
              depth: int, time_carves: bool) -> dict:
@@ -305,6 +325,14 @@ def run_once(problem: Problem, planner_name: str, sampler_name: str, seed: int, 
             return oracles[-1]
 
         space.setStateSamplerAllocator(ob.StateSamplerAllocator(allocate))
+    if sampler_name == "crossing":
+        crossings: list[CrossingSampler] = []
+
+        def allocate_crossing(s: ob.StateSpace) -> CrossingSampler:
+            crossings.append(CrossingSampler(s))
+            return crossings[-1]
+
+        space.setStateSamplerAllocator(ob.StateSamplerAllocator(allocate_crossing))
     information = ob.SpaceInformation(space)
     information.setStateValidityChecker(ob.StateValidityCheckerFn(problem.make_checker(carve, counts)))
     if problem.resolution is not None:
