@@ -282,8 +282,11 @@ class CrossingSampler(ob.StateSampler):
     same search as uniform's, check for check), so what it adds is the C++ -> Python call alone."""
 
     def __init__(self, space: ob.StateSpace) -> None:
+        # Made first: each OMPL sampler seeds its RNG from OMPL's seed sequence when made, so
+        # the default one takes the seed uniform's own sampler takes (the drop-in does the same).
+        default = space.allocDefaultStateSampler()
         super().__init__(space)
-        self._default = space.allocDefaultStateSampler()
+        self._default = default
 
     def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
         self._default.sampleUniform(state)

@@ -97,3 +97,13 @@ def test_the_oracle_hands_out_valid_states_only_uniformly_over_them(bench, which
     expected = expected[keep] / expected[keep].sum() * observed[keep].sum()
     assert observed[~keep].sum() == 0
     assert stats.chisquare(observed[keep], expected).pvalue > 1e-3
+
+
+def test_the_crossing_sampler_repeats_the_uniform_search(bench):
+    """The floor: uniform's own draws through a Python sampleUniform, so the same checks and path."""
+    problem = bench.optimal_problem()
+    for planner in ("RRT", "RRTConnect"):
+        uniform = bench.run_once(problem, planner, "uniform", 3, 20.0, 8, False)
+        crossing = bench.run_once(problem, planner, "crossing", 3, 20.0, 8, False)
+        assert uniform["solved"] and crossing["solved"]
+        assert crossing["checks"] == uniform["checks"] and crossing["path_length"] == uniform["path_length"]
