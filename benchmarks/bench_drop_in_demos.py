@@ -41,7 +41,9 @@ sampler (uniform's draws, uniform's search), so its ratio is the cost of the cal
 Printed per problem, planner and sampler: solved seeds of uniform and of the sampler, seeds
 only uniform solved, and the geometric mean over seeds both solved of the sampler's CPU to the
 first solution over uniform's, with a 95 % t interval (on the log ratios), and medians (ms).
-``--json PATH`` writes every run.
+``--json PATH`` writes every run; ``--calls`` prints what each part of the recipe costs per call
+(``sampleUniform`` as OMPL calls it, the first carve and draw of a fresh sampler, repeated and
+too-small carves) and stops.
 """
 
 from __future__ import annotations
@@ -398,6 +400,73 @@ def summary(records: list[dict], problem: str, planner: str, sampler: str) -> st
             f"{carves} | {free} |")
 
 
+# ---------------------------------------------------------------------------------- calls
+def call_costs(repeats: int = 5) -> list[tuple[str, float]]:
+    """CPU microseconds per call of what the recipe adds to a planner (best of ``repeats``)."""
+    import timeit
+    import warnings
+
+    def best(f: Callable[[], object], number: int) -> float:
+        return min(timeit.repeat(f, number=number, repeat=repeats, timer=time.process_time)) / number * 1e6
+
+    def square() -> ob.StateSpace:
+        space = ob.RealVectorStateSpace(2)
+        space.setBounds(0.0, 1.0)
+        space.setup()
+        return space
+
+    rows = []
+    # sampleUniform as OMPL calls it: SpaceInformation.probabilityOfValidState loops sampleUniform
+    # and an always-valid C++ checker, so the loop is C++ but for the sampler.
+    for name, make in (("C++ default sampler", None), ("Python sampleUniform calling the default sampler", CrossingSampler),
+                       ("ShrinkingSampler, nothing carved", "empty"), ("ShrinkingSampler, one box carved", "carved")):
+        space = square()
+        information = ob.SpaceInformation(space)
+        information.setStateValidityChecker(ob.AllValidStateValidityChecker(information))
+        information.setup()
+        keep = []
+        if make in ("empty", "carved"):
+            sampler = ShrinkingSampler(space, tracked=(0, 1), depth=8, rng=np.random.default_rng(0))
+            space.setStateSamplerAllocator(sampler.allocator())
+            if make == "carved":
+                sampler.carve_box((0.3, 0.3), (0.6, 0.6))
+            keep.append(sampler)
+        elif make is not None:
+            space.setStateSamplerAllocator(ob.StateSamplerAllocator(lambda s: keep.append(make(s)) or keep[-1]))
+        rows.append((f"sampleUniform: {name}", best(lambda: information.probabilityOfValidState(20_000), 1) / 20_000))
+    half = DISC_RADIUS / math.sqrt(2.0) * (1.0 - 1e-9)
+    low, high = (0.5 - half, 0.5 - half), (0.5 + half, 0.5 + half)
+    fresh = []
+    for seed in range(200):
+        sampler = ShrinkingSampler(square(), tracked=(0, 1), depth=8, rng=np.random.default_rng(seed))
+        fresh.append((sampler, sampler.allocator()(sampler.space), ob.State(sampler.space)))
+    began = time.process_time()
+    for sampler, _, _ in fresh:
+        sampler.carve_box(low, high)
+    rows.append(("first carve of a fresh sampler (the disc's inscribed square)", (time.process_time() - began) / 200 * 1e6))
+    began = time.process_time()
+    for _, state_sampler, state in fresh:
+        state_sampler.sampleUniform(state())
+    rows.append(("first sampleUniform after it (from Python)", (time.process_time() - began) / 200 * 1e6))
+    sampler = fresh[0][0]
+    rows.append(("the same box again", best(lambda: sampler.carve_box(low, high), 5000)))
+    maze = ob.RealVectorStateSpace()
+    maze.addDimension(0.0, 450.0)
+    maze.addDimension(0.0, 450.0)
+    maze.setup()
+    sampler = ShrinkingSampler(maze, tracked=(0, 1), depth=8, rng=np.random.default_rng(0))
+    sampler.allocator()(maze)
+    pixels = iter([((i % 450, i // 450 % 450), (i % 450 + 1, i // 450 % 450 + 1)) for i in range(10 * 5000 * repeats)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rows.append(("a maze pixel, narrower than a cell, never seen", best(lambda: sampler.carve_box(*next(pixels)), 5000)))
+        rows.append(("the same pixel again", best(lambda: sampler.carve_box((3, 4), (4, 5)), 5000)))
+        tree = sampler.tree
+        rows.append(("the pixel straight into the tree (SampleSpaceTree.carve_box)",
+                     best(lambda: tree.carve_box((3, 4), (4, 5)), 5000)))
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--problem", choices=("maze", "optimal", "all"), default="all")
@@ -411,7 +480,13 @@ def main() -> None:
                         help="compared with uniform sampling (oracle: valid states only, the ceiling)")
     parser.add_argument("--time-carves", action="store_true", help="also measure the CPU spent in carve_box")
     parser.add_argument("--json", type=Path, default=None, help="write every run here")
+    parser.add_argument("--calls", action="store_true", help="print the CPU cost per call of the recipe's parts, and stop")
     args = parser.parse_args()
+    if args.calls:
+        print("| call | CPU us per call |\n|---|---:|")
+        for name, cost in call_costs():
+            print(f"| {name} | {cost:.2f} |")
+        return
     problems = []
     if args.problem in ("maze", "all"):
         light = read_ppm(args.maze) if args.maze else generated_maze(0)

@@ -107,3 +107,9 @@ def test_the_crossing_sampler_repeats_the_uniform_search(bench):
         crossing = bench.run_once(problem, planner, "crossing", 3, 20.0, 8, False)
         assert uniform["solved"] and crossing["solved"]
         assert crossing["checks"] == uniform["checks"] and crossing["path_length"] == uniform["path_length"]
+
+
+def test_call_costs_measure_every_part_of_the_recipe(bench):
+    rows = dict(bench.call_costs(repeats=1))
+    assert len(rows) == 10 and all(np.isfinite(v) and v > 0 for v in rows.values())
+    assert any(name.startswith("sampleUniform: ShrinkingSampler, one box carved") for name in rows)
