@@ -7,10 +7,10 @@ drawing the tree's first batch (a descent per batch, a few hundred microseconds)
 ``SampleSpaceTree.contained_keys`` gives (exactly the voxels the tree's ``carve_box`` removes),
 and draws by rejection: uniform over the tracked box, rows whose voxel lies in a listed range
 dropped (when drawn, and the rows left when a box is listed). That is uniform over the same
-free voxels the tree would hold, and no row lies in a voxel carved before it is handed out. The owner hands the
-boxes to the tree (:meth:`ShrinkingSampler.tree`) once there are more than
-:data:`LISTED_BOXES`, they may cover more than :data:`LISTED_SHARE` of the voxels, or anything
-else reads the tree (near and Gaussian draws, saving, regions).
+free voxels the tree would hold, and no row lies in a voxel carved before it is handed out.
+The owner hands the boxes to the tree (``ShrinkingSampler.tree``) once there would be more
+than :data:`LISTED_BOXES`, they would cover more than :data:`LISTED_SHARE` of the voxels, or
+anything else reads the tree (near and Gaussian draws, saving, regions).
 """
 
 from __future__ import annotations
