@@ -220,3 +220,26 @@ def test_small_carves_between_draws_are_respected_by_the_buffered_tree_draws():
             tree.carve_box(*box)
             carved |= cells_inside(box)
         assert tree.removed_voxels == carved.sum()
+
+
+def test_carves_waiting_for_a_sampler_are_respected_by_draw_tracked():
+    """Past WARN_AFTER_CARVES carves with no sampler allocated, new carves wait (here while the
+    first box is still listed); a draw applies them."""
+    from shrink_sampler.ompl_adapter.drop_in_sampler import WARN_AFTER_CARVES
+
+    sampler = ShrinkingSampler(plane(), tracked=(0, 1), depth=DEPTH, rng=np.random.default_rng(12))
+    first = ((0.0, 0.0), (0.3, 0.3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for _ in range(WARN_AFTER_CARVES + 1):  # one box, listed, and hit again and again
+            sampler.carve_box(*first)
+        later = [((0.5, 0.1 + 0.3 * i), (0.9, 0.3 + 0.3 * i)) for i in range(3)]
+        for box in later:
+            sampler.carve_box(*box)
+    assert sampler._deferred and sampler._listed is not None  # waiting, and the first still listed
+    carved = cells_inside(first)
+    for box in later:
+        carved |= cells_inside(box)
+    draws = np.array([sampler.draw_tracked() for _ in range(2000)])
+    keys = np.minimum((draws * CELLS).astype(int), CELLS - 1)
+    assert not carved[keys[:, 0], keys[:, 1]].any()

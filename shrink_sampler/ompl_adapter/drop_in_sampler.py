@@ -540,10 +540,10 @@ class ShrinkingSampler:
         The tree's draws come through the core's buffered draws, which after a carve re-check
         only the rows inside the carve's bounds (``BufferedDraws``).
         """
+        if self._deferred:
+            self._apply_deferred()  # (ends the list too)
         if self._listed is not None:
             return self._listed.row()
-        if self._deferred:
-            self._apply_deferred()
         return self.core.draw().tolist()
 
     def __repr__(self) -> str:
