@@ -243,3 +243,14 @@ def test_carves_waiting_for_a_sampler_are_respected_by_draw_tracked():
     draws = np.array([sampler.draw_tracked() for _ in range(2000)])
     keys = np.minimum((draws * CELLS).astype(int), CELLS - 1)
     assert not carved[keys[:, 0], keys[:, 1]].any()
+
+
+def test_a_box_carved_again_after_a_restore_is_carved_again():
+    sampler, _ = sampler_of(plane())
+    box = ((0.2, 0.2), (0.5, 0.5))
+    expected = int(cells_inside(box).sum())
+    assert sampler.carve_box(*box) == expected
+    sampler.tree.restore_box(np.array([0.0, 0.0]), np.array([1.0, 1.0]))
+    assert sampler.tree.removed_voxels == 0
+    assert sampler.carve_box(*box) == expected  # not answered from memory: the cells came back
+    assert sampler.tree.removed_voxels == expected

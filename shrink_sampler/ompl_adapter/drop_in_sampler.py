@@ -339,7 +339,11 @@ class ShrinkingSampler:
             known = self._known_boxes.get(given)
         except TypeError:  # unhashable items: the checks below say what is wrong
             given = known = None
-        if known is not None:  # checked when first carved; only reset and load forget it
+        if known is _CARVED and self.core.tree.grow_count != self._known_grow:
+            self._known_boxes.clear()  # space was freed again (a restore): carved boxes may not be
+            self._known_grow = self.core.tree.grow_count
+            known = None
+        if known is not None:  # checked when first given; reset and load forget it
             self._note_carve()
             if known is _SMALL:
                 self.small_boxes += 1
@@ -519,6 +523,7 @@ class ShrinkingSampler:
     def _use_tree(self, tree: SampleSpaceTree) -> None:
         self._deferred: list[tuple] = []  # carves waiting for a sampler (see carve_box)
         self._known_boxes: OrderedDict[tuple, str] = OrderedDict()  # see KNOWN_BOXES
+        self._known_grow = tree.grow_count
         self._narrow = tree.narrow_widths
         # The first carves wait in a list (see listed_carves) while the tree has none of its own.
         self._listed = (ListedCarves(tree, self._rng, self.options.batch_size)
