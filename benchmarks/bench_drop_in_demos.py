@@ -5,6 +5,7 @@ Usage::
     PYTHONPATH=. python benchmarks/bench_drop_in_demos.py                      # both problems, 20 seeds
     PYTHONPATH=. python benchmarks/bench_drop_in_demos.py --problem maze --maze PATH/TO/normal.ppm
     PYTHONPATH=. python benchmarks/bench_drop_in_demos.py --seeds 5 --budget 2 --planners RRTConnect
+    PYTHONPATH=. python benchmarks/bench_drop_in_demos.py --samplers shrink oracle   # and the ceiling
 
 Two problems, written here after what OMPL's demos plan (no demo code is copied):
 
@@ -30,9 +31,19 @@ Each planner (RRT, RRTConnect, RRTstar) stops at its first solution (the objecti
 threshold is infinite) or when its CPU budget runs out.  Runs are paired: the same OMPL seed
 (``mission_seed(seed, 0)``) for both samplers, and the tree's rng from the seed.
 
-Printed per problem and planner: solved seeds per sampler, seeds only uniform solved, and the
-geometric mean over seeds both solved of shrink's CPU to the first solution over uniform's,
-with a 95 % t interval (on the log ratios), and medians.  ``--json PATH`` writes every run.
+``--samplers oracle`` adds the ceiling of any Python sampler on these problems: an
+``ob.StateSampler`` subclass that hands out valid states only (drawn by rejection before the
+clock starts, written straight into the state), so it pays the same C++ -> Python call per
+sample as the shrinking sampler and knows everything the checker could ever teach it.
+``--samplers crossing`` adds the floor: a Python ``sampleUniform`` that calls the default
+sampler (uniform's draws, uniform's search), so its ratio is the cost of the call alone.
+
+Printed per problem, planner and sampler: solved seeds of uniform and of the sampler, seeds
+only uniform solved, and the geometric mean over seeds both solved of the sampler's CPU to the
+first solution over uniform's, with a 95 % t interval (on the log ratios), and medians (ms).
+``--json PATH`` writes every run; ``--calls`` prints what each part of the recipe costs per call
+(``sampleUniform`` as OMPL calls it, the first carve and draw of a fresh sampler, repeated and
+too-small carves) and stops.
 """
 
 from __future__ import annotations
@@ -54,7 +65,9 @@ from shrink_sampler.ompl_adapter import ob, og
 from shrink_sampler.ompl_adapter.seeding import mission_seed, seed_ompl
 
 PLANNERS = ("RRT", "RRTConnect", "RRTstar")
-SAMPLERS = ("uniform", "shrink")
+SAMPLERS = ("uniform", "shrink", "oracle", "crossing")
+#: Valid states pre-drawn for the oracle sampler (drawn again, from its rng, when used up).
+ORACLE_POINTS = 1 << 16
 #: Maze geometry of the generated maze (that of OMPL's demos/constraint/mazes/normal.ppm).
 MAZE_CELLS, CORRIDOR, WALL, BORDER, MAZE_SIZE = 10, 19, 19, 43, 450
 #: The disc of the optimal-planning problem.
@@ -164,6 +177,8 @@ class Problem:
     start: tuple[float, float]
     goal: tuple[float, float]
     resolution: Callable[[ob.StateSpace], float] | None
+    #: ``valid_points(rng, n)``: n states (n, 2) uniform over the valid ones (the oracle's draws).
+    valid_points: Callable[[np.random.Generator, int], np.ndarray]
 
 
 def maze_problem(light: np.ndarray, name: str) -> Problem:
@@ -189,8 +204,17 @@ def maze_problem(light: np.ndarray, name: str) -> Problem:
             return False
         return is_valid
 
+    def valid_points(rng: np.random.Generator, n: int) -> np.ndarray:
+        chosen = np.empty((0, 2))
+        while chosen.shape[0] < n:
+            q = rng.uniform((0.0, 0.0), (float(w), float(h)), size=(2 * n, 2))
+            chosen = np.vstack([chosen, q[light[np.minimum(q[:, 1].astype(int), max_h),
+                                                np.minimum(q[:, 0].astype(int), max_w)]]])
+        return chosen[:n]
+
     start, goal = border_runs(light)
-    return Problem(name, make_space, make_checker, start, goal, lambda space: 1.0 / space.getMaximumExtent())
+    return Problem(name, make_space, make_checker, start, goal, lambda space: 1.0 / space.getMaximumExtent(),
+                   valid_points)
 
 
 def optimal_problem() -> Problem:
@@ -213,7 +237,67 @@ def optimal_problem() -> Problem:
             return False
         return is_valid
 
-    return Problem("optimal", make_space, make_checker, (0.0, 0.0), (1.0, 1.0), None)
+    def valid_points(rng: np.random.Generator, n: int) -> np.ndarray:
+        chosen = np.empty((0, 2))
+        while chosen.shape[0] < n:
+            q = rng.uniform(0.0, 1.0, size=(2 * n, 2))
+            chosen = np.vstack([chosen, q[np.hypot(q[:, 0] - cx, q[:, 1] - cy) - DISC_RADIUS > 0.0]])
+        return chosen[:n]
+
+    return Problem("optimal", make_space, make_checker, (0.0, 0.0), (1.0, 1.0), None, valid_points)
+
+
+# ---------------------------------------------------------------------------------- the oracle
+class OracleSampler(ob.StateSampler):
+    """The ceiling of any Python sampler here: valid states only, through the same C++ -> Python call.
+
+    ``sampleUniform`` hands out pre-drawn valid states (x, y) written straight into the state,
+    about the least a Python ``sampleUniform`` can do; near and Gaussian draws are the
+    default sampler's (RRT, RRTConnect and RRT* call only ``sampleUniform``).
+    """
+
+    def __init__(self, space: ob.StateSpace, valid_points: Callable[[np.random.Generator, int], np.ndarray],
+                 rng: np.random.Generator, points: list) -> None:
+        super().__init__(space)
+        self._default = space.allocDefaultStateSampler()
+        self._valid_points, self._rng = valid_points, rng
+        self._points, self._next = points, 0
+
+    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+        i = self._next
+        if i >= len(self._points):
+            self._points, i = self._valid_points(self._rng, ORACLE_POINTS).tolist(), 0
+        x, y = self._points[i]
+        state[0] = x
+        state[1] = y
+        self._next = i + 1
+
+    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+        self._default.sampleUniformNear(state, near, distance)
+
+    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
+        self._default.sampleGaussian(state, mean, stdDev)
+
+
+class CrossingSampler(ob.StateSampler):
+    """Uniform sampling through a Python ``sampleUniform``: the default sampler's own draws (the
+    same search as uniform's, check for check), so what it adds is the C++ -> Python call alone."""
+
+    def __init__(self, space: ob.StateSpace) -> None:
+        # Made first: each OMPL sampler seeds its RNG from OMPL's seed sequence when made, so
+        # the default one takes the seed uniform's own sampler takes (the drop-in does the same).
+        default = space.allocDefaultStateSampler()
+        super().__init__(space)
+        self._default = default
+
+    def sampleUniform(self, state) -> None:  # noqa: N802 (OMPL's name)
+        self._default.sampleUniform(state)
+
+    def sampleUniformNear(self, state, near, distance: float) -> None:  # noqa: N802
+        self._default.sampleUniformNear(state, near, distance)
+
+    def sampleGaussian(self, state, mean, stdDev: float) -> None:  # noqa: N802
+        self._default.sampleGaussian(state, mean, stdDev)
 
 
 # ---------------------------------------------------------------------------------- runs
@@ -236,6 +320,24 @@ def run_once(problem: Problem, planner_name: str, sampler_name: str, seed: int, 
                 carve_cpu[0] += time.process_time() - began
         else:
             carve = sampler.carve_box
+    oracles: list[OracleSampler] = []
+    if sampler_name == "oracle":
+        rng = np.random.default_rng(seed)
+        points = problem.valid_points(rng, ORACLE_POINTS).tolist()  # drawn before the clock starts
+
+        def allocate(s: ob.StateSpace) -> OracleSampler:
+            oracles.append(OracleSampler(s, problem.valid_points, rng, points))
+            return oracles[-1]
+
+        space.setStateSamplerAllocator(ob.StateSamplerAllocator(allocate))
+    if sampler_name == "crossing":
+        crossings: list[CrossingSampler] = []
+
+        def allocate_crossing(s: ob.StateSpace) -> CrossingSampler:
+            crossings.append(CrossingSampler(s))
+            return crossings[-1]
+
+        space.setStateSamplerAllocator(ob.StateSamplerAllocator(allocate_crossing))
     information = ob.SpaceInformation(space)
     information.setStateValidityChecker(ob.StateValidityCheckerFn(problem.make_checker(carve, counts)))
     if problem.resolution is not None:
@@ -269,26 +371,100 @@ def run_once(problem: Problem, planner_name: str, sampler_name: str, seed: int, 
                       sampler_used=bool(sampler.check(planner).used))
         if time_carves:
             record["carve_cpu_s"] = carve_cpu[0]
+    if sampler_name == "oracle":
+        record.update(samples=sum(o._next for o in oracles), samplers=len(oracles))
     return record
 
 
-def summary(records: list[dict], problem: str, planner: str) -> str:
+def summary(records: list[dict], problem: str, planner: str, sampler: str) -> str:
+    """One table row: ``sampler`` against uniform sampling on one problem and planner."""
     by = {(r["sampler"], r["seed"]): r for r in records if r["problem"] == problem and r["planner"] == planner}
-    seeds = sorted({seed for _, seed in by})
-    solved = {s: sum(by[(s, seed)]["solved"] for seed in seeds) for s in SAMPLERS}
-    lost = [seed for seed in seeds if by[("uniform", seed)]["solved"] and not by[("shrink", seed)]["solved"]]
-    both = [seed for seed in seeds if by[("uniform", seed)]["solved"] and by[("shrink", seed)]["solved"]]
+    seeds = sorted({seed for name, seed in by if name == sampler})
+    solved = {s: sum(by[(s, seed)]["solved"] for seed in seeds) for s in ("uniform", sampler)}
+    lost = [seed for seed in seeds if by[("uniform", seed)]["solved"] and not by[(sampler, seed)]["solved"]]
+    both = [seed for seed in seeds if by[("uniform", seed)]["solved"] and by[(sampler, seed)]["solved"]]
     cell = "n/a"
     if len(both) >= 2:
-        logs = np.log([by[("shrink", s)]["cpu_s"] / by[("uniform", s)]["cpu_s"] for s in both])
+        logs = np.log([by[(sampler, s)]["cpu_s"] / by[("uniform", s)]["cpu_s"] for s in both])
         half = stats.t.ppf(0.975, len(logs) - 1) * logs.std(ddof=1) / math.sqrt(len(logs))
         cell = f"{math.exp(logs.mean()):.2f} [{math.exp(logs.mean() - half):.2f}, {math.exp(logs.mean() + half):.2f}]"
-    medians = {s: np.median([by[(s, seed)]["cpu_s"] for seed in both]) if both else math.nan for s in SAMPLERS}
-    carves = np.median([by[("shrink", seed)]["carves"] for seed in seeds])
-    free = np.median([by[("shrink", seed)]["free_fraction"] for seed in seeds])
-    return (f"| {problem} | {planner} | {solved['uniform']}/{len(seeds)} | {solved['shrink']}/{len(seeds)} | "
-            f"{lost if lost else '-'} | {cell} | {medians['uniform']:.3f} | {medians['shrink']:.3f} | "
-            f"{carves:.0f} | {free:.4f} |")
+    medians = {s: np.median([by[(s, seed)]["cpu_s"] for seed in both]) if both else math.nan
+               for s in ("uniform", sampler)}
+    if sampler == "shrink":
+        carves = f"{np.median([by[(sampler, seed)]['carves'] for seed in seeds]):.0f}"
+        free = f"{np.median([by[(sampler, seed)]['free_fraction'] for seed in seeds]):.4f}"
+    else:
+        carves = free = "-"
+    return (f"| {problem} | {planner} | {sampler} | {solved['uniform']}/{len(seeds)} | {solved[sampler]}/{len(seeds)} | "
+            f"{lost if lost else '-'} | {cell} | {medians['uniform'] * 1e3:.2f} | {medians[sampler] * 1e3:.2f} | "
+            f"{carves} | {free} |")
+
+
+# ---------------------------------------------------------------------------------- calls
+def call_costs(repeats: int = 5) -> list[tuple[str, float]]:
+    """CPU microseconds per call of what the recipe adds to a planner (best of ``repeats``)."""
+    import timeit
+    import warnings
+
+    def best(f: Callable[[], object], number: int) -> float:
+        return min(timeit.repeat(f, number=number, repeat=repeats, timer=time.process_time)) / number * 1e6
+
+    def square() -> ob.StateSpace:
+        space = ob.RealVectorStateSpace(2)
+        space.setBounds(0.0, 1.0)
+        space.setup()
+        return space
+
+    rows = []
+    # sampleUniform as OMPL calls it: SpaceInformation.probabilityOfValidState loops sampleUniform
+    # and an always-valid C++ checker, so the loop is C++ but for the sampler.
+    for name, make in (("C++ default sampler", None), ("Python sampleUniform calling the default sampler", CrossingSampler),
+                       ("ShrinkingSampler, nothing carved", "empty"), ("ShrinkingSampler, one box carved", "carved")):
+        space = square()
+        information = ob.SpaceInformation(space)
+        information.setStateValidityChecker(ob.AllValidStateValidityChecker(information))
+        information.setup()
+        keep = []
+        if make in ("empty", "carved"):
+            sampler = ShrinkingSampler(space, tracked=(0, 1), depth=8, rng=np.random.default_rng(0))
+            space.setStateSamplerAllocator(sampler.allocator())
+            if make == "carved":
+                sampler.carve_box((0.3, 0.3), (0.6, 0.6))
+            keep.append(sampler)
+        elif make is not None:
+            space.setStateSamplerAllocator(ob.StateSamplerAllocator(lambda s: keep.append(make(s)) or keep[-1]))
+        rows.append((f"sampleUniform: {name}", best(lambda: information.probabilityOfValidState(20_000), 1) / 20_000))
+    half = DISC_RADIUS / math.sqrt(2.0) * (1.0 - 1e-9)
+    low, high = (0.5 - half, 0.5 - half), (0.5 + half, 0.5 + half)
+    fresh = []
+    for seed in range(200):
+        sampler = ShrinkingSampler(square(), tracked=(0, 1), depth=8, rng=np.random.default_rng(seed))
+        fresh.append((sampler, sampler.allocator()(sampler.space), ob.State(sampler.space)))
+    began = time.process_time()
+    for sampler, _, _ in fresh:
+        sampler.carve_box(low, high)
+    rows.append(("first carve of a fresh sampler (the disc's inscribed square)", (time.process_time() - began) / 200 * 1e6))
+    began = time.process_time()
+    for _, state_sampler, state in fresh:
+        state_sampler.sampleUniform(state())
+    rows.append(("first sampleUniform after it (from Python)", (time.process_time() - began) / 200 * 1e6))
+    sampler = fresh[0][0]
+    rows.append(("the same box again", best(lambda: sampler.carve_box(low, high), 5000)))
+    maze = ob.RealVectorStateSpace()
+    maze.addDimension(0.0, 450.0)
+    maze.addDimension(0.0, 450.0)
+    maze.setup()
+    sampler = ShrinkingSampler(maze, tracked=(0, 1), depth=8, rng=np.random.default_rng(0))
+    sampler.allocator()(maze)
+    pixels = iter([((i % 450, i // 450 % 450), (i % 450 + 1, i // 450 % 450 + 1)) for i in range(10 * 5000 * repeats)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rows.append(("a maze pixel, narrower than a cell, never seen", best(lambda: sampler.carve_box(*next(pixels)), 5000)))
+        rows.append(("the same pixel again", best(lambda: sampler.carve_box((3, 4), (4, 5)), 5000)))
+        tree = sampler.tree
+        rows.append(("the pixel straight into the tree (SampleSpaceTree.carve_box)",
+                     best(lambda: tree.carve_box((3, 4), (4, 5)), 5000)))
+    return rows
 
 
 def main() -> None:
@@ -300,9 +476,17 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=10.0, help="CPU seconds per run")
     parser.add_argument("--planners", nargs="+", choices=PLANNERS, default=list(PLANNERS))
     parser.add_argument("--depth", type=int, default=8, help="tree depth of the shrinking sampler (README: 8)")
+    parser.add_argument("--samplers", nargs="+", choices=SAMPLERS[1:], default=["shrink"],
+                        help="compared with uniform sampling (oracle: valid states only, the ceiling)")
     parser.add_argument("--time-carves", action="store_true", help="also measure the CPU spent in carve_box")
     parser.add_argument("--json", type=Path, default=None, help="write every run here")
+    parser.add_argument("--calls", action="store_true", help="print the CPU cost per call of the recipe's parts, and stop")
     args = parser.parse_args()
+    if args.calls:
+        print("| call | CPU us per call |\n|---|---:|")
+        for name, cost in call_costs():
+            print(f"| {name} | {cost:.2f} |")
+        return
     problems = []
     if args.problem in ("maze", "all"):
         light = read_ppm(args.maze) if args.maze else generated_maze(0)
@@ -314,17 +498,18 @@ def main() -> None:
     for problem in problems:
         for planner in args.planners:
             for seed in seeds:
-                for sampler in SAMPLERS:
+                for sampler in ["uniform", *args.samplers]:
                     records.append(run_once(problem, planner, sampler, seed, args.budget, args.depth,
                                             args.time_carves))
     print(f"seeds {seeds.start}..{seeds.stop - 1}, {args.budget:g} CPU s per run, tree depth {args.depth}; "
-          "ratio: geometric mean of shrink / uniform CPU to the first solution over seeds both solved [95 % CI]")
-    print("| problem | planner | uniform solved | shrink solved | lost by shrink (seeds) | CPU ratio "
-          "| median CPU s uniform | median CPU s shrink | carves (median) | free fraction (median) |")
-    print("|---|---|---:|---:|---|---|---:|---:|---:|---:|")
+          "ratio: geometric mean of sampler / uniform CPU to the first solution over seeds both solved [95 % CI]")
+    print("| problem | planner | sampler | uniform solved | sampler solved | lost (seeds) | CPU ratio "
+          "| median CPU ms uniform | median CPU ms sampler | carves (median) | free fraction (median) |")
+    print("|---|---|---|---:|---:|---|---|---:|---:|---:|---:|")
     for problem in problems:
         for planner in args.planners:
-            print(summary(records, problem.name, planner))
+            for sampler in args.samplers:
+                print(summary(records, problem.name, planner, sampler))
     if args.json:
         atomic_write_text(args.json, json.dumps(records, indent=1))
 

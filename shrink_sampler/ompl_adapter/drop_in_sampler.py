@@ -31,10 +31,11 @@ space's own default sampler, so any OMPL space works:
     succeeds.
 
 While nothing is carved, all three hand out the default sampler's draw unchanged (same law).
-The tracked reals are written back with ``copyToReals`` / ``copyFromReals``. Writing them
-directly into a RealVector state would save about 0.7 of the 4 us a ``sampleUniform`` costs
-after a carve, against some 200 us per RRT* iteration of the point-2d scenario
-(benchmarks/bench_drop_in.py): not worth a second code path.
+The tracked reals are written back with ``copyToReals`` / ``copyFromReals``, except in a
+``RealVectorStateSpace``, whose coordinates are written in place (``state[i] = value``); when
+every real of such a space is tracked, ``sampleUniform`` after a carve does not call the
+default sampler at all (the tree draw replaces all of it). Where a validity check costs a
+microsecond (OMPL's 2-D demos) these crossings are most of what the sampler costs a planner.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -50,10 +52,13 @@ import numpy as np
 from shrink_sampler.carving.penetration_certificate import boxes_within_bounds
 from shrink_sampler.carving.sampler_core import GAUSSIAN_TRIES, SamplerCore
 from shrink_sampler.errors import ConfigurationError, FileFormatError
-from shrink_sampler.ompl_adapter.bindings import ob, ou, require_sampler_allocator
+from shrink_sampler.ompl_adapter.bindings import ob, require_sampler_allocator
+from shrink_sampler.ompl_adapter.listed_carves import ListedCarves
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
+from shrink_sampler.ompl_adapter.tracked_boxes import axis_name, projected_box, refuse_box, too_small_message
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
 from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler
+from shrink_sampler.ompl_adapter.tracked_real_draws import TrackedRealDraws
 from shrink_sampler.tree import SampleSpaceTree
 from shrink_sampler.tree.voxel_blocks import VoxelBlock, voxel_aligned_box
 from shrink_sampler.tree.voxel_grid import flat_floats
@@ -71,6 +76,11 @@ WARN_AFTER_CARVES = 50
 
 #: Carves kept waiting at most while no OMPL sampler is allocated (beyond, they are applied).
 MAX_DEFERRED = 100_000
+
+#: Boxes :meth:`ShrinkingSampler.carve_box` answers without checking them again (carved before,
+#: or holding no whole cell), as given; the oldest are forgotten beyond this.
+KNOWN_BOXES = 4096
+_CARVED, _SMALL = "carved", "small"
 
 #: Separates the caller's signature from the tracked indices in a saved tree's signature.
 _TRACKED_TAG = "|tracked="
@@ -142,7 +152,8 @@ class ShrinkingSampler:
     coordinates : tuple of RealCoordinate
         The tracked reals, in ``tracked`` order (the tree's axes).
     core : SamplerCore
-        The tree and the draws (:mod:`shrink_sampler.carving.sampler_core`).
+        The tree and the draws (:mod:`shrink_sampler.carving.sampler_core`); its tree holds
+        the listed carves only once :attr:`tree` was read.
     tree : SampleSpaceTree
         Replaced by :meth:`load` and :meth:`reset`; never hold on to it across those.
     samplers_allocated, samples_drawn, carves : int
@@ -172,6 +183,9 @@ class ShrinkingSampler:
         # Gaussian deviations; inf where it draws that subspace uniformly instead (zero share).
         scale = np.array([c.near_scale for c in self.coordinates])
         self._near_scale = np.where(scale > 0, scale, np.inf)
+        # Per axis as plain floats (carve_box's checks run on every hit of a validity checker).
+        self._axes = [(lo, hi, (hi - lo) / 2**depth, bool(p))
+                      for lo, hi, p in zip(self.low.tolist(), self.high.tolist(), self.periodic.tolist())]
         try:
             self._reset_tree()
         except ValueError as error:  # the tree's own limits on dimensions and depth
@@ -199,10 +213,25 @@ class ShrinkingSampler:
 
     @property
     def tree(self) -> SampleSpaceTree:
-        """The tree, with every deferred carve applied (see :meth:`carve_box`)."""
+        """The tree, with every listed and deferred carve applied (see :meth:`carve_box`)."""
+        if self._listed is not None:
+            self._end_listing()
         if self._deferred:
             self._apply_deferred()
         return self.core.tree
+
+    def _end_listing(self) -> None:
+        # The tree takes the listed boxes, and every carve from now on: whoever reads the tree
+        # may change it, and the list's draws hold only for a tree with no carve of its own.
+        listed, self._listed = self._listed, None
+        for low, high in listed.given:
+            self.core.tree.carve_box(low, high)
+
+    def _nothing_carved(self) -> bool:
+        listed = self._listed
+        if listed is not None:
+            return not listed.boxes
+        return not self.core.tree.removed_voxels
 
     def _deferring(self) -> bool:
         # Past the carves after which an unused sampler is warned about, no OMPL sampler will
@@ -210,6 +239,8 @@ class ShrinkingSampler:
         return not self.samplers_allocated and self.carves > WARN_AFTER_CARVES
 
     def _apply_deferred(self) -> None:
+        if self._listed is not None:
+            self._end_listing()
         deferred, self._deferred = self._deferred, []
         tree = self.core.tree
         for kind, *what in deferred:
@@ -281,12 +312,21 @@ class ShrinkingSampler:
         list, return 0 and cost almost nothing; they are applied when a sampler is allocated or
         the tree is read (``tree``, ``free_fraction``, ``save``).
 
+        On a space with no tracked angle, the first carves (up to ``LISTED_BOXES`` of them
+        covering at most ``LISTED_SHARE`` of the cells) are kept as lists of the cells they
+        remove, and ``sampleUniform`` draws around them by rejection: the same cells are free
+        as in the tree, at a few microseconds per carve instead of a tree descent. The tree
+        takes them once the list is full or the tree is read (also by near and Gaussian draws;
+        :mod:`shrink_sampler.ompl_adapter.listed_carves`).
+
         Returns
         -------
         int
-            Voxels newly removed. The tree remembers the boxes it carved, so a box carved
-            before returns 0 in about a microsecond and a validity checker may carve an
-            obstacle on every hit.
+            Voxels newly removed. The last ``KNOWN_BOXES`` boxes given (as given: the same
+            numbers in a tuple, list or array) are remembered, and a box given before returns
+            0 in about a microsecond, without being checked again; a box narrower than a cell
+            returns 0 after its checks, without reaching the tree. A validity checker may
+            carve what it hits on every hit.
 
         Raises
         ------
@@ -294,14 +334,58 @@ class ShrinkingSampler:
             Naming the axis: wrong shape, NaN, ``low > high`` on a non-periodic axis, or a box
             outside the bounds.
         """
+        try:
+            given = (tuple(low), tuple(high))
+            known = self._known_boxes.get(given)
+        except TypeError:  # unhashable items: the checks below say what is wrong
+            given = known = None
+        if known is _CARVED and self.core.tree.grow_count != self._known_grow:
+            self._known_boxes.clear()  # space was freed again (a restore): carved boxes may not be
+            self._known_grow = self.core.tree.grow_count
+            known = None
+        if known is not None:  # checked when first given; reset and load forget it
+            self._note_carve()
+            if known is _SMALL:
+                self.small_boxes += 1
+            return 0
         low, high = self._checked_box(low, high)
         self._note_carve()
+        # The tree's own test for a box holding no voxel (narrower than one on an axis): it
+        # would return 0 at once, so it is not asked.
+        for a_lo, a_hi, narrow in zip(low, high, self._narrow):
+            if 0.0 <= a_hi - a_lo < narrow:
+                self._too_small(low, high)
+                self._remember(given, _SMALL)
+                return 0
+        kind = _CARVED
         if not self._holds_a_voxel(low, high):
             self._too_small(low, high)
+            kind = _SMALL
         if self._deferring() and len(self._deferred) < MAX_DEFERRED:
             self._deferred.append(("box", low, high))
+            self._remember(given, kind)
             return 0
-        return self.tree.carve_box(low, high)  # the tree answers boxes carved before at once
+        listed = self._listed
+        if listed is not None:
+            keys = self.core.tree.contained_keys(low, high)
+            if keys is None:
+                self._remember(given, kind)
+                return 0
+            if not listed.full_after(keys):
+                removed = listed.add(keys, low, high)
+                self._remember(given, kind)
+                return removed
+        removed = self.tree.carve_box(low, high)
+        self._remember(given, kind)
+        return removed
+
+    def _remember(self, given: tuple | None, kind: str) -> None:
+        if given is None:
+            return
+        known = self._known_boxes
+        known[given] = kind
+        if len(known) > KNOWN_BOXES:
+            known.popitem(last=False)
 
     def carve_region(self, region: object) -> int:
         """Remove every voxel lying entirely inside ``region`` (over the tracked coordinates).
@@ -327,13 +411,11 @@ class ShrinkingSampler:
 
     def _holds_a_voxel(self, low: list[float], high: list[float]) -> bool:
         """Whether the box (clipped to the bounds) holds one whole voxel on every axis."""
-        voxel = (self.high - self.low) / 2**self.options.depth
-        for axis in range(len(self.tracked)):
-            lo, hi = low[axis], high[axis]
-            if self.periodic[axis] and (lo > hi or hi - lo >= self.high[axis] - self.low[axis]):
+        for (a_low, a_high, voxel, periodic), lo, hi in zip(self._axes, low, high):
+            if periodic and (lo > hi or hi - lo >= a_high - a_low):
                 continue  # wraps: spans the period's edge, which a voxel edge is
-            lo, hi = max(lo, self.low[axis]), min(hi, self.high[axis])
-            if math.floor((hi - self.low[axis]) / voxel[axis]) - math.ceil((lo - self.low[axis]) / voxel[axis]) < 1:
+            lo, hi = max(lo, a_low), min(hi, a_high)
+            if math.floor((hi - a_low) / voxel) - math.ceil((lo - a_low) / voxel) < 1:
                 return False
         return True
 
@@ -343,22 +425,8 @@ class ShrinkingSampler:
         if self._warned_small:
             return
         self._warned_small = True
-        low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-        span = self.high - self.low
-        width = np.maximum(np.minimum(high, self.high) - np.maximum(low, self.low), 0.0)
-        # A box of width w holds a whole voxel of any alignment once the voxel is at most w / 2.
-        needed = [int(math.ceil(math.log2(2 * span[a] / width[a]))) if width[a] > 0 else None
-                  for a in range(len(self.tracked))]
-        depth = None if None in needed else max(needed)
-        limit = 62 // len(self.tracked)
-        advice = (f"depth={depth} would resolve boxes this size" + ("" if depth <= limit else
-                  f", beyond this sampler's limit of {limit} for {len(self.tracked)} tracked reals")
-                  if depth is not None else "a box of zero width never removes anything")
-        cells = ", ".join(f"{c.path}: {v:.4g}" for c, v in zip(self.coordinates, span / 2**self.options.depth))
-        warnings.warn(CarveTooSmallWarning(
-            f"carve_box({low.tolist()}, {high.tolist()}) removes nothing: it holds no whole cell of the tree "
-            f"(cell size at depth {self.options.depth}: {cells}); {advice}. Such boxes are counted in "
-            f"sampler.small_boxes; this warning is given once."), stacklevel=3)
+        warnings.warn(CarveTooSmallWarning(too_small_message(self.coordinates, self.options.depth, low, high)),
+                      stacklevel=3)
 
     @property
     def free_fraction(self) -> float:
@@ -366,55 +434,30 @@ class ShrinkingSampler:
         return float(self.tree.free_fraction)
 
     def _checked_box(self, low, high) -> tuple[list[float], list[float]]:
-        k = len(self.tracked)
+        k = len(self._axes)
         # Plain floats, and the axis named only in an error: a checker may carve on every hit.
-        low_list, high_list = flat_floats(low), flat_floats(high)
+        if type(low) is tuple and type(high) is tuple:
+            try:
+                low_list, high_list = [float(v) for v in low], [float(v) for v in high]
+            except (TypeError, ValueError):  # nested or non-numeric items: named below
+                low_list = high_list = None
+        else:
+            low_list, high_list = flat_floats(low), flat_floats(high)
         if low_list is None or high_list is None or len(low_list) != k or len(high_list) != k:
             low_array = np.asarray(low, dtype=float).reshape(-1)
             high_array = np.asarray(high, dtype=float).reshape(-1)
             if low_array.shape == high_array.shape == (len(self._layout),) and len(self._layout) != k:
-                low_array, high_array = self._projected(low_array, high_array)
+                low_array, high_array = projected_box(self._layout, self.tracked, low_array, high_array)
             if low_array.shape != (k,) or high_array.shape != (k,):
                 raise ConfigurationError(
                     f"a box has {k} low and {k} high values (one per tracked index {list(self.tracked)}), "
                     f"got {low_array.size} and {high_array.size}")
             low_list, high_list = low_array.tolist(), high_array.tolist()
-        for coordinate, low_a, high_a in zip(self.coordinates, low_list, high_list):
-            if math.isnan(low_a) or math.isnan(high_a):
-                raise ConfigurationError(f"box bound of {_axis_name(coordinate)} is NaN: low={low_a}, high={high_a}")
-            if coordinate.periodic:
-                continue
-            if low_a > high_a:
-                raise ConfigurationError(f"box of {_axis_name(coordinate)} has low {low_a:.6g} > high {high_a:.6g} "
-                                         "(only SO(2) angles wrap)")
-            if high_a < coordinate.low or low_a > coordinate.high:
-                raise ConfigurationError(f"box [{low_a:.6g}, {high_a:.6g}] of {_axis_name(coordinate)} lies outside "
-                                         f"its bounds [{coordinate.low:.6g}, {coordinate.high:.6g}]")
+        for (a_low, a_high, _, periodic), low_a, high_a in zip(self._axes, low_list, high_list):
+            if low_a != low_a or high_a != high_a or (not periodic and (
+                    low_a > high_a or high_a < a_low or low_a > a_high)):  # NaN, or not a box inside
+                refuse_box(self.coordinates, low_list, high_list)
         return low_list, high_list
-
-    def _projected(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A box over every real of the layout, as a box of tracked reals.
-
-        Sound only when the box spans every untracked real's whole range: the tree removes a
-        box of tracked reals for all values of the others.
-        """
-        partial = []
-        for c in self._layout:
-            if c.index in self.tracked:
-                continue
-            whole = (high[c.index] - low[c.index] >= 2 * math.pi) if c.periodic else (
-                low[c.index] <= c.low and high[c.index] >= c.high)
-            if not whole:
-                partial.append(f"{c.index} ({c.path}): [{low[c.index]:.6g}, {high[c.index]:.6g}] of "
-                               f"[{c.low:.6g}, {c.high:.6g}]")
-        if partial:
-            raise ConfigurationError(
-                f"a box over all {len(self._layout)} reals covers the untracked reals only in part "
-                f"({'; '.join(partial)}), and the tree removes a box of the tracked reals {list(self.tracked)} for "
-                f"every value of the others; pass low[{list(self.tracked)}], high[{list(self.tracked)}] only if every "
-                f"state in that slice collides whatever the untracked reals are")
-        index = list(self.tracked)
-        return low[index], high[index]
 
     def _note_carve(self) -> None:
         self.carves += 1
@@ -479,6 +522,12 @@ class ShrinkingSampler:
 
     def _use_tree(self, tree: SampleSpaceTree) -> None:
         self._deferred: list[tuple] = []  # carves waiting for a sampler (see carve_box)
+        self._known_boxes: OrderedDict[tuple, str] = OrderedDict()  # see KNOWN_BOXES
+        self._known_grow = tree.grow_count
+        self._narrow = tree.narrow_widths
+        # The first carves wait in a list (see listed_carves) while the tree has none of its own.
+        self._listed = (ListedCarves(tree, self._rng, self.options.batch_size)
+                        if not tree.removed_voxels and not tree.periodic.any() else None)
         if getattr(self, "core", None) is None:
             angles = [axis for axis, periodic in enumerate(self.periodic) if periodic]
             self.core = SamplerCore(tree, self.low, self.high, np.arange(len(self.tracked)), angles, self._rng,
@@ -488,7 +537,19 @@ class ShrinkingSampler:
 
     def draw_tracked(self) -> np.ndarray:
         """One draw (k,) of the tracked reals, uniform over the free voxels (what ``sampleUniform`` writes)."""
-        return self.core.draw()
+        return np.array(self._uniform_row())
+
+    def _uniform_row(self) -> list[float]:
+        """One draw of the tracked reals as plain floats: around the listed carves, else from the tree.
+
+        The tree's draws come through the core's buffered draws, which after a carve re-check
+        only the rows inside the carve's bounds (``BufferedDraws``).
+        """
+        if self._deferred:
+            self._apply_deferred()  # (ends the list too)
+        if self._listed is not None:
+            return self._listed.row()
+        return self.core.draw().tolist()
 
     def __repr__(self) -> str:
         return (f"ShrinkingSampler(space={self.space.getName()!r}, tracked={list(self.tracked)}, "
@@ -514,72 +575,3 @@ def _trackable(layout: tuple[RealCoordinate, ...], index: int, space_name: str) 
         raise ConfigurationError(f"tracked index {index} ({coordinate.path}) is unbounded: [{coordinate.low}, "
                                  f"{coordinate.high}]; give its RealVectorBounds finite values")
     return coordinate
-
-
-class TrackedRealDraws:
-    """The drop-in bridge of :class:`ShrinkingStateSampler`: the space's default sampler fills
-    the state, then the tracked reals are drawn from the owner's core (module docstring).
-    """
-
-    def __init__(self, space: ob.StateSpace, owner: ShrinkingSampler) -> None:
-        self._space = space
-        self._owner = owner
-        self._default = space.allocDefaultStateSampler()
-        self._reals = ou.vectorDouble()
-        self._tracked = owner.tracked
-
-    def _tracked_values(self, state) -> np.ndarray:
-        reals = self._reals
-        self._space.copyToReals(reals, state)
-        return np.array([reals[i] for i in self._tracked])
-
-    def _write(self, state, values) -> None:
-        reals = self._reals
-        self._space.copyToReals(reals, state)
-        for index, value in zip(self._tracked, values):
-            reals[index] = value
-        self._space.copyFromReals(state, reals)
-
-    def sample_uniform(self, state) -> None:
-        owner = self._owner
-        self._default.sampleUniform(state)
-        owner.samples_drawn += 1
-        if owner.core.tree.removed_voxels:
-            self._write(state, owner.core.draw().tolist())
-
-    def sample_near(self, state, near, distance: float) -> None:
-        owner = self._owner
-        self._default.sampleUniformNear(state, near, distance)
-        owner.samples_drawn += 1
-        if not owner.core.tree.removed_voxels or not distance > 0:
-            return
-        values = owner.core.sample_near(self._tracked_values(near), distance * owner._near_scale, 1)
-        if values is None:
-            return  # nothing free within the distance: keep the default draw (the checker rejects it)
-        self._write(state, values[0].tolist())
-
-    def sample_gaussian(self, state, mean, std: float) -> None:
-        owner = self._owner
-        self._default.sampleGaussian(state, mean, std)
-        owner.samples_drawn += 1
-        core = owner.core
-        tree = core.tree
-        if not tree.removed_voxels or tree.is_free(self._tracked_values(state)[None, :])[0]:
-            return
-        center = self._tracked_values(mean)
-        sigma = float(std) * owner._near_scale
-        gaussian = np.isfinite(sigma)
-        shape = (GAUSSIAN_TRIES, center.size)
-        rng = core.rng
-        draws = np.where(gaussian, center + rng.standard_normal(shape) * np.where(gaussian, sigma, 0.0),
-                         rng.uniform(owner.low, owner.high, shape))
-        period = owner.high - owner.low
-        draws = np.where(owner.periodic, owner.low + np.mod(draws - owner.low, period),
-                         np.clip(draws, owner.low, owner.high))
-        free = np.flatnonzero(tree.is_free(draws))
-        if free.size:
-            self._write(state, draws[free[0]].tolist())
-
-
-def _axis_name(coordinate: RealCoordinate) -> str:
-    return f"tracked index {coordinate.index} ({coordinate.path})"

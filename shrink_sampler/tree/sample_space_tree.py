@@ -139,6 +139,16 @@ class SampleSpaceTree:
     def voxel_size(self) -> np.ndarray:
         return self._grid.voxel_size
 
+    @property
+    def narrow_widths(self) -> list[float]:
+        """Per axis, a width below which a box holds no whole voxel (``carve_box`` returns 0 at once)."""
+        return self._grid.narrow_list
+
+    def contained_keys(self, lo: list[float], hi: list[float]) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
+        """Inclusive integer key ranges of the voxels inside the closed box ``[lo, hi]`` (plain floats,
+        not NaN, not wrapping): those ``carve_box(lo, hi)`` removes; None when no voxel is inside."""
+        return self._grid.contained_key_range(lo, hi)
+
     def voxel_keys(self, points: np.ndarray) -> np.ndarray:
         """Integer voxel coordinates of points.
 
@@ -338,7 +348,11 @@ class SampleSpaceTree:
                 if self._small_key_box(keys):
                     before = self.removed_voxels
                     carve_key_box(self._pool, *keys)
-                    changed += self._finish_mutation(before, carve)
+                    removed = self._finish_mutation(before, carve)
+                    if removed:  # every voxel removed lies in the piece (periodic axes left whole)
+                        self.change_log.record((np.where(grid.periodic, -np.inf, b_lo),
+                                                np.where(grid.periodic, np.inf, b_hi)))
+                    changed += removed
                 elif key_box_has_free(self._pool, *keys) is not False:
                     memory_budget.check_carve(grid, np.array(b_lo), np.array(b_hi))  # before it allocates
                     changed += self._apply_region(self._key_box_region(b_lo, b_hi, keys), carve)
