@@ -37,8 +37,8 @@ RANGE = 4.36
 
 
 class _Setup:
-    def __init__(self, world_seed: int) -> None:
-        self.world = generate_world(world_seed)
+    def __init__(self, world_seed: int, world=None) -> None:
+        self.world = world if world is not None else generate_world(world_seed)
         self.scene = BulletScene(self.world)
         self.reference = BulletScene(self.world)  # the independent dense check's own client
         self.space = make_state_space(StateSpaceOptions(bounds=self.world.bounds))

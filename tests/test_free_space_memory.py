@@ -8,18 +8,14 @@ import math
 
 import numpy as np
 import pytest
+from test_certified_motion_validator import _Setup
+from test_certified_walk import HIGH, LOW, LineClearances, LineSpace
+from test_certified_walk import clearance as line_clearance
 
 from shrink_sampler.errors import ConfigurationError
 from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionOptions, CertifiedMotionStatistics
 from shrink_sampler.ompl_adapter.certified_walk import EndpointCache, MotionWalk
 from shrink_sampler.ompl_adapter.free_space_memory import FreeSpaceMemory
-
-LOW, HIGH = 0.0, 1.0
-RESOLUTION = 0.01
-
-
-def line_clearance(x: float) -> float:
-    return min(x - LOW, HIGH - x)
 
 
 def line_memory(**kwargs) -> FreeSpaceMemory:
@@ -114,49 +110,6 @@ def test_options_and_memory_refuse_bad_values():
 # -- the walk on the line, with the memory ------------------------------------------------------
 
 
-class LineSpace:
-    def validSegmentCount(self, s1, s2) -> int:  # noqa: N802 (OMPL's name)
-        return max(1, math.ceil(abs(s2[0] - s1[0]) / RESOLUTION))
-
-    def interpolate(self, s1, s2, t, out) -> None:
-        out[0] = s1[0] + t * (s2[0] - s1[0])
-
-
-class LineClearances:
-    link_levers = np.array([[1.0]])
-    pair_levers = np.zeros((0, 1))
-    periodic = np.array([False])
-    translation = None
-
-    def __init__(self) -> None:
-        self.checked: list[float] = []
-        self.measured = 0
-
-    def configuration(self, state) -> list[float]:
-        return [float(state[0])]
-
-    def link_clearances(self, q, cap: float) -> np.ndarray:
-        self.measured += 1
-        return np.array([min(cap, line_clearance(q[0]))])
-
-    def some_link_clearances(self, q, links, caps) -> list[float]:
-        self.measured += 1
-        return [min(cap, line_clearance(q[0])) for cap in caps]
-
-    def pair_clearances(self, cap: float) -> np.ndarray:
-        return np.zeros(0)
-
-    def some_pair_clearances(self, pairs, caps) -> list[float]:
-        return []
-
-    def set_configuration(self, q) -> None:
-        pass
-
-    def check(self, q) -> bool:
-        self.checked.append(q[0])
-        return line_clearance(q[0]) >= 0.0
-
-
 def _walk(a, b, model, memory, stats, cache_size=0) -> bool:
     return MotionWalk(LineSpace(), model, 0.005, 1.0, EndpointCache(cache_size), stats, [a], [b], [0.0],
                       memory=memory).run(end_first=True)[0]
@@ -176,7 +129,7 @@ def test_walks_through_the_memory_keep_the_dense_verdicts_and_save_measurements(
         assert _walk(a, b, plain, None, plain_stats) == dense
         assert _walk(a, b, remembering, memory, stats) == dense
     assert stats.memory_answers > 50 and stats.memory_state_checks > 20
-    assert remembering.measured < plain.measured
+    assert len(remembering.measured) < len(plain.measured)
     assert plain_stats.memory_answers == plain_stats.memory_lookups == 0
 
 
@@ -198,34 +151,19 @@ def test_an_end_state_the_memory_proves_free_is_not_checked():
 TOLERANCE = 1e-6
 
 
-class _Rooms:
+class _Rooms(_Setup):
+    """The validator tests' rooms setup, with a certified validator that remembers free space
+    (``validator``) and one that does not (``plain``) over the same clearances."""
+
     def __init__(self, world_seed: int, world=None) -> None:
-        from shrink_sampler.collision.bullet_scene import BulletScene
-        from shrink_sampler.ompl_adapter.bindings import ob
         from shrink_sampler.ompl_adapter.certified_motion_validator import CertifiedMotionValidator
         from shrink_sampler.ompl_adapter.motion_clearances import RoomsClearances
-        from shrink_sampler.ompl_adapter.state_space import StateSpaceOptions, make_state_space
-        from shrink_sampler.ompl_adapter.validity_checker import PybulletValidityChecker
-        from shrink_sampler.world.voronoi_rooms import generate_world
 
-        self.world = world if world is not None else generate_world(world_seed)
-        self.scene = BulletScene(self.world)
-        self.reference = BulletScene(self.world)  # the independent check's own client
-        self.space = make_state_space(StateSpaceOptions(bounds=self.world.bounds))
-        self.si = ob.SpaceInformation(self.space)
-        self.checker = PybulletValidityChecker(self.si, self.scene)
-        self.si.setStateValidityChecker(self.checker)
+        super().__init__(world_seed, world)
         clearances = RoomsClearances(self.scene, self.checker)
         self.validator = CertifiedMotionValidator(self.si, clearances, CertifiedMotionOptions(free_space_memory=True))
         self.plain = CertifiedMotionValidator(self.si, clearances)
-        self.discrete = ob.DiscreteMotionValidator(self.si)
-        self.si.setup()
-        self.scratch = ob.State(self.space)
         self.pairs = clearances._pairs
-
-    def close(self) -> None:
-        self.scene.close()
-        self.reference.close()
 
     def states(self, a, b):
         from shrink_sampler.ompl_adapter.state_space import array_to_state
@@ -247,16 +185,6 @@ class _Rooms:
             if self.validator.checkMotion(s1(), s2()):
                 accepted.append((a, b))
         return accepted
-
-    def dense_collision(self, s1, s2) -> bool:
-        from shrink_sampler.ompl_adapter.state_space import state_to_list
-
-        n = 10 * self.space.validSegmentCount(s1(), s2())
-        for j in range(1, n + 1):
-            self.space.interpolate(s1(), s2(), j / n, self.scratch())
-            if self.reference.in_collision(state_to_list(self.scratch())):
-                return True
-        return False
 
     def fresh(self, q) -> np.ndarray:
         """Every link's and pair's clearance at q in the reference scene, uncapped below 2 m."""
