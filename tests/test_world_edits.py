@@ -310,11 +310,17 @@ def test_certified_clearances_near_an_added_box_are_forgotten_and_the_rest_still
             s1, s2 = array_to_state(space, a), array_to_state(space, b)  # alive while OMPL reads them
             validator.checkMotion(s1(), s2())
         cached = len(validator._cache)
-        # Every point of the robot lies within BASE_RADIUS + ARM_REACH of its base axis (the
-        # shoulder stands on it); the box's half-diagonal reaches the rest.
-        radius = BASE_RADIUS + ARM_REACH + 0.5 * math.hypot(*crate.size[:2])
-        forgotten = validator.forget_near(crate.center[:2], radius)
+        # What a planner does at the change: forget what the boxes new in the edited world may shrink.
+        from shrink_sampler.planning.world_changes import forget_clearances_near
+
+        assert forget_clearances_near(validator, world, world_difference(world, world)) == 0
+        forgotten = forget_clearances_near(validator, edited, world_difference(world, edited))
         assert 0 < forgotten < cached and len(validator._cache) == cached - forgotten
+        # Every point of the robot lies within BASE_RADIUS + ARM_REACH of its base axis (the
+        # shoulder stands on it); the box's half-diagonal reaches the rest: what is kept is far.
+        radius = BASE_RADIUS + ARM_REACH + 0.5 * math.hypot(*crate.size[:2])
+        for key, (cap, _, _) in validator._cache.items():
+            assert math.hypot(key[0] - crate.center[0], key[1] - crate.center[1]) >= radius + cap
         for key, (cap, links, _) in validator._cache.items():
             q = np.array(key, dtype=float)
             assert np.array_equal(np.minimum(fresh.link_clearances(q, cap), cap), np.minimum(links, cap))

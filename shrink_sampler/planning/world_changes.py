@@ -27,7 +27,8 @@ from shrink_sampler.world.edits import WorldDifference
 if TYPE_CHECKING:
     from shrink_sampler.planning.mission_planner import MissionPlanner, MissionResult
 
-__all__ = ["ON_CHANGE_MODES", "follow_world", "blocked_endpoint", "unsolvable_result", "world_fields"]
+__all__ = ["ON_CHANGE_MODES", "follow_world", "forget_clearances_near", "blocked_endpoint", "unsolvable_result",
+           "world_fields"]
 
 #: What the sampling knowledge does when the world changes: ``follow`` the edit (keep what
 #: still holds), or ``forget`` everything learnt (start afresh in the edited world).
@@ -57,10 +58,28 @@ def follow_world(planner: MissionPlanner, world: World, on_change: str = "follow
         else:
             strategy.follow_world(world)
     if planner.certified_validator is not None:
-        planner.certified_validator.clear_cache()
+        forget_clearances_near(planner.certified_validator, world, difference)
     if planner.keeps_roadmap:
         planner.planner = None  # the next mission builds a roadmap in the edited world
     return difference
+
+
+def forget_clearances_near(validator: Any, world: World, difference: WorldDifference) -> int:
+    """Make ``validator`` forget the clearances every box new in ``world`` may shrink; returns how many.
+
+    Every point of the robot lies within ``BASE_RADIUS + ARM_REACH`` of its base axis (the
+    shoulder stands on it), and a box reaches ``half its footprint's diagonal`` from its centre,
+    so a box farther than their sum plus a clearance's cap from the base cannot change it
+    (:meth:`CertifiedMotionValidator.forget_near`). A moved box is new at its new place.
+    """
+    from shrink_sampler.robot.model import ARM_REACH, BASE_RADIUS
+
+    forgotten = 0
+    for box_id in difference.added_boxes:
+        box = world.box_by_id(box_id)
+        radius = BASE_RADIUS + ARM_REACH + 0.5 * float(np.hypot(box.size[0], box.size[1]))
+        forgotten += validator.forget_near(box.center[:2], radius)
+    return forgotten
 
 
 def blocked_endpoint(planner: MissionPlanner, start: np.ndarray, goal: np.ndarray) -> str | None:
