@@ -432,8 +432,10 @@ def call_costs(repeats: int = 5) -> list[tuple[str, float]]:
                 sampler.carve_box((0.3, 0.3), (0.6, 0.6))
             keep.append(sampler)
         elif make is not None:
-            space.setStateSamplerAllocator(ob.StateSamplerAllocator(lambda s: keep.append(make(s)) or keep[-1]))
-        rows.append((f"sampleUniform: {name}", best(lambda: information.probabilityOfValidState(20_000), 1) / 20_000))
+            space.setStateSamplerAllocator(
+                ob.StateSamplerAllocator(lambda s, keep=keep, make=make: keep.append(make(s)) or keep[-1]))
+        rows.append((f"sampleUniform: {name}",
+                     best(lambda information=information: information.probabilityOfValidState(20_000), 1) / 20_000))
     half = DISC_RADIUS / math.sqrt(2.0) * (1.0 - 1e-9)
     low, high = (0.5 - half, 0.5 - half), (0.5 + half, 0.5 + half)
     fresh = []

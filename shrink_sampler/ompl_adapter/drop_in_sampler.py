@@ -55,9 +55,9 @@ from shrink_sampler.errors import ConfigurationError, FileFormatError
 from shrink_sampler.ompl_adapter.bindings import ob, require_sampler_allocator
 from shrink_sampler.ompl_adapter.listed_carves import ListedCarves
 from shrink_sampler.ompl_adapter.real_layout import RealCoordinate, real_layout
-from shrink_sampler.ompl_adapter.tracked_boxes import axis_name, projected_box, refuse_box, too_small_message
 from shrink_sampler.ompl_adapter.sampler_check import INSTEAD, SamplerCheck, SamplerNotUsedWarning, check_planner
 from shrink_sampler.ompl_adapter.state_sampler import ShrinkingStateSampler
+from shrink_sampler.ompl_adapter.tracked_boxes import projected_box, refuse_box, too_small_message
 from shrink_sampler.ompl_adapter.tracked_real_draws import TrackedRealDraws
 from shrink_sampler.tree import SampleSpaceTree
 from shrink_sampler.tree.voxel_blocks import VoxelBlock, voxel_aligned_box
