@@ -120,18 +120,23 @@ def test_tree_planners_start_every_mission_afresh(world, configurations):
         planner.close()
 
 
+def _stopped_and_unstopped(world, configurations, name: str, iterations: int, seed: int):
+    """Mission 1 planned with ``name`` stopped at its first solution, and the same mission not stopped."""
+    results = {}
+    for first in (True, False):
+        planner = MissionPlanner(world, PlannerOptions(iterations=iterations, planner=name, stop_at_first_solution=first))
+        try:
+            results[first] = planner.plan(configurations[0], configurations[1], seed=seed)
+        finally:
+            planner.close()
+    return results[True], results[False]
+
+
 @pytest.mark.parametrize("name", ["RRTstar", "InformedRRTstar", "BITstar"])
 def test_a_mission_stops_at_its_first_solution(world, configurations, name):
     """Stopped and unstopped missions of one seed find the same first solution; only the unstopped
     one goes on to its budget."""
-    results = {}
-    for first in (True, False):
-        planner = MissionPlanner(world, PlannerOptions(iterations=200, planner=name, stop_at_first_solution=first))
-        try:
-            results[first] = planner.plan(configurations[0], configurations[1], seed=0)
-        finally:
-            planner.close()
-    stopped, unstopped = results[True], results[False]
+    stopped, unstopped = _stopped_and_unstopped(world, configurations, name, 200, 0)
     assert stopped.solved and unstopped.solved
     assert stopped.first_solution_iteration == unstopped.first_solution_iteration == stopped.iterations
     assert unstopped.iterations == 200
@@ -142,14 +147,7 @@ def test_a_mission_stops_at_its_first_solution(world, configurations, name):
 def test_non_optimising_and_roadmap_planners_stop_at_their_first_solution(world, configurations, name):
     """RRTConnect always stops at its first solution; LazyPRM* only with the infinite threshold
     (without it, it keeps improving to the budget)."""
-    results = {}
-    for first in (True, False):
-        planner = MissionPlanner(world, PlannerOptions(iterations=400, planner=name, stop_at_first_solution=first))
-        try:
-            results[first] = planner.plan(configurations[0], configurations[1], seed=3)
-        finally:
-            planner.close()
-    stopped, unstopped = results[True], results[False]
+    stopped, unstopped = _stopped_and_unstopped(world, configurations, name, 400, 3)
     assert stopped.solved and unstopped.solved and stopped.iterations < 400
     # Neither reports its solution through OMPL's callback: it is the last iteration of the stopped mission.
     assert stopped.first_solution_iteration == stopped.iterations
